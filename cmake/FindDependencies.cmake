@@ -1,0 +1,28 @@
+# Every external dependency is looked up here, once. All come from Debian packages (scripts/setup.sh).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(assimp REQUIRED)
+find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
+find_package(Threads REQUIRED)
+find_package(CLI11 CONFIG QUIET)
+
+# OpenBLAS cblas for the retrieval matmuls (libopenblas-pthread-dev).
+find_path(CBLAS_INCLUDE_DIR cblas.h PATHS /usr/include/x86_64-linux-gnu/openblas-pthread NO_DEFAULT_PATH)
+find_library(OPENBLAS_LIBRARY NAMES openblas PATHS /usr/lib/x86_64-linux-gnu/openblas-pthread NO_DEFAULT_PATH)
+if(NOT CBLAS_INCLUDE_DIR OR NOT OPENBLAS_LIBRARY)
+  message(FATAL_ERROR "OpenBLAS (pthread) not found: run scripts/setup.sh (apt-get install libopenblas-pthread-dev)")
+endif()
+add_library(gigapose_openblas INTERFACE)
+target_include_directories(gigapose_openblas INTERFACE ${CBLAS_INCLUDE_DIR})
+target_link_libraries(gigapose_openblas INTERFACE ${OPENBLAS_LIBRARY})
+
+# LibTorch: only the nn layer (and tests that read .pt fixtures) may link it.
+find_package(Torch REQUIRED)
+
+if(GIGAPOSE_TESTS_ENABLED)
+  find_package(GTest REQUIRED)
+endif()
+if(GIGAPOSE_BENCHMARKS_ENABLED)
+  find_package(benchmark REQUIRED)
+endif()

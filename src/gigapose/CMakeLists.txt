@@ -1,0 +1,13 @@
+# Layers, bottom to top. Each folder is one static library that links only the layers below it:
+#   util -> geometry -> mesh -> render | nn -> retrieval -> estimators -> bop -> eval -> pipeline -> exe
+add_subdirectory(util)
+add_subdirectory(geometry)
+add_subdirectory(mesh)
+add_subdirectory(render)
+add_subdirectory(nn)
+add_subdirectory(retrieval)
+add_subdirectory(estimators)
+add_subdirectory(bop)
+add_subdirectory(eval)
+add_subdirectory(pipeline)
+add_subdirectory(exe)

@@ -1,0 +1,1 @@
+# Layer 'bop': see docs/ARCHITECTURE.md.

@@ -1,0 +1,1 @@
+# Layer 'estimators': see docs/ARCHITECTURE.md.

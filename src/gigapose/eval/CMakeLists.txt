@@ -1,0 +1,1 @@
+# Layer 'eval': see docs/ARCHITECTURE.md.

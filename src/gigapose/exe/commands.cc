@@ -1,0 +1,61 @@
+#include "gigapose/exe/commands.h"
+
+#include <cstdio>
+#include <cstring>
+#include <exception>
+
+#include "gigapose/util/check.h"
+
+namespace gigapose {
+
+// Each Run* is implemented in its own file of this folder.
+int RunVersion(int argc, char** argv);
+
+const std::vector<Command>& Commands() {
+  static const std::vector<Command> commands = {
+      {"version", "print the version", RunVersion},
+  };
+  return commands;
+}
+
+int RunVersion(int, char**) {
+  std::printf("gigapose %s\n", GIGAPOSE_VERSION);
+  return 0;
+}
+
+namespace {
+
+void PrintHelp() {
+  std::printf(
+      "gigapose: GigaPose (CVPR 2024) novel-object 6D pose estimation from one RGB image, on a plain CPU.\n\n"
+      "Usage: gigapose <command> [options]    (gigapose <command> --help for its options)\n\nCommands:\n");
+  for (const Command& command : Commands()) std::printf("  %-18s %s\n", command.name.c_str(), command.summary.c_str());
+  std::printf("\nUnits: millimetres for every length, pixels for images; poses are cam_from_obj (BOP cam_R_m2c, "
+              "cam_t_m2c), OpenCV camera.\n");
+}
+
+}  // namespace
+
+int RunGigaPose(int argc, char** argv) {
+  if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0 ||
+      std::strcmp(argv[1], "help") == 0) {
+    PrintHelp();
+    return argc < 2 ? 1 : 0;
+  }
+  for (const Command& command : Commands()) {
+    if (command.name != argv[1]) continue;
+    try {
+      return command.run(argc - 1, argv + 1);
+    } catch (const Error& e) {
+      std::fprintf(stderr, "gigapose %s: error: %s\n", argv[1], e.what());
+      return 1;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "gigapose %s: unexpected error: %s\n", argv[1], e.what());
+      return 1;
+    }
+  }
+  std::fprintf(stderr, "gigapose: unknown command '%s' (see gigapose --help)\n", argv[1]);
+  return 1;
+}
+
+}  // namespace gigapose

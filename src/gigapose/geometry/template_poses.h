@@ -1,0 +1,41 @@
+#pragma once
+
+// GigaPose template viewpoints (reference-implementation.md §2.1, src/lib3d/create_template_poses.py).
+//
+// Camera positions are the vertices of an icosahedron (poles at +-z, upper ring z = +1/sqrt5 at
+// azimuths 0, 72, ..., 288 deg, lower ring z = -1/sqrt5 at 36 + 72k deg), subdivided `level + 1`
+// times (edge midpoints re-projected to the unit sphere): level 0 = 42, level 1 = 162 (the one
+// GigaPose uses), level 2 = 642 views. Each camera looks at the object origin with the reference's
+// look-at (helper up (0,0,-1), or (0,-1,0) at the poles) and is an OpenCV camera (z forward, y down).
+//
+// The object pose is cam_from_obj = [R_cam^T | (0, 0, distance)]: the object origin is always on the
+// optical axis. The reference renders BOP objects at 400 mm (obj_poses_level1 translation x 0.4).
+//
+// Order: sorted by (elevation, azimuth) as the reference sorts; within a ring the reference's order
+// depends on float noise, so only self-consistency (pose i <-> template i) matters.
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "gigapose/geometry/rigid3.h"
+
+namespace gigapose {
+
+// Unit-sphere vertices of the icosphere with `subdivisions` subdivisions (0 = the 12 icosahedron vertices).
+std::vector<Eigen::Vector3d> IcosphereVertices(int subdivisions);
+
+// The reference's look-at: rotation cam_from_world for a camera at `camera_position` looking at the origin.
+Eigen::Matrix3d LookAtCamFromWorld(const Eigen::Vector3d& camera_position);
+
+// Template object poses (cam_from_obj, mm) for template level 0, 1 or 2.
+std::vector<Rigid3d> TemplatePoses(int level = 1, double distance_mm = 400.0);
+
+// Number of views of a level: 42, 162 or 642.
+int NumTemplateViews(int level);
+
+// Index of the template whose viewing direction is nearest (the reference's NearestTemplateFinder:
+// compares -R[2,:] of cam_from_obj rotations, i.e. the camera direction in object coordinates).
+int NearestTemplateIndex(const std::vector<Rigid3d>& templates, const Eigen::Matrix3d& query_rotation);
+
+}  // namespace gigapose

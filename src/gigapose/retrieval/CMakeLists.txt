@@ -1,0 +1,1 @@
+# Layer 'retrieval': see docs/ARCHITECTURE.md.
