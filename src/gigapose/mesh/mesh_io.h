@@ -1,0 +1,43 @@
+#pragma once
+
+// Loading and saving meshes, in millimetres.
+//
+// Formats: PLY (own reader: ASCII, binary little/big endian; vertex normals, colours, texture
+// coordinates + `comment TextureFile`), and through Assimp (run in a forked child process so that
+// the Debian build's assert aborts cannot kill the caller): OBJ+MTL with textures, STL, and the other
+// Assimp formats. Assimp is never used for PLY (its binary reader skips a first data byte 0x0A).
+//
+// Unit rule: the project works in mm. BOP models (PLY) and T-LESS CAD models (STL) are in mm;
+// YCB google_16k OBJ files are in metres (load them with units = kMetres). With kAuto the file is
+// taken as mm, and a diameter under 1 mm or over 10 m triggers a warning naming this rule.
+
+#include <string>
+
+#include "gigapose/mesh/triangle_mesh.h"
+
+namespace gigapose {
+
+enum class MeshUnits { kAuto, kMillimetres, kCentimetres, kMetres };
+
+// "auto", "mm", "cm", "m" (throws on anything else).
+MeshUnits ParseMeshUnits(const std::string& text);
+
+struct MeshLoadOptions {
+  MeshUnits units = MeshUnits::kAuto;  // see the unit rule above
+  bool load_textures = true;           // read texture images referenced by the file
+  bool compute_normals_if_missing = true;
+  bool use_subprocess_for_assimp = true;  // fork a child for Assimp (keep on except for debugging)
+  void Check() const {}
+};
+
+// Throws gigapose::Error naming the file: missing, unreadable, corrupt, unsupported, no faces.
+TriangleMesh LoadMesh(const std::string& path, const MeshLoadOptions& options = MeshLoadOptions());
+
+// Writes a PLY (ASCII by default; binary little endian if `binary`), with normals, colours and
+// texcoords when present (texture written beside it as PNG, referenced by `comment TextureFile`).
+void SaveMeshPly(const std::string& path, const TriangleMesh& mesh, bool binary = false);
+
+// Warning text if the diameter (mm) breaks the unit rule, or empty.
+std::string UnitRuleWarning(const std::string& path, double diameter_mm);
+
+}  // namespace gigapose
