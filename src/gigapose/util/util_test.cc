@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 
@@ -74,6 +75,26 @@ TEST(RuntimeEnvironment, OmpWaitPolicyIsPassiveInTests) {
   const char* policy = std::getenv("OMP_WAIT_POLICY");
   ASSERT_NE(policy, nullptr);
   EXPECT_STREQ(policy, "passive");
+}
+
+}  // namespace
+}  // namespace gigapose
+
+#include "gigapose/util/half.h"
+
+namespace gigapose {
+namespace {
+
+TEST(Half, RoundTripAndRounding) {
+  for (float v : {0.0f, 1.0f, -2.5f, 0.333251953125f, 65504.0f, 6.1035156e-05f, 5.9604645e-08f}) {
+    EXPECT_EQ(HalfToFloat(FloatToHalf(v)), v) << v;
+  }
+  EXPECT_EQ(FloatToHalf(1.0f), 0x3c00);
+  EXPECT_EQ(FloatToHalf(-2.0f), 0xc000);
+  // 1 + 2^-11 is halfway between 1 and 1 + 2^-10: rounds to even (1).
+  EXPECT_EQ(HalfToFloat(FloatToHalf(1.0f + 1.0f / 2048)), 1.0f);
+  EXPECT_NEAR(HalfToFloat(FloatToHalf(0.1f)), 0.1f, 1e-4);
+  EXPECT_TRUE(std::isinf(HalfToFloat(FloatToHalf(1e6f))));
 }
 
 }  // namespace
