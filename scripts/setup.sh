@@ -14,6 +14,7 @@ PACKAGES=(
   libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri   # headless EGL + OpenGL 3.3 (Mesa llvmpipe)
   libgtest-dev libgmock-dev libbenchmark-dev
   unzip
+  sweethome3d-furniture             # training mesh corpus (train layer; docs/training-data.md §4.1)
 )
 
 missing=()

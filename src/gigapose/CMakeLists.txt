@@ -1,5 +1,5 @@
 # Layers, bottom to top. Each folder is one static library that links only the layers below it:
-#   util -> geometry -> mesh -> render | nn -> retrieval -> estimators -> bop -> eval -> pipeline -> exe
+#   util -> geometry -> mesh -> render | nn -> retrieval -> estimators -> bop -> eval -> pipeline -> train -> exe
 add_subdirectory(util)
 add_subdirectory(geometry)
 add_subdirectory(mesh)
@@ -10,4 +10,5 @@ add_subdirectory(estimators)
 add_subdirectory(bop)
 add_subdirectory(eval)
 add_subdirectory(pipeline)
+add_subdirectory(train)
 add_subdirectory(exe)

@@ -10,10 +10,20 @@ namespace gigapose {
 
 // Each Run* is implemented in its own file of this folder.
 int RunVersion(int argc, char** argv);
+int RunMeshInfo(int, char**);
+int RunRenderTemplates(int, char**);
+int RunBopEval(int, char**);
+int RunBenchNets(int, char**);
+int RunTrain(int, char**);
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"version", "print the version", RunVersion},
+      {"mesh-info", "load a mesh and print counts, bbox, diameter, appearance as JSON", RunMeshInfo},
+      {"render-templates", "render the 162 GigaPose templates of a mesh (RGBA, depth, poses.json)", RunRenderTemplates},
+      {"bop-eval", "BOP'19 evaluation (AR, VSD/MSSD/MSPD) of a results CSV on a BOP dataset", RunBopEval},
+      {"bench-nets", "benchmark F_ae (DINOv2 ViT) and F_ist: ms/image, GFLOP/s, peak RSS, fp32 vs bf16", RunBenchNets},
+      {"train", "train F_ae and F_ist on rendered pairs of the mesh corpus (JSON options, checkpoints, resume)", RunTrain},
   };
   return commands;
 }

@@ -52,7 +52,10 @@ CropTransform ComputeCropResizePad(const BoxXyxy& box, int target_size) {
   t.box = box;
   t.target_size = target_size;
   const int w = box.width(), h = box.height();
-  t.scale = static_cast<float>(target_size) / static_cast<float>(std::max(w, h));
+  // The reference computes `target_size / box_size` with a python int over an int32 tensor, which torch
+  // evaluates as target * reciprocal(size) in float32 (crop.pt image_0: 224 * (1/287) = 0.78048784, one ulp
+  // above 224/287 = 0.78048778, and then floor(287 * s) = 224 rows, not 223).
+  t.scale = static_cast<float>(target_size) * (1.0f / static_cast<float>(std::max(w, h)));
   const double s = static_cast<double>(t.scale);
   t.resized_width = static_cast<int>(std::floor(static_cast<double>(w) * s));
   t.resized_height = static_cast<int>(std::floor(static_cast<double>(h) * s));

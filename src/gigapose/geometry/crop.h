@@ -2,7 +2,7 @@
 
 // The reference's CropResizePad (src/utils/crop.py; reference-implementation.md §3.2), bit-exact:
 //   1. crop the integer box [x1, x2) x [y1, y2);
-//   2. s = target / max(w, h) (float32); nearest resize by scale factor s (output floor(w*s) x floor(h*s),
+//   2. s = target * (1 / max(w, h)) (float32, torch's scalar / tensor); nearest resize by scale factor s (output floor(w*s) x floor(h*s),
 //      source index floorf(dst * (float)(1/s)), PyTorch's upsample_nearest rule);
 //   3. if not square: centred zero padding to target (top = (target - h')//2, left = (target - w')//2);
 //   4. a final nearest resize to exactly target x target by size (absorbs 223 -> 224; M ignores it).

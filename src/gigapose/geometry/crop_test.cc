@@ -24,7 +24,7 @@ TEST(Crop, LetterboxMatrixMapsBoxCornersIntoCrop) {
   const BoxXyxy box{21, 2, 178, 289};  // w=157, h=287 (crop.pt image_0)
   const CropTransform t = ComputeCropResizePad(box, 224);
   EXPECT_FLOAT_EQ(t.scale, 224.0f / 287.0f);
-  EXPECT_EQ(t.resized_height, 223);
+  EXPECT_EQ(t.resized_height, 224);  // floor(287 * 0.78048784): the reference's crop.pt images_out has 224 rows
   EXPECT_EQ(t.resized_width, 122);
   EXPECT_EQ(t.pad_top, 0);
   EXPECT_EQ(t.pad_left, 51);

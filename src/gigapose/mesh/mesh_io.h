@@ -12,6 +12,7 @@
 // taken as mm, and a diameter under 1 mm or over 10 m triggers a warning naming this rule.
 
 #include <string>
+#include <vector>
 
 #include "gigapose/mesh/triangle_mesh.h"
 
@@ -30,8 +31,23 @@ struct MeshLoadOptions {
   void Check() const {}
 };
 
+// What happened while loading (for messages and the mesh-info command).
+struct MeshLoadReport {
+  std::string loader;                 // "ply" or "assimp"
+  double scale = 1;                   // factor applied to the file's coordinates (1 for mm)
+  double diameter_mm = 0;             // MeshDiameter of the loaded mesh (after scaling)
+  bool normals_computed = false;      // normals were missing and were computed
+  std::vector<std::string> warnings;  // the unit-rule warning (texture fall-backs are only logged)
+};
+
 // Throws gigapose::Error naming the file: missing, unreadable, corrupt, unsupported, no faces.
+// Dispatch by extension (case-insensitive): .ply -> own reader (ply_io.h); anything else -> Assimp
+// (assimp_io.h). Scaling: kMetres x1000, kCentimetres x10, kMillimetres and kAuto x1.
 TriangleMesh LoadMesh(const std::string& path, const MeshLoadOptions& options = MeshLoadOptions());
+TriangleMesh LoadMesh(const std::string& path, const MeshLoadOptions& options, MeshLoadReport* report);
+
+// Scale from the given units to mm (kAuto: 1).
+double MeshUnitsToMillimetres(MeshUnits units);
 
 // Writes a PLY (ASCII by default; binary little endian if `binary`), with normals, colours and
 // texcoords when present (texture written beside it as PNG, referenced by `comment TextureFile`).

@@ -1,5 +1,9 @@
 #include "gigapose/mesh/model_info.h"
 
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
 #include <nlohmann/json.hpp>
 
 #include "gigapose/util/check.h"
@@ -86,6 +90,136 @@ void WriteModelsInfo(const std::string& path, const std::map<int, ModelInfo>& in
     json[std::to_string(obj_id)] = entry;
   }
   WriteJsonFile(path, json);
+}
+
+namespace {
+
+// Squared distance exactly as numpy computes it on float64 points: ((dx*dx + dy*dy) + dz*dz).
+inline double SquaredDistance(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const double dx = a.x() - b.x(), dy = a.y() - b.y(), dz = a.z() - b.z();
+  return (dx * dx + dy * dy) + dz * dz;
+}
+
+struct Leaf {
+  int begin = 0, end = 0;  // range in the reordered point array
+  Eigen::Vector3d lo, hi;  // bounding box of its points
+};
+
+// k-d split of points[begin, end) into leaves of at most kLeafSize points.
+constexpr int kLeafSize = 48;
+void BuildLeaves(std::vector<Eigen::Vector3d>& points, int begin, int end, std::vector<Leaf>* leaves) {
+  Eigen::Vector3d lo = points[begin], hi = points[begin];
+  for (int i = begin + 1; i < end; ++i) {
+    lo = lo.cwiseMin(points[i]);
+    hi = hi.cwiseMax(points[i]);
+  }
+  if (end - begin <= kLeafSize) {
+    leaves->push_back({begin, end, lo, hi});
+    return;
+  }
+  int axis = 0;
+  (hi - lo).maxCoeff(&axis);
+  const int mid = begin + (end - begin) / 2;
+  std::nth_element(points.begin() + begin, points.begin() + mid, points.begin() + end,
+                   [axis](const Eigen::Vector3d& a, const Eigen::Vector3d& b) { return a[axis] < b[axis]; });
+  BuildLeaves(points, begin, mid, leaves);
+  BuildLeaves(points, mid, end, leaves);
+}
+
+// An upper bound of the squared distance between any point of box a and any point of box b.
+// Every per-axis term is >= the corresponding |p - q| of any pair and the same rounded operations
+// are applied in the same order, so (rounding being monotone) the bound is >= SquaredDistance(p, q).
+inline double BoxUpperBound(const Leaf& a, const Leaf& b) {
+  const double dx = std::max(a.hi.x() - b.lo.x(), b.hi.x() - a.lo.x());
+  const double dy = std::max(a.hi.y() - b.lo.y(), b.hi.y() - a.lo.y());
+  const double dz = std::max(a.hi.z() - b.lo.z(), b.hi.z() - a.lo.z());
+  return (dx * dx + dy * dy) + dz * dz;
+}
+
+}  // namespace
+
+double MeshDiameter(const std::vector<Eigen::Vector3f>& vertices) {
+  // bop_toolkit misc.calc_pts_diameter: max over pairs of sqrt(sum((p - q)^2)) on float64 points; -1
+  // for an empty set. Exact branch and bound: the points are split into k-d leaves; leaf pairs are
+  // visited in decreasing order of their box upper bound, and the search stops as soon as that bound
+  // cannot beat the best exact pair distance found (every skipped pair is provably no larger).
+  if (vertices.empty()) return -1.0;
+  std::vector<Eigen::Vector3d> points(vertices.size());
+  for (size_t i = 0; i < vertices.size(); ++i) {
+    GP_CHECK(vertices[i].allFinite()) << "MeshDiameter: vertex " << i << " is not finite";
+    points[i] = vertices[i].cast<double>();
+  }
+  // Duplicates (split vertices at UV seams, STL corners) cannot change the maximum.
+  const auto less = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+    return a.x() != b.x() ? a.x() < b.x() : a.y() != b.y() ? a.y() < b.y() : a.z() < b.z();
+  };
+  std::sort(points.begin(), points.end(), less);
+  points.erase(std::unique(points.begin(), points.end()), points.end());
+  std::vector<Leaf> leaves;
+  BuildLeaves(points, 0, static_cast<int>(points.size()), &leaves);
+
+  // Lower bound from a few farthest-point sweeps (exact distances of real pairs).
+  double best = 0;
+  {
+    size_t a = 0;
+    for (int sweep = 0; sweep < 4; ++sweep) {
+      size_t far = a;
+      double far_d = -1;
+      for (size_t i = 0; i < points.size(); ++i) {
+        const double d = SquaredDistance(points[a], points[i]);
+        if (d > far_d) {
+          far_d = d;
+          far = i;
+        }
+      }
+      best = std::max(best, far_d);
+      a = far;
+    }
+  }
+  struct Candidate {
+    double bound;
+    int a, b;
+  };
+  std::vector<Candidate> candidates;
+  const int num_leaves = static_cast<int>(leaves.size());
+  for (int i = 0; i < num_leaves; ++i) {
+    for (int j = i; j < num_leaves; ++j) {
+      const double bound = BoxUpperBound(leaves[i], leaves[j]);
+      if (bound >= best) candidates.push_back({bound, i, j});
+    }
+  }
+  std::sort(candidates.begin(), candidates.end(),
+            [](const Candidate& x, const Candidate& y) { return x.bound > y.bound; });
+  for (const Candidate& c : candidates) {
+    if (c.bound <= best) break;  // no pair in this or any later leaf pair can exceed best
+    const Leaf& la = leaves[c.a];
+    const Leaf& lb = leaves[c.b];
+    for (int i = la.begin; i < la.end; ++i) {
+      const Eigen::Vector3d& p = points[i];
+      // Upper bound from p to box b (same monotone argument as BoxUpperBound).
+      const double dx = std::max(p.x() - lb.lo.x(), lb.hi.x() - p.x());
+      const double dy = std::max(p.y() - lb.lo.y(), lb.hi.y() - p.y());
+      const double dz = std::max(p.z() - lb.lo.z(), lb.hi.z() - p.z());
+      if ((dx * dx + dy * dy) + dz * dz <= best) continue;
+      const int j0 = c.a == c.b ? i + 1 : lb.begin;
+      for (int j = j0; j < lb.end; ++j) best = std::max(best, SquaredDistance(p, points[j]));
+    }
+  }
+  return std::sqrt(best);
+}
+
+ModelInfo ComputeModelInfo(const TriangleMesh& mesh) {
+  GP_CHECK(!mesh.vertices.empty()) << "mesh '" << mesh.source_path << "' has no vertices: no model info";
+  ModelInfo info;
+  info.diameter = MeshDiameter(mesh.vertices);
+  Eigen::Vector3d lo = mesh.vertices[0].cast<double>(), hi = lo;
+  for (const Eigen::Vector3f& v : mesh.vertices) {
+    lo = lo.cwiseMin(v.cast<double>());
+    hi = hi.cwiseMax(v.cast<double>());
+  }
+  info.min = lo;
+  info.size = hi - lo;
+  return info;
 }
 
 }  // namespace gigapose

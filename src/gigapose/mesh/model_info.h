@@ -32,7 +32,9 @@ struct ModelInfo {
 std::map<int, ModelInfo> ReadModelsInfo(const std::string& path);
 void WriteModelsInfo(const std::string& path, const std::map<int, ModelInfo>& infos);
 
-// The largest distance between two vertices (mm), exactly as bop_toolkit misc.calc_pts_diameter.
+// The largest distance between two vertices (mm), exactly as bop_toolkit misc.calc_pts_diameter
+// (float64 arithmetic; -1 for no vertices). Exact branch and bound over k-d leaves: fast for
+// 100k+ vertices. Throws on a non-finite vertex.
 double MeshDiameter(const std::vector<Eigen::Vector3f>& vertices);
 // Diameter and bounding box of a mesh (no symmetries).
 ModelInfo ComputeModelInfo(const TriangleMesh& mesh);

@@ -1,6 +1,9 @@
-# The orchestration layer: onboarding -> template bank, PoseEstimator, feature backends.
+# The orchestration layer: onboarding -> template bank, PoseEstimator, feature backends, visualisation.
 gigapose_add_library(NAME gigapose_pipeline
-  SRCS template_bank.cc
-  PUBLIC_LINK_LIBS gigapose_geometry gigapose_util)
+  SRCS network_backend.cc onboarding.cc oracle_backend.cc pose_estimator.cc synthetic_scene.cc template_bank.cc
+       visualization.cc
+  PUBLIC_LINK_LIBS gigapose_estimators gigapose_retrieval gigapose_eval gigapose_nn gigapose_render gigapose_mesh
+                   gigapose_geometry gigapose_util ${OpenCV_LIBS})
 
 gigapose_add_test(NAME template_bank_test SRCS template_bank_test.cc LINK_LIBS gigapose_pipeline)
+gigapose_add_test(NAME oracle_pipeline_test SRCS oracle_pipeline_test.cc LINK_LIBS gigapose_pipeline)

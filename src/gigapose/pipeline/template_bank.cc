@@ -73,6 +73,7 @@ void TemplateBank::Save(const std::string& path, bool half_features) const {
   header["object_name"] = object_name;
   header["mesh_path"] = mesh_path;
   header["mesh_hash"] = mesh_hash;
+  header["mesh_units"] = mesh_units;
   header["features_id"] = features_id;
   header["features_description"] = features_description;
   header["diameter_mm"] = diameter_mm;
@@ -135,6 +136,7 @@ TemplateBank TemplateBank::Load(const std::string& path) {
     bank.object_name = header.at("object_name");
     bank.mesh_path = header.at("mesh_path");
     bank.mesh_hash = header.at("mesh_hash");
+    bank.mesh_units = header.at("mesh_units");
     bank.features_id = header.at("features_id");
     bank.features_description = header.at("features_description");
     bank.diameter_mm = header.at("diameter_mm");

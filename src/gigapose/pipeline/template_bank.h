@@ -38,6 +38,7 @@ struct TemplateBank {
   std::string object_name;        // free text (mesh file stem by default)
   std::string mesh_path;          // where the mesh was loaded from
   std::string mesh_hash;          // HashFile(mesh) at onboarding
+  std::string mesh_units = "auto";  // units the mesh file was loaded with (mesh_io.h ParseMeshUnits text)
   std::string features_id;        // weights hash of the networks, or "oracle"
   std::string features_description;
   double diameter_mm = 0;

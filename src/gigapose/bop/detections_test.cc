@@ -1,0 +1,95 @@
+#include "gigapose/bop/detections.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "gigapose/bop/bop_dataset.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+TEST(CocoRle, ColumnMajorRunsStartingWithZeros) {
+  // 3 rows x 2 cols; column-major order: (0,0)=1 (1,0)=1 (2,0)=0 (0,1)=0 (1,1)=1 (2,1)=1.
+  cv::Mat mask = (cv::Mat_<uint8_t>(3, 2) << 255, 0, 255, 255, 0, 255);
+  const CocoRle rle = EncodeRle(mask);
+  EXPECT_EQ(rle.height, 3);
+  EXPECT_EQ(rle.width, 2);
+  EXPECT_EQ(rle.counts, (std::vector<uint32_t>{0, 2, 2, 2}));
+  EXPECT_EQ(RleArea(rle), 4);
+  const cv::Mat back = DecodeRle(rle);
+  EXPECT_EQ(cv::countNonZero(back != (mask / 255)), 0);
+}
+
+TEST(CocoRle, CompressedStringAsPycocotools) {
+  // Hand-derived with the rleToString algorithm: deltas from counts[i-2] for i > 2, 5 bits per char
+  // + continuation bit 0x20, sign bit 0x10, offset 48.
+  EXPECT_EQ(RleCountsToString({0, 5}), "05");
+  EXPECT_EQ(RleCountsToString({3, 4, 2, 1}), "342M");  // 1 - 4 = -3 -> 29 -> 'M'
+  EXPECT_EQ(RleCountsToString({100}), "T3");           // 100 = 4 + 3*32
+  EXPECT_EQ(RleCountsFromString("342M"), (std::vector<uint32_t>{3, 4, 2, 1}));
+  EXPECT_EQ(RleCountsFromString("T3"), (std::vector<uint32_t>{100}));
+  EXPECT_THROW(RleCountsFromString("T"), Error);  // truncated
+}
+
+TEST(CocoRle, RoundTripsRealMasks) {
+  const BopDataset dataset(JoinPaths(testing::SharedDir(), "data/lmo-mini"));
+  for (int gt_id = 0; gt_id < 8; ++gt_id) {
+    const cv::Mat mask = dataset.ReadMask(2, 3, gt_id, true);
+    const CocoRle rle = EncodeRle(mask);
+    EXPECT_EQ(RleArea(rle), cv::countNonZero(mask));
+    const std::vector<uint32_t> counts = RleCountsFromString(RleCountsToString(rle.counts));
+    EXPECT_EQ(counts, rle.counts);
+    EXPECT_EQ(cv::countNonZero(DecodeRle(rle) != (mask > 0) / 255), 0) << gt_id;
+  }
+}
+
+TEST(Detections, ReadsBothRleFormsAndWarnsOnEmptyMasks) {
+  const std::string dir = testing::CreateTestDir();
+  cv::Mat mask = cv::Mat::zeros(4, 5, CV_8U);
+  mask(cv::Rect(1, 1, 2, 2)).setTo(1);
+  std::vector<Detection> ds(2);
+  ds[0].scene_id = 2;
+  ds[0].image_id = 3;
+  ds[0].category_id = 5;
+  ds[0].bbox = {1, 1, 2, 2};
+  ds[0].score = 0.9;
+  ds[0].time = 0.1;
+  ds[0].has_segmentation = true;
+  ds[0].segmentation = EncodeRle(mask);
+  ds[1] = ds[0];
+  ds[1].segmentation = EncodeRle(cv::Mat::zeros(4, 5, CV_8U));
+  for (bool compressed : {true, false}) {
+    const std::string path = JoinPaths(dir, compressed ? "c.json" : "u.json");
+    WriteDetections(path, ds, compressed);
+    const DetectionsReadReport r = ReadDetections(path);
+    ASSERT_EQ(r.detections.size(), 2u);
+    EXPECT_EQ(r.detections[0].category_id, 5);
+    EXPECT_EQ(r.detections[0].bbox, ds[0].bbox);
+    EXPECT_EQ(r.detections[0].segmentation.counts, ds[0].segmentation.counts);
+    EXPECT_EQ(cv::countNonZero(DecodeRle(r.detections[0].segmentation) != mask), 0);
+    EXPECT_EQ(r.empty_masks, 1);
+    ASSERT_EQ(r.warnings.size(), 1u);
+    EXPECT_THAT(r.warnings[0], ::testing::AllOf(::testing::HasSubstr(path), ::testing::HasSubstr("entry 1"),
+                                                ::testing::HasSubstr("empty segmentation mask")));
+  }
+  // Malformed entries name the file and the entry.
+  const std::string bad = JoinPaths(dir, "bad.json");
+  WriteTextFile(bad, R"([{"scene_id": 1, "image_id": 2, "category_id": 3, "bbox": [1, 2, 3],
+                          "score": 1.0, "segmentation": {"size": [2, 2], "counts": [4]}}])");
+  try {
+    ReadDetections(bad);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), ::testing::AllOf(::testing::HasSubstr("bad.json"), ::testing::HasSubstr("entry 0"),
+                                           ::testing::HasSubstr("bbox")));
+  }
+  WriteTextFile(bad, R"([{"scene_id": 1, "image_id": 2, "category_id": 3, "segmentation": {"size": [2, 2], "counts": [3]}}])");
+  EXPECT_THROW(ReadDetections(bad), Error);  // runs do not sum to h*w
+}
+
+}  // namespace
+}  // namespace gigapose

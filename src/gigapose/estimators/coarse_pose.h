@@ -1,0 +1,68 @@
+#pragma once
+
+// Per-detection coarse pose: RANSAC on each retrieved candidate, candidate re-ordering by
+// inliers / 256, and 6D pose recovery (reference-implementation.md §7-§8; gigaPose.py l.538-595,
+// poses.py::ObjectPoseRecovery). The method is chosen by RansacOptions.method:
+//   kOneCorrespondence (default) / kTwoCorrespondenceKabsch -> 2D similarity M, then RecoverPoseFromSimilarity;
+//   kPnp -> EstimatePosePnp from the template depth (TemplateSetGeometry.depth required).
+// Torch-free.
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "gigapose/estimators/pnp_pose.h"
+#include "gigapose/estimators/pose_recovery.h"
+#include "gigapose/estimators/ransac.h"
+#include "gigapose/geometry/rigid3.h"
+#include "gigapose/retrieval/local_similarity.h"
+
+namespace gigapose {
+
+struct CoarsePoseOptions {
+  RansacOptions ransac;  // pixel_threshold 14, method (default: the reference's one-correspondence RANSAC)
+  PnpOptions pnp;        // only for RansacOptions.method == kPnp
+  PoseRecoveryOptions recovery;  // 2D methods: the reference's recovery unless an improvement is switched on
+  void Check() const;
+};
+
+// One object's template set (indexed by template/view id).
+struct TemplateSetGeometry {
+  std::vector<Rigid3d> cam_from_obj;              // template poses T_T (mm)
+  std::vector<Eigen::Matrix3d> crop_from_image;   // template crop matrices M_T
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  // template intrinsics K_T
+  std::vector<cv::Mat> depth;                     // optional full-image depths (mm), for kPnp
+};
+
+struct CoarseCandidate {
+  int template_id = -1;
+  CandidateCorrespondences correspondences;
+};
+
+// Builds the RANSAC input from a retrieval candidate and the ISTNet outputs for it
+// (rel_scale [G^2], rel_inplane [G^2][2]; values in empty slots are ignored).
+CoarseCandidate MakeCoarseCandidate(const RetrievalCandidate& retrieval, const std::vector<float>& rel_scale,
+                                    const std::vector<float>& rel_inplane);
+
+struct CoarsePoseHypothesis {
+  int template_id = -1;
+  int retrieval_rank = -1;      // position in the input (retrieval) order
+  float score = 0;              // num_inliers / num_patches (the reported confidence for rank 0)
+  int num_inliers = 0;
+  bool failed = false;          // stored, never used to filter (as the reference)
+  RansacReport ransac;          // 2D methods
+  PoseRecoveryReport recovery;  // 2D methods
+  PnpReport pnp;                // kPnp
+  Rigid3d cam_from_obj;         // the candidate's pose (mm)
+};
+
+struct CoarsePoseReport {
+  std::vector<CoarsePoseHypothesis> hypotheses;  // sorted by score, descending (stable); front = the prediction
+};
+
+CoarsePoseReport EstimateCoarsePose(const std::vector<CoarseCandidate>& candidates,
+                                    const TemplateSetGeometry& templates,
+                                    const Eigen::Matrix3d& query_crop_from_image, const Eigen::Matrix3d& query_K,
+                                    const CoarsePoseOptions& options = {});
+
+}  // namespace gigapose

@@ -1,0 +1,227 @@
+#include "gigapose/estimators/ransac.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "gigapose/nn/pt_fixture.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+PtFixture LoadRansacFixture() {
+  return PtFixture::Load(testing::SharedDir() + "/fixtures/reference/ransac_pose.pt");
+}
+
+// Rows [row * S, (row + 1) * S) of the fixture's flattened [.., S, 2] / [.., S] tensors.
+CandidateCorrespondences Slice(const PtFixture& fx, const std::string& prefix, int row, int S,
+                               const std::string& scale_key, const std::string& inplane_key) {
+  const auto src = fx.Get(prefix + "src_pts").AsInt64();
+  const auto tar = fx.Get(prefix + "tar_pts").AsInt64();
+  const auto scale = fx.Get(scale_key).AsFloat();
+  const auto inplane = fx.Get(inplane_key).AsFloat();
+  CandidateCorrespondences c;
+  for (int i = 0; i < S; ++i) {
+    const size_t k = static_cast<size_t>(row) * S + i;
+    c.template_pts.push_back(static_cast<int>(src[2 * k]));
+    c.template_pts.push_back(static_cast<int>(src[2 * k + 1]));
+    c.query_pts.push_back(static_cast<int>(tar[2 * k]));
+    c.query_pts.push_back(static_cast<int>(tar[2 * k + 1]));
+    c.rel_scale.push_back(scale[k]);
+    c.rel_inplane.push_back(inplane[2 * k]);
+    c.rel_inplane.push_back(inplane[2 * k + 1]);
+  }
+  return c;
+}
+
+void ExpectReportMatches(const RansacReport& r, const PtFixture& fx, const std::string& m_key,
+                         const std::string& failed_key, const std::string& src_key, const std::string& tar_key,
+                         const std::string& scores_key, int row, int S) {
+  const auto M = fx.Get(m_key).AsFloat();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      EXPECT_NEAR(r.query_crop_from_template_crop(i, j), M[row * 9 + i * 3 + j], 1e-5) << m_key << " row " << row;
+  EXPECT_EQ(r.failed, fx.Get(failed_key).AsInt64()[row] != 0) << "row " << row;
+  const auto src = fx.Get(src_key).AsInt64();
+  const auto tar = fx.Get(tar_key).AsInt64();
+  const auto scores = fx.Get(scores_key).AsInt64();
+  int n = 0;
+  for (int i = 0; i < S; ++i) {
+    const size_t k = static_cast<size_t>(row) * S + i;
+    n += static_cast<int>(scores[k]);
+    EXPECT_EQ(scores[k], i < r.num_inliers ? 1 : 0);
+    for (int d = 0; d < 2; ++d) {
+      EXPECT_EQ(r.inlier_template_pts[2 * i + d], src[2 * k + d]) << "row " << row << " slot " << i;
+      EXPECT_EQ(r.inlier_query_pts[2 * i + d], tar[2 * k + d]) << "row " << row << " slot " << i;
+    }
+  }
+  EXPECT_EQ(r.num_inliers, n);
+}
+
+TEST(Ransac, ParityWithReferenceFixture) {
+  const PtFixture fx = LoadRansacFixture();
+  RansacOptions options;
+  EXPECT_EQ(fx.Get("cfg.pixel_threshold").scalar(), options.pixel_threshold);
+  EXPECT_EQ(fx.Get("cfg.patch_size").scalar(), options.patch_size);
+  const auto num_inliers = fx.Get("ransac.num_inliers").AsInt64();
+  const auto cand_score = fx.Get("ransac.candidate_score").AsFloat();
+  const auto order = fx.Get("sorted.order").AsInt64();
+  const auto sorted_scores = fx.Get("sorted.scores").AsFloat();
+  const auto sorted_ids = fx.Get("sorted.id_src").AsInt64();
+  const auto sorted_M = fx.Get("sorted.M").AsFloat();
+  const auto sorted_failed = fx.Get("sorted.idx_failed").AsInt64();
+  const auto id_src = fx.Get("in.id_src").AsInt64();
+  for (int b = 0; b < 2; ++b) {
+    std::vector<RansacReport> reports;
+    for (int k = 0; k < 5; ++k) {
+      const int row = b * 5 + k;
+      const auto corr = Slice(fx, "in.", row, 256, "in.relScale", "in.relInplane");
+      const RansacReport r = EstimateSimilarityRansac(corr, options);
+      ExpectReportMatches(r, fx, "ransac.M", "ransac.idx_failed", "ransac.src_pts", "ransac.tar_pts", "ransac.scores",
+                          row, 256);
+      EXPECT_EQ(r.num_inliers, num_inliers[row]);
+      EXPECT_NEAR(r.score(), cand_score[row], 1e-7);
+      reports.push_back(r);
+    }
+    const auto perm = OrderCandidatesByScore(reports);
+    for (int k = 0; k < 5; ++k) {
+      EXPECT_EQ(perm[k], order[b * 5 + k]);
+      const RansacReport& r = reports[perm[k]];
+      EXPECT_NEAR(r.score(), sorted_scores[b * 5 + k], 1e-7);
+      EXPECT_EQ(id_src[b * 5 + perm[k]], sorted_ids[b * 5 + k]);
+      EXPECT_EQ(r.failed, sorted_failed[b * 5 + k] != 0);
+      for (int i = 0; i < 9; ++i)
+        EXPECT_NEAR(r.query_crop_from_template_crop(i / 3, i % 3), sorted_M[(b * 5 + k) * 9 + i], 1e-5);
+    }
+  }
+}
+
+TEST(Ransac, EdgeRowsMatchReference) {
+  const PtFixture fx = LoadRansacFixture();
+  for (int row = 0; row < 3; ++row) {
+    const auto corr = Slice(fx, "edge.", row, 6, "edge.relScale", "edge.relInplane");
+    const RansacReport r = EstimateSimilarityRansac(corr);
+    ExpectReportMatches(r, fx, "edge.M", "edge.idx_failed", "edge.out_src_pts", "edge.out_tar_pts", "edge.out_scores",
+                        row, 6);
+    if (row == 0) {
+      EXPECT_EQ(r.num_valid, 0);
+      EXPECT_FALSE(r.failed);
+      EXPECT_TRUE(r.query_crop_from_template_crop.isIdentity());
+    }
+    if (row == 1) {
+      EXPECT_EQ(r.num_valid, 1);
+      EXPECT_TRUE(r.failed);
+    }
+  }
+}
+
+// Similarity in patch units that maps integer patches to integer patches: 90 deg rotation, scale `s`.
+struct SyntheticSim {
+  CandidateCorrespondences corr;
+  std::vector<bool> is_inlier;
+  Eigen::Matrix3d M;  // crop pixels
+};
+
+SyntheticSim MakeSynthetic(int num_inliers, int num_outliers, bool half_scale, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> u(0, 15);
+  SyntheticSim s;
+  const double scale = half_scale ? 0.5 : 1.0;
+  // tar = scale * R90 * src + shift (patches): R90 (x, y) = (-y, x).
+  const int shift_x = 15, shift_y = 1;
+  s.M << 0, -scale, shift_x * 14.0, scale, 0, shift_y * 14.0, 0, 0, 1;
+  std::vector<std::pair<int, int>> used;
+  for (int i = 0; i < num_inliers + num_outliers; ++i) {
+    int x = u(rng), y = u(rng);
+    if (half_scale) x -= x % 2, y -= y % 2;
+    const int tx = static_cast<int>(std::lround(-scale * y)) + shift_x, ty = static_cast<int>(std::lround(scale * x)) + shift_y;
+    const bool inlier = i < num_inliers;
+    int qx = tx, qy = ty;
+    if (!inlier) qx = (tx + 5 + u(rng) % 6) % 16, qy = (ty + 5 + u(rng) % 6) % 16;  // >= 5 patches off
+    s.corr.template_pts.insert(s.corr.template_pts.end(), {x, y});
+    s.corr.query_pts.insert(s.corr.query_pts.end(), {qx, qy});
+    // The predicted scale / rotation are deliberately wrong: the Kabsch variant must not use them.
+    s.corr.rel_scale.push_back(2.0f);
+    s.corr.rel_inplane.insert(s.corr.rel_inplane.end(), {1.0f, 0.0f});
+    s.is_inlier.push_back(inlier);
+  }
+  // Two empty slots.
+  for (int i = 0; i < 2; ++i) {
+    s.corr.template_pts.insert(s.corr.template_pts.end(), {-1, -1});
+    s.corr.query_pts.insert(s.corr.query_pts.end(), {-1, -1});
+    s.corr.rel_scale.push_back(-1000.f);
+    s.corr.rel_inplane.insert(s.corr.rel_inplane.end(), {-1000.f, -1000.f});
+    s.is_inlier.push_back(false);
+  }
+  return s;
+}
+
+TEST(Ransac, TwoCorrespondenceKabschRecoversSimilarityExactly) {
+  for (const bool half : {false, true}) {
+    const SyntheticSim s = MakeSynthetic(20, 0, half, 3);
+    RansacOptions options;
+    options.method = CorrespondenceMethod::kTwoCorrespondenceKabsch;
+    const RansacReport r = EstimateSimilarityRansac(s.corr, options);
+    EXPECT_FALSE(r.failed);
+    EXPECT_LT((r.query_crop_from_template_crop - s.M).norm(), 1e-9) << r.query_crop_from_template_crop;
+  }
+}
+
+TEST(Ransac, TwoCorrespondenceKabschRobustToOutliers) {
+  for (const bool half : {false, true}) {
+    const SyntheticSim s = MakeSynthetic(24, 12, half, 5);
+    RansacOptions options;
+    options.method = CorrespondenceMethod::kTwoCorrespondenceKabsch;
+    const RansacReport r = EstimateSimilarityRansac(s.corr, options);
+    EXPECT_LT((r.query_crop_from_template_crop - s.M).norm(), 1e-9);
+    // The winning pair is two inliers; the other 22 inliers are its inliers, and no outlier.
+    EXPECT_EQ(r.num_inliers, 22);
+    for (int slot : r.inlier_slots) EXPECT_TRUE(s.is_inlier[slot]) << slot;
+    // Sampled pairs (fewer than all) with a fixed seed still find it and are deterministic.
+    options.max_pair_hypotheses = 300;
+    const RansacReport r2 = EstimateSimilarityRansac(s.corr, options), r3 = EstimateSimilarityRansac(s.corr, options);
+    EXPECT_LT((r2.query_crop_from_template_crop - s.M).norm(), 1e-9);
+    EXPECT_EQ(r2.inlier_slots, r3.inlier_slots);
+  }
+}
+
+TEST(Ransac, OneCorrespondenceUsesPredictedScaleAndRotation) {
+  SyntheticSim s = MakeSynthetic(20, 10, false, 9);
+  for (size_t i = 0; i < s.corr.rel_scale.size(); ++i) {
+    if (s.corr.template_pts[2 * i] == -1) continue;
+    s.corr.rel_scale[i] = 1.25f;                  // |(c, s)| = 0.8 -> effective scale 1
+    s.corr.rel_inplane[2 * i] = 0.0f;
+    s.corr.rel_inplane[2 * i + 1] = 0.8f;         // 90 deg
+  }
+  const RansacReport r = EstimateSimilarityRansac(s.corr);
+  EXPECT_FALSE(r.failed);
+  EXPECT_EQ(r.num_inliers, 19);
+  EXPECT_LT((r.query_crop_from_template_crop - s.M).norm(), 1e-4);
+  // The first inlier is the first maximal hypothesis (all inliers tie).
+  EXPECT_EQ(r.best_hypothesis, 0);
+  for (int slot : r.inlier_slots) EXPECT_TRUE(s.is_inlier[slot]);
+}
+
+TEST(Ransac, FitSimilarityAndChecks) {
+  Eigen::Matrix3d M;
+  EXPECT_FALSE(FitSimilarity2d({Eigen::Vector2d(1, 1), Eigen::Vector2d(1, 1)},
+                               {Eigen::Vector2d(0, 0), Eigen::Vector2d(3, 4)}, &M));
+  ASSERT_TRUE(FitSimilarity2d({Eigen::Vector2d(10.5, 3.25), Eigen::Vector2d(-7, 40)},
+                              {Eigen::Vector2d(1, 2), Eigen::Vector2d(30, -11)}, &M));
+  EXPECT_LT((M.topLeftCorner<2, 2>() * Eigen::Vector2d(10.5, 3.25) + M.topRightCorner<2, 1>() -
+             Eigen::Vector2d(1, 2)).norm(), 1e-9);
+  EXPECT_LT((M.topLeftCorner<2, 2>() * Eigen::Vector2d(-7, 40) + M.topRightCorner<2, 1>() -
+             Eigen::Vector2d(30, -11)).norm(), 1e-9);
+  RansacOptions bad;
+  bad.pixel_threshold = -1;
+  EXPECT_THROW(bad.Check(), Error);
+  CandidateCorrespondences c;
+  c.template_pts = {1, 2};
+  EXPECT_THROW(EstimateSimilarityRansac(c), Error);
+}
+
+}  // namespace
+}  // namespace gigapose

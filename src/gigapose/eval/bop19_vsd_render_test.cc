@@ -1,0 +1,109 @@
+// VSD through the project's OpenGL renderer on real LM-O data (lmo-mini): GT written as results
+// scores AR_VSD = 1, and the MegaPose submission matches the reference per-target VSD errors (the
+// reference used a numpy z-buffer instead of the BOP vispy renderer, so a small tolerance).
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <memory>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "gigapose/eval/bop19_evaluator.h"
+#include "gigapose/mesh/mesh_io.h"
+#include "gigapose/render/renderer.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+std::string LmoDir() { return JoinPaths(testing::SharedDir(), "data/lmo-mini"); }
+
+struct RenderSetup {
+  explicit RenderSetup(const BopDataset& dataset) : dataset_(dataset) {}
+  const TriangleMesh& Mesh(int obj_id) {
+    auto it = meshes_.find(obj_id);
+    if (it != meshes_.end()) return it->second;
+    MeshLoadOptions o;
+    o.units = MeshUnits::kMillimetres;
+    return meshes_[obj_id] = LoadMesh(dataset_.ModelPath(obj_id, true), o);
+  }
+  ModelPointsProvider Points() {
+    return [this](int obj_id) {
+      const TriangleMesh& mesh = Mesh(obj_id);
+      Eigen::Matrix3Xd pts(3, mesh.vertices.size());
+      for (size_t i = 0; i < mesh.vertices.size(); ++i) pts.col(i) = mesh.vertices[i].cast<double>();
+      return pts;
+    };
+  }
+  DepthRenderer Depth() {
+    return [this](int obj_id, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const Eigen::Matrix3d& K, int w,
+                  int h) {
+      if (!renderer_) renderer_ = Renderer::Create(RendererOptions{});
+      if (!renderer_->HasMesh(obj_id)) renderer_->AddMesh(obj_id, Mesh(obj_id));
+      RenderRequest request;
+      request.instance_masks = false;
+      return renderer_->Render({RenderInstance{obj_id, Rigid3d(R, t)}}, CameraIntrinsics::FromK(K, w, h), request).depth;
+    };
+  }
+  const BopDataset& dataset_;
+  std::map<int, TriangleMesh> meshes_;
+  std::unique_ptr<Renderer> renderer_;
+};
+
+TEST(Bop19VsdRender, GroundTruthScoresOne) {
+  const BopDataset dataset(LmoDir());
+  const auto infos = dataset.ModelsInfo(true);
+  const auto targets = dataset.ReadTargets("test_targets_bop19_im3_all.json");
+  std::vector<BopEstimate> estimates;
+  for (const BopGtInstance& gt : dataset.ImageGt(2, 3)) {
+    BopEstimate e;
+    e.scene_id = 2;
+    e.im_id = 3;
+    e.obj_id = gt.obj_id;
+    e.R = gt.R;
+    e.t = gt.t;
+    e.time = 0.5;
+    estimates.push_back(e);
+  }
+  RenderSetup setup(dataset);
+  const Bop19Report report = EvaluateBop19(dataset, targets, estimates, infos, setup.Points(), setup.Depth());
+  EXPECT_EQ(report.metrics.at(BopErrorType::kVsd).ar, 1.0);
+  EXPECT_EQ(report.metrics.at(BopErrorType::kMssd).ar, 1.0);
+  EXPECT_EQ(report.metrics.at(BopErrorType::kMspd).ar, 1.0);
+  EXPECT_EQ(report.ar, 1.0);
+  EXPECT_EQ(report.metrics.at(BopErrorType::kVsd).recalls.size(), 100u);
+}
+
+TEST(Bop19VsdRender, MegaPoseMatchesReferenceVsd) {
+  const BopDataset dataset(LmoDir());
+  const auto infos = dataset.ModelsInfo(true);
+  const auto targets = dataset.ReadTargets("test_targets_bop19_im3_all.json");
+  const BopResults results = ReadBopResults(JoinPaths(LmoDir(), "results/cnos-fastsammegapose_lmo-test.csv"));
+  RenderSetup setup(dataset);
+  Bop19Options options;
+  options.error_types = {BopErrorType::kVsd};
+  const Bop19Report report =
+      EvaluateBop19(dataset, targets, results.estimates, infos, setup.Points(), setup.Depth(), options);
+  std::string text = ReadTextFile(JoinPaths(LmoDir(), "results/reference_errors_cnos-fastsammegapose_im3.json"));
+  for (size_t p; (p = text.find("Infinity")) != std::string::npos;) text.replace(p, 8, "null");
+  const nlohmann::json ref = nlohmann::json::parse(text);
+  std::map<int, const EstimateErrors*> vsd;
+  for (const EstimateErrors& e : report.metrics.at(BopErrorType::kVsd).errors) vsd[e.obj_id] = &e;
+  double max_diff = 0;
+  for (const nlohmann::json& t : ref["per_target"]) {
+    const int obj = t["obj_id"];
+    ASSERT_TRUE(vsd.count(obj));
+    const std::vector<double>& ours = vsd[obj]->errors.begin()->second;
+    for (int k = 0; k < 10; ++k) {
+      EXPECT_NEAR(ours[k], t["vsd"][k].get<double>(), 0.01) << "obj " << obj << " tau " << k;
+      max_diff = std::max(max_diff, std::abs(ours[k] - t["vsd"][k].get<double>()));
+    }
+  }
+  std::cout << "max |VSD - reference| over 8 targets x 10 taus: " << max_diff << "\n";
+  EXPECT_NEAR(report.metrics.at(BopErrorType::kVsd).ar, ref["bop_pixel_centre"]["AR_VSD"].get<double>(), 0.01);
+}
+
+}  // namespace
+}  // namespace gigapose

@@ -1,0 +1,112 @@
+#include "gigapose/exe/cli_io.h"
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+
+namespace gigapose {
+namespace {
+
+std::vector<double> SplitNumbers(const std::string& text, char separator) {
+  std::vector<double> values;
+  std::stringstream stream(text);
+  std::string item;
+  while (std::getline(stream, item, separator)) {
+    try {
+      size_t used = 0;
+      values.push_back(std::stod(item, &used));
+      GP_CHECK(used == item.size()) << "'" << item << "' is not a number";
+    } catch (const std::invalid_argument&) {
+      GP_THROW() << "'" << item << "' in '" << text << "' is not a number";
+    }
+  }
+  return values;
+}
+
+CameraIntrinsics CameraFromCamK(const nlohmann::json& entry, const std::string& where, int width, int height) {
+  const auto& k = entry.at("cam_K");
+  GP_CHECK(k.is_array() && k.size() == 9) << where << ": cam_K must have 9 values (row-major 3x3), got " << k.dump();
+  return CameraIntrinsics(k[0].get<double>(), k[4].get<double>(), k[2].get<double>(), k[5].get<double>(),
+                          entry.value("width", width), entry.value("height", height));
+}
+
+}  // namespace
+
+CameraIntrinsics ParseCamera(const std::string& spec, int width, int height) {
+  CameraIntrinsics camera;
+  if (spec.find(".json") == std::string::npos) {
+    const std::vector<double> v = SplitNumbers(spec, ',');
+    GP_CHECK(v.size() == 4) << "camera '" << spec << "' must be fx,fy,cx,cy (4 numbers) or a JSON file";
+    camera = CameraIntrinsics(v[0], v[1], v[2], v[3], width, height);
+  } else {
+    std::string path = spec, key;
+    const size_t colon = spec.rfind(':');
+    if (colon != std::string::npos && colon > spec.rfind(".json")) {
+      path = spec.substr(0, colon);
+      key = spec.substr(colon + 1);
+    }
+    const nlohmann::json json = ReadJsonFile(path);
+    try {
+      if (json.contains("fx")) {
+        camera = CameraIntrinsics(json.at("fx"), json.at("fy"), json.at("cx"), json.at("cy"),
+                                  json.value("width", width), json.value("height", height));
+      } else if (json.contains("cam_K")) {
+        camera = CameraFromCamK(json, "'" + path + "'", width, height);
+      } else {
+        GP_CHECK(json.is_object() && !json.empty()) << "'" << path << "' holds no camera";
+        if (key.empty()) {
+          GP_CHECK(json.size() == 1) << "'" << path << "' has " << json.size()
+                                     << " entries: name one as FILE:IM_ID";
+          key = json.begin().key();
+        }
+        GP_CHECK(json.contains(key)) << "'" << path << "' has no entry '" << key << "'";
+        camera = CameraFromCamK(json.at(key), "'" + path + "' entry " + key, width, height);
+      }
+    } catch (const nlohmann::json::exception& e) {
+      GP_THROW() << "'" << path << "' is not a camera file: " << e.what();
+    }
+  }
+  if (width > 0) camera.width = width;
+  if (height > 0) camera.height = height;
+  try {
+    camera.Check();
+  } catch (const Error& e) {
+    GP_THROW() << "camera '" << spec << "': " << e.what();
+  }
+  return camera;
+}
+
+cv::Rect2d ParseBoxXywh(const std::string& text) {
+  const std::vector<double> v = SplitNumbers(text, ',');
+  GP_CHECK(v.size() == 4) << "box '" << text << "' must be x,y,w,h (4 numbers)";
+  GP_CHECK(v[2] > 0 && v[3] > 0) << "box '" << text << "' must have a positive width and height";
+  return cv::Rect2d(v[0], v[1], v[2], v[3]);
+}
+
+cv::Mat ReadImageRgb(const std::string& path) {
+  GP_CHECK(FileExists(path)) << "image '" << path << "' does not exist";
+  cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+  GP_CHECK(!image.empty()) << "cannot read image '" << path << "' (not an image OpenCV can decode)";
+  cv::cvtColor(image, image, cv::COLOR_BGR2RGB);
+  return image;
+}
+
+cv::Mat ReadMask(const std::string& path) {
+  GP_CHECK(FileExists(path)) << "mask '" << path << "' does not exist";
+  cv::Mat mask = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  GP_CHECK(!mask.empty()) << "cannot read mask '" << path << "'";
+  cv::Mat binary = (mask != 0) / 255;  // 0/1
+  return binary;
+}
+
+void WriteImageRgb(const std::string& path, const cv::Mat& rgb) {
+  cv::Mat bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  GP_CHECK(cv::imwrite(path, bgr)) << "cannot write image '" << path << "'";
+}
+
+}  // namespace gigapose

@@ -1,0 +1,33 @@
+#pragma once
+
+// Input parsing shared by the subcommands: cameras, boxes, images, masks. Every function throws
+// gigapose::Error naming the file or the text and the bad value.
+
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "gigapose/geometry/camera.h"
+
+namespace gigapose {
+
+// A camera given as
+//   "fx,fy,cx,cy"                          plain numbers (px);
+//   "camera.json"                          a BOP camera.json ({fx, fy, cx, cy, width, height});
+//   "scene_camera.json:IM_ID"              one entry of a BOP scene_camera.json ({"cam_K": [9 values], ...});
+//   "scene_camera.json"                    the same when the file has exactly one entry;
+//   "example.json"                         any JSON object with "cam_K" (9 values, row-major).
+// `width`/`height` (the image size, if known) are stored in the result. Checks it (positive focal lengths).
+CameraIntrinsics ParseCamera(const std::string& spec, int width = 0, int height = 0);
+
+// "x,y,w,h" (pixels, COCO/BOP xywh) -> values; throws on malformed text or non-positive size.
+cv::Rect2d ParseBoxXywh(const std::string& text);
+
+// Reads an 8-bit RGB image (converted from BGR; grey images are expanded to 3 channels).
+cv::Mat ReadImageRgb(const std::string& path);
+// Reads a mask (any 8-bit image; non-zero = object) as CV_8U {0, 1}.
+cv::Mat ReadMask(const std::string& path);
+// Writes an RGB image (PNG/JPG by extension).
+void WriteImageRgb(const std::string& path, const cv::Mat& rgb);
+
+}  // namespace gigapose

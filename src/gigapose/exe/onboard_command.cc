@@ -1,0 +1,56 @@
+// gigapose onboard: render the templates of a mesh, encode them with F_ae / F_ist, write a template bank.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+
+#include "gigapose/exe/model_defaults.h"
+#include "gigapose/mesh/mesh_io.h"
+#include "gigapose/pipeline/pose_estimator.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+
+namespace gigapose {
+
+int RunOnboard(int argc, char** argv) {
+  CLI::App app{
+      "Onboard a novel object: render its 162 GigaPose templates (icosphere level 1, 400 mm, K_T, flat light), "
+      "crop them to 224 (M_T), extract F_ae and F_ist features and write a template bank file. Run once per "
+      "object; `gigapose estimate` then reads the bank.",
+      "gigapose onboard"};
+  std::string mesh_path, out_path, units = "auto", weights, device = "cpu";
+  int level = 1;
+  bool fp32 = false, bf16 = false, no_progress = false;
+  app.add_option("--mesh", mesh_path, "CAD mesh of the object (PLY, OBJ+MTL, STL, ...), in mm")->required();
+  app.add_option("--out", out_path, "template bank file to write (e.g. obj.bank)")->required();
+  app.add_option("--units", units, "units of the mesh file: auto (= mm, warns if implausible), mm, cm, m")
+      ->capture_default_str();
+  app.add_option("--weights", weights, "network weight file (default: " + DefaultWeightsDescription() + ")");
+  app.add_option("--level", level, "template icosphere level: 0 (42 views), 1 (162, the reference), 2 (642)")
+      ->capture_default_str();
+  app.add_option("--device", device, "cpu or cuda")->capture_default_str();
+  app.add_flag("--bf16", bf16, "run the networks in bfloat16 (faster on CPUs with AVX512-BF16/AMX)");
+  app.add_flag("--fp32", fp32, "store features as float32 (default float16: half the size)");
+  app.add_flag("--no-progress", no_progress, "no progress bars");
+  CLI11_PARSE(app, argc, argv);
+
+  PoseEstimatorOptions options;
+  options.weights = weights.empty() ? DefaultWeightsPath() : weights;
+  options.network.device = device;
+  options.network.bf16 = bf16;
+  options.onboarding.render.level = level;
+  options.onboarding.show_progress = !no_progress;
+  MeshLoadOptions load;
+  load.units = ParseMeshUnits(units);
+  const TriangleMesh mesh = LoadMesh(mesh_path, load);
+  auto estimator = PoseEstimator::Create(options);
+  OnboardingReport report;
+  TemplateBank bank = estimator->Onboard(mesh, mesh_path, &report);
+  bank.mesh_units = units;
+  bank.Save(out_path, /*half_features=*/!fp32);
+  std::printf("{\"bank\": \"%s\", \"templates\": %d, \"diameter_mm\": %.3f, \"features\": \"%s\", "
+              "\"seconds\": {\"render\": %.2f, \"crop\": %.2f, \"f_ae\": %.2f, \"f_ist\": %.2f, \"total\": %.2f}}\n",
+              out_path.c_str(), bank.num_templates, bank.diameter_mm, bank.features_id.c_str(), report.render_seconds,
+              report.crop_seconds, report.ae_seconds, report.ist_seconds, report.total_seconds);
+  return 0;
+}
+
+}  // namespace gigapose

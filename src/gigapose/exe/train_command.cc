@@ -1,0 +1,58 @@
+// gigapose train: trains F_ae and F_ist (train/trainer.h) from a JSON options file.
+
+#include <cstdio>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "gigapose/train/trainer.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/logging.h"
+
+namespace gigapose {
+
+int RunTrain(int argc, char** argv) {
+  CLI::App app{
+      "Train GigaPose's networks (F_ae: DINOv2 ViT with InfoNCE on GT patch correspondences; F_ist: ResNet + "
+      "scale/in-plane regressor) on rendered query/template pairs of the Sweet Home 3D furniture corpus. Writes "
+      "<out>/options.json, log.csv, checkpoints/ (every checkpoint_every steps and on SIGINT/SIGTERM) and, at the "
+      "end, weights.gpw (a weight file for the other commands)."};
+  std::string config, out;
+  bool resume = false, print_defaults = false, corpus_only = false;
+  int64_t steps = -1;
+  app.add_option("--config", config,
+                 "training options JSON (configs/train*.json); unknown keys and impossible values are rejected "
+                 "before any work. With --resume it defaults to <out>/options.json");
+  app.add_option("--out", out, "run directory (created; must not hold a run unless --resume)");
+  app.add_flag("--resume", resume, "continue the run in --out exactly (model, optimiser, step, RNG, data position)");
+  app.add_option("--steps", steps, "override the options' total number of steps (e.g. to extend a resumed run)");
+  app.add_flag("--print-default-config", print_defaults, "print the default options as JSON to stdout and exit");
+  app.add_flag("--build-corpus-only", corpus_only,
+               "only build (or check) the cached mesh corpus of the options' 'corpus' section and print its report");
+  CLI11_PARSE(app, argc, argv);
+
+  if (print_defaults) {
+    std::printf("%s\n", ToJson(TrainOptions()).dump(2).c_str());
+    return 0;
+  }
+  if (config.empty() && resume && !out.empty()) config = JoinPaths(out, "options.json");
+  GP_CHECK(!config.empty()) << "--config is required (see configs/train_tiny.json, or --print-default-config)";
+  TrainOptions options = ReadTrainOptions(config);
+  if (steps >= 0) options.steps = steps;
+  options.Check();
+  if (corpus_only) {
+    const MeshCorpusReport report = BuildMeshCorpus(options.corpus);
+    std::printf("%s\n", report.BriefReport().c_str());
+    return 0;
+  }
+  GP_CHECK(!out.empty()) << "--out is required";
+  Trainer trainer(options, out, resume);
+  InstallTrainingSignalHandlers();
+  const int64_t done = trainer.Run();
+  GP_LOG(INFO) << "trained " << done << " steps; now at step " << trainer.step() << " of " << options.steps << " ("
+               << out << ")";
+  return TrainingStopRequested() ? 130 : 0;
+}
+
+}  // namespace gigapose

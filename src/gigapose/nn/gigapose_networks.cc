@@ -1,0 +1,267 @@
+#include "gigapose/nn/gigapose_networks.h"
+
+#include <algorithm>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+#include <torch/torch.h>
+
+#include "gigapose/nn/ae_net.h"
+#include "gigapose/nn/ist_net.h"
+#include "gigapose/nn/preprocess.h"
+#include "gigapose/nn/weight_file.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/logging.h"
+
+namespace gigapose {
+
+void NetworkOptions::Check() const {
+  GP_CHECK(device == "cpu" || device == "cuda") << "network device '" << device << "' is not one of cpu, cuda";
+  GP_CHECK(batch_size > 0) << "network batch size " << batch_size << " must be > 0";
+  GP_CHECK(num_threads >= 0) << "network num_threads " << num_threads << " must be >= 0 (0 = all cores)";
+}
+
+struct GigaPoseNetworks::Impl {
+  NetworkArchitecture architecture;
+  NetworkOptions options;
+  std::string hash;
+  torch::Device device = torch::kCPU;
+  torch::ScalarType dtype = torch::kFloat32;
+  DinoVisionTransformer ae{nullptr};
+  IstNet ist{nullptr};
+  std::mutex mutex;
+
+  void Build() {
+    if (architecture.has_ae) ae = DinoVisionTransformer(architecture.ae);
+    if (architecture.has_ist) ist = IstNet(architecture.ist);
+  }
+
+  void Place() {
+    dtype = options.bf16 ? torch::kBFloat16 : torch::kFloat32;
+    device = options.device == "cuda" ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
+    if (ae) {
+      ae->eval();
+      ae->to(device, dtype);
+      ae->ClearCache();
+    }
+    if (ist) {
+      ist->eval();
+      ist->to(device, dtype);
+    }
+  }
+
+  torch::Tensor Input(const float* chw, int64_t n) const {
+    return torch::from_blob(const_cast<float*>(chw), {n, 3, kNetworkInputSize, kNetworkInputSize}, torch::kFloat32)
+        .to(device, dtype);
+  }
+
+  template <typename Fn>
+  Features Run(const float* chw, int n, int channels, const char* what, Fn&& net) {
+    GP_CHECK(n >= 0) << what << ": negative image count " << n;
+    GP_CHECK(n == 0 || chw != nullptr) << what << ": null input for " << n << " images";
+    Features out;
+    out.n = n, out.c = channels, out.h = kFeatureGridSize, out.w = kFeatureGridSize;
+    out.data.resize(static_cast<size_t>(n) * out.map_size());
+    std::lock_guard<std::mutex> lock(mutex);
+    c10::InferenceMode guard;
+    const size_t image_floats = 3 * static_cast<size_t>(kNetworkInputSize) * kNetworkInputSize;
+    for (int start = 0; start < n; start += options.batch_size) {
+      const int count = std::min(options.batch_size, n - start);
+      const torch::Tensor f = net(Input(chw + start * image_floats, count)).to(torch::kCPU, torch::kFloat32).contiguous();
+      GP_CHECK(f.dim() == 4 && f.size(1) == channels && f.size(2) == kFeatureGridSize && f.size(3) == kFeatureGridSize)
+          << what << ": the network produced " << f.sizes() << ", expected " << count << " x " << channels << " x "
+          << kFeatureGridSize << " x " << kFeatureGridSize;
+      std::copy_n(f.data_ptr<float>(), f.numel(), out.data.data() + start * out.map_size());
+    }
+    return out;
+  }
+};
+
+namespace {
+
+void ApplyThreads(const NetworkOptions& options) {
+  const int threads = options.num_threads > 0 ? options.num_threads
+                                               : std::max(1u, std::thread::hardware_concurrency());
+  if (at::get_num_threads() != threads) at::set_num_threads(threads);
+}
+
+void CheckDevice(const NetworkOptions& options) {
+  options.Check();
+  if (options.device == "cuda") {
+    GP_CHECK(torch::cuda::is_available()) << "device 'cuda' requested but CUDA is not available in this build "
+                                             "(LibTorch without CUDA support, or no GPU); use --device cpu";
+  }
+}
+
+std::vector<float> ImagesToChw(const std::vector<cv::Mat>& images) {
+  std::vector<float> chw;
+  chw.reserve(images.size() * 3 * kNetworkInputSize * kNetworkInputSize);
+  for (size_t i = 0; i < images.size(); ++i) {
+    try {
+      HwcToChw(images[i], kNetworkInputSize, &chw);
+    } catch (const Error& e) {
+      GP_THROW() << "network input image " << i << ": " << e.what();
+    }
+  }
+  return chw;
+}
+
+}  // namespace
+
+GigaPoseNetworks::GigaPoseNetworks(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+GigaPoseNetworks::~GigaPoseNetworks() = default;
+
+std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::Load(const std::string& weights_path,
+                                                         const NetworkOptions& options) {
+  CheckDevice(options);
+  ApplyThreads(options);
+  WeightFile weights = ReadWeightFile(weights_path);
+  auto impl = std::make_unique<Impl>();
+  impl->architecture = weights.architecture;
+  impl->options = options;
+  impl->hash = weights.hash;
+  impl->Build();
+  std::set<std::string> consumed;
+  if (impl->ae) LoadModuleTensors(*impl->ae, weights.tensors, "ae.", weights_path, &consumed);
+  if (impl->ist) LoadModuleTensors(*impl->ist, weights.tensors, "ist.", weights_path, &consumed);
+  for (const auto& item : weights.tensors) {
+    GP_CHECK(consumed.count(item.first)) << "weight file '" << weights_path << "': tensor '" << item.first
+                                         << "' was not used by the networks";
+  }
+  weights.tensors.clear();  // free the file's copy before converting
+  impl->Place();
+  auto nets = std::unique_ptr<GigaPoseNetworks>(new GigaPoseNetworks(std::move(impl)));
+  GP_LOG(INFO) << "loaded networks from '" << weights_path << "': " << nets->Description();
+  return nets;
+}
+
+std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::CreateRandom(const NetworkArchitecture& architecture,
+                                                                 const NetworkOptions& options, uint64_t seed) {
+  CheckDevice(options);
+  architecture.Check();
+  ApplyThreads(options);
+  auto impl = std::make_unique<Impl>();
+  impl->architecture = architecture;
+  impl->options = options;
+  impl->hash = "random-" + std::to_string(seed);
+  torch::manual_seed(seed);
+  impl->Build();
+  if (impl->ae) impl->ae->InitRandom();
+  if (impl->ist) impl->ist->InitRandom();
+  impl->Place();
+  return std::unique_ptr<GigaPoseNetworks>(new GigaPoseNetworks(std::move(impl)));
+}
+
+Features GigaPoseNetworks::AeFeatures(const float* chw, int n) const {
+  GP_CHECK(impl_->ae) << "these weights have no F_ae (DINOv2) network";
+  DinoVisionTransformer& ae = impl_->ae;
+  return impl_->Run(chw, n, impl_->architecture.ae.embed_dim, "F_ae",
+                    [&](const torch::Tensor& x) { return ae->AeFeatures(x); });
+}
+
+Features GigaPoseNetworks::AeFeatures(const std::vector<cv::Mat>& images) const {
+  const std::vector<float> chw = ImagesToChw(images);
+  return AeFeatures(chw.data(), static_cast<int>(images.size()));
+}
+
+Features GigaPoseNetworks::IstFeatures(const float* chw, int n) const {
+  GP_CHECK(impl_->ist) << "these weights have no F_ist (ISTNet) network";
+  GP_CHECK(impl_->architecture.ist.input_size / 16 == kFeatureGridSize)
+      << "ISTNet input_size " << impl_->architecture.ist.input_size << " does not give a 16x16 feature grid";
+  IstNet& ist = impl_->ist;
+  return impl_->Run(chw, n, impl_->architecture.ist.descriptor_size, "F_ist",
+                    [&](const torch::Tensor& x) { return ist->backbone->forward(x); });
+}
+
+Features GigaPoseNetworks::IstFeatures(const std::vector<cv::Mat>& images) const {
+  const std::vector<float> chw = ImagesToChw(images);
+  return IstFeatures(chw.data(), static_cast<int>(images.size()));
+}
+
+std::vector<Regression> GigaPoseNetworks::RegressInference(const Features& query, const Features& templates,
+                                                           const std::vector<PatchPair>& pairs) const {
+  GP_CHECK(impl_->ist) << "these weights have no F_ist (ISTNet) network";
+  const int c = impl_->architecture.ist.descriptor_size;
+  for (const Features* f : {&query, &templates}) {
+    GP_CHECK(f->c == c && f->h > 0 && f->w > 0 && f->data.size() == static_cast<size_t>(f->n) * f->map_size())
+        << "regressor features must be n x " << c << " x h x w with matching data, got " << f->n << " x " << f->c
+        << " x " << f->h << " x " << f->w << " (" << f->data.size() << " floats)";
+  }
+  std::vector<Regression> out(pairs.size());
+  std::vector<int> valid;
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    const PatchPair& p = pairs[i];
+    if (p.query_x < 0 || p.query_y < 0 || p.template_x < 0 || p.template_y < 0) continue;  // empty slot
+    GP_CHECK(p.query_index >= 0 && p.query_index < query.n && p.template_index >= 0 && p.template_index < templates.n)
+        << "pair " << i << ": query map " << p.query_index << " / template map " << p.template_index
+        << " out of range (" << query.n << " query, " << templates.n << " template maps)";
+    GP_CHECK(p.query_x < query.w && p.query_y < query.h && p.template_x < templates.w && p.template_y < templates.h)
+        << "pair " << i << ": patch (" << p.query_x << ", " << p.query_y << ") / (" << p.template_x << ", "
+        << p.template_y << ") outside the feature grid";
+    valid.push_back(static_cast<int>(i));
+  }
+  if (valid.empty()) return out;
+  // Regressor input = [query feature, template feature] (reference: cat([tar_feat, src_feat])).
+  torch::Tensor input = torch::empty({static_cast<int64_t>(valid.size()), 2 * c}, torch::kFloat32);
+  float* dst = input.data_ptr<float>();
+  for (size_t v = 0; v < valid.size(); ++v) {
+    const PatchPair& p = pairs[valid[v]];
+    float* row = dst + v * 2 * c;
+    for (int k = 0; k < c; ++k) row[k] = query.at(p.query_index, k, p.query_y, p.query_x);
+    for (int k = 0; k < c; ++k) row[c + k] = templates.at(p.template_index, k, p.template_y, p.template_x);
+  }
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  c10::InferenceMode guard;
+  const RegressorOutput r = impl_->ist->regressor->forward(input.to(impl_->device, impl_->dtype), false);
+  const torch::Tensor scale = r.scale.to(torch::kCPU, torch::kFloat32).contiguous();
+  const torch::Tensor cos_sin = r.cos_sin.to(torch::kCPU, torch::kFloat32).contiguous();
+  for (size_t v = 0; v < valid.size(); ++v) {
+    Regression& o = out[valid[v]];
+    o.scale = scale.data_ptr<float>()[v];
+    o.cos = cos_sin.data_ptr<float>()[2 * v];
+    o.sin = cos_sin.data_ptr<float>()[2 * v + 1];
+  }
+  return out;
+}
+
+std::string GigaPoseNetworks::Save(const std::string& path, const nlohmann::json& provenance) const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  WeightFile weights;
+  weights.architecture = impl_->architecture;
+  weights.provenance = provenance;
+  if (impl_->ae) {
+    for (auto& item : ModuleTensors(*impl_->ae, "ae.")) weights.tensors.insert(item);
+  }
+  if (impl_->ist) {
+    for (auto& item : ModuleTensors(*impl_->ist, "ist.")) weights.tensors.insert(item);
+  }
+  return WriteWeightFile(path, weights);
+}
+
+const NetworkArchitecture& GigaPoseNetworks::architecture() const { return impl_->architecture; }
+const NetworkOptions& GigaPoseNetworks::options() const { return impl_->options; }
+const std::string& GigaPoseNetworks::weights_hash() const { return impl_->hash; }
+
+std::string GigaPoseNetworks::Description() const {
+  std::ostringstream s;
+  s.precision(4);
+  const NetworkArchitecture& a = impl_->architecture;
+  if (a.has_ae) {
+    s << "F_ae DINOv2 ViT D=" << a.ae.embed_dim << " depth=" << a.ae.depth << " heads=" << a.ae.num_heads
+      << " patch=" << a.ae.patch_size << " ffn=" << a.ae.ffn_layer << ":" << a.ae.ffn_hidden << " ("
+      << NumParameters(a.ae) / 1e6 << "M params)";
+  }
+  if (a.has_ist) {
+    if (a.has_ae) s << "; ";
+    s << "F_ist ResNet dims=[" << a.ist.block_dims[0] << "," << a.ist.block_dims[1] << "," << a.ist.block_dims[2]
+      << "," << a.ist.block_dims[3] << "] descriptor=" << a.ist.descriptor_size << " hidden=" << a.ist.hidden_dim
+      << " (" << NumParameters(a.ist) / 1e6 << "M params)";
+  }
+  s << "; " << impl_->options.device << (impl_->options.bf16 ? " bf16" : " fp32") << ", " << at::get_num_threads()
+    << " threads";
+  return s.str();
+}
+
+}  // namespace gigapose

@@ -1,0 +1,114 @@
+#pragma once
+
+// GigaPose's two networks behind a torch-free interface, for the upper layers (retrieval, pipeline, exe),
+// which must not include LibTorch headers.
+//
+//   F_ae  (DINOv2 ViT, nn/ae_net.h): 224x224 crop -> D x 16 x 16 patch features, L2-normalised per patch.
+//   F_ist (ISTNet, nn/ist_net.h):    224x224 crop -> 256 x 16 x 16 features (unnormalised), and the
+//         Regressor: (query feature, template feature) at a patch pair -> relative scale and (cos, sin).
+//
+// Usage:
+//   NetworkOptions options;                   // cpu, fp32, batch 8, all cores
+//   auto nets = GigaPoseNetworks::Load("gigapose_v1.gpw", options);
+//   PreparedCrop crop = PrepareCrop(rgb, mask, box);          // nn/preprocess.h
+//   Features q_ae = nets->AeFeatures(crop.chw.data(), 1);      // 1 x D x 16 x 16
+//   Features q_ist = nets->IstFeatures(crop.chw.data(), 1);    // 1 x 256 x 16 x 16
+//   std::vector<Regression> r = nets->RegressInference(q_ist, template_ist, pairs);
+//
+// Inputs are CLIP-normalised RGB crops of exactly kNetworkInputSize^2 pixels, either as contiguous float
+// CHW arrays (n x 3 x 224 x 224) or as CV_32FC3 HWC cv::Mats. A call is not thread-safe against another
+// call on the same object (calls are serialised internally).
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+#include <opencv2/core.hpp>
+
+#include "gigapose/nn/network_architecture.h"
+
+namespace gigapose {
+
+inline constexpr int kNetworkInputSize = 224;  // crop size (CropResizePad target, reference §3.2)
+inline constexpr int kFeatureGridSize = 16;    // 224 / patch 14 (and ISTNet stride 16 at 256)
+
+struct NetworkOptions {
+  std::string device = "cpu";  // "cpu" or "cuda" (needs a CUDA build of LibTorch)
+  bool bf16 = false;           // run in bfloat16 (c10::InferenceMode + module.to(kBFloat16)); outputs stay float32
+  int batch_size = 8;          // images per forward pass (the reference uses chunks of 64)
+  int num_threads = 0;         // intra-op threads (at::set_num_threads); 0 = all cores (torch starts with 1 here)
+  void Check() const;
+};
+
+// n maps of c x h x w float32, row-major (n, c, h, w).
+struct Features {
+  int n = 0, c = 0, h = 0, w = 0;
+  std::vector<float> data;
+
+  size_t map_size() const { return static_cast<size_t>(c) * h * w; }
+  const float* map(int i) const { return data.data() + static_cast<size_t>(i) * map_size(); }
+  // Feature vector (c floats, stride h*w) of map i at patch (x, y): element k is map(i)[k*h*w + y*w + x].
+  float at(int i, int k, int y, int x) const { return map(i)[(static_cast<size_t>(k) * h + y) * w + x]; }
+};
+
+// One correspondence for the regressor: patch (x, y) = (column, row) on the 16x16 grid of query map
+// `query_index` and template map `template_index`. A -1 coordinate marks an empty slot.
+struct PatchPair {
+  int query_index = 0;
+  int template_index = 0;
+  int query_x = -1, query_y = -1;
+  int template_x = -1, template_y = -1;
+};
+
+// ISTNet.inference output for one pair: linear relative scale (template crop -> query crop) and the raw
+// tanh (cos, sin) (NOT normalised, reference §5.2). All three are -1000 for an empty slot.
+struct Regression {
+  float scale = -1000.f;
+  float cos = -1000.f;
+  float sin = -1000.f;
+};
+
+class GigaPoseNetworks {
+ public:
+  // Reads a weight file (nn/weight_file.h; the architecture comes from its metadata). Throws
+  // gigapose::Error naming the file for a bad file, or for device "cuda" without CUDA.
+  static std::unique_ptr<GigaPoseNetworks> Load(const std::string& weights_path, const NetworkOptions& options);
+  // Random-initialised networks (DINOv2 / ISTNet init rules) from a fixed seed: for benchmarks and tests.
+  static std::unique_ptr<GigaPoseNetworks> CreateRandom(const NetworkArchitecture& architecture,
+                                                        const NetworkOptions& options, uint64_t seed = 0);
+  ~GigaPoseNetworks();
+
+  // F_ae features of n crops: n x D x 16 x 16, unit L2 norm per patch.
+  Features AeFeatures(const float* chw, int n) const;
+  Features AeFeatures(const std::vector<cv::Mat>& images) const;
+  // F_ist features of n crops: n x descriptor x 16 x 16.
+  Features IstFeatures(const float* chw, int n) const;
+  Features IstFeatures(const std::vector<cv::Mat>& images) const;
+  // Regressor (inference path) on F_ist features; one Regression per pair, in order. Throws if an index or
+  // a coordinate is out of range or the feature maps do not match the architecture.
+  std::vector<Regression> RegressInference(const Features& query, const Features& templates,
+                                           const std::vector<PatchPair>& pairs) const;
+
+  // Writes the current weights (float32) as a weight file; returns its hash.
+  std::string Save(const std::string& path, const nlohmann::json& provenance) const;
+
+  const NetworkArchitecture& architecture() const;
+  const NetworkOptions& options() const;
+  bool has_ae() const { return architecture().has_ae; }
+  bool has_ist() const { return architecture().has_ist; }
+  int ae_dim() const { return architecture().ae.embed_dim; }
+  int ist_dim() const { return architecture().ist.descriptor_size; }
+  // FNV-1a hash of the weight file ("random-<seed>" for CreateRandom); ties template banks to weights.
+  const std::string& weights_hash() const;
+  // One line, e.g. "F_ae DINOv2 ViT D=1024 depth=24 heads=16 patch=14 (304.4M params); F_ist ... ; cpu fp32".
+  std::string Description() const;
+
+ private:
+  struct Impl;
+  explicit GigaPoseNetworks(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace gigapose

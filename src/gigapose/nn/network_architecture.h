@@ -1,0 +1,102 @@
+#pragma once
+
+// Architecture descriptions of GigaPose's two networks (torch-free; reference-implementation.md §4, §5).
+//
+//   F_ae  = DINOv2 ViT (dinov2/models/vision_transformer.py DinoVisionTransformer), official: ViT-L/14.
+//   F_ist = GigaPose ISTNet (src/models/network/ist_net.py): modified ResNet backbone + Regressor heads.
+//
+// These structs are what the weight file's metadata stores (JSON), so one binary runs the official ViT-L
+// model or any smaller one. ExpectedTensors() lists every tensor (official state-dict name, shape, dtype)
+// that a network of that architecture has, without building it.
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+
+namespace gigapose {
+
+// DINOv2 ViT. Defaults = dinov2_vitl14 (dinov2/hub/backbones.py, vit_large).
+struct AeNetArchitecture {
+  int embed_dim = 1024;           // token width D (ViT-L 1024, ViT-S 384)
+  int depth = 24;                 // number of transformer blocks
+  int num_heads = 16;             // attention heads (head_dim = embed_dim / num_heads)
+  int patch_size = 14;            // patch_embed.proj kernel = stride
+  int img_size = 518;             // pre-training size: pos_embed has (img_size/patch)^2 + 1 rows (37x37+1)
+  int ffn_hidden = 4096;          // MLP hidden width (mlp_ratio 4); for swiglu: the fused hidden width
+  std::string ffn_layer = "mlp";  // "mlp" (fc1, GELU, fc2) or "swiglu" (w12, SiLU-gate, w3; ViT-g)
+  bool layerscale = true;         // init_values 1.0 -> LayerScale ls1/ls2 present
+  bool qkv_bias = true;           // qkv Linear with bias
+  bool ffn_bias = true;           // MLP Linears with bias
+  bool proj_bias = true;          // attention output projection with bias
+  double layernorm_eps = 1e-6;    // LayerNorm eps (vision_transformer.py: partial(nn.LayerNorm, eps=1e-6))
+  double interpolate_offset = 0.1;  // pos-embed resize by scale factor (n + offset) / M (0: by size)
+  int num_register_tokens = 0;    // GigaPose uses the model without registers (only 0 supported)
+
+  int head_dim() const { return embed_dim / num_heads; }
+  int pos_grid() const { return img_size / patch_size; }
+  void Check() const;
+  // Named presets: "vit_s", "vit_b", "vit_l", "vit_g" (DINOv2 hub dims, patch 14, img 518) and "vit_tiny"
+  // (the 96-dim, depth-3, 3-head model of fixtures/reference/vit_small_config.pt).
+  static AeNetArchitecture Preset(const std::string& name);
+  static std::vector<std::string> PresetNames();
+};
+
+// ISTNet with the ResNet backbone (configs/model/ist_net/resnet.yaml defaults).
+struct IstNetArchitecture {
+  int input_dim = 3;                               // image channels
+  int input_size = 256;                            // the backbone resizes its 224 input to this (bilinear, ac=True)
+  int initial_dim = 128;                           // conv1 output channels
+  std::vector<int> block_dims = {128, 192, 256, 512};  // 4 stages of 2 BasicBlocks, strides [1, 2, 2, 2]
+  int descriptor_size = 256;                       // layer4_outconv output channels
+  int hidden_dim = 256;                            // regressor: Linear(2d -> 2h), Linear(2h -> h), Linear(h -> 1|2)
+  bool use_tanh_act = true;                        // Tanh on the in-plane head
+  bool normalize_output = true;                    // L2-normalise (cos, sin) in forward (training) mode
+  double bn_eps = 1e-5;                            // BatchNorm eps (PyTorch default)
+
+  void Check() const;
+};
+
+struct NetworkArchitecture {
+  bool has_ae = true;
+  bool has_ist = true;
+  AeNetArchitecture ae;
+  IstNetArchitecture ist;
+
+  void Check() const;
+};
+
+nlohmann::json ToJson(const AeNetArchitecture& arch);
+nlohmann::json ToJson(const IstNetArchitecture& arch);
+nlohmann::json ToJson(const NetworkArchitecture& arch);  // {"ae": {...}, "ist": {...}} (absent parts omitted)
+// Throw gigapose::Error naming the field when a field is missing or has the wrong type/value.
+AeNetArchitecture AeNetArchitectureFromJson(const nlohmann::json& json);
+IstNetArchitecture IstNetArchitectureFromJson(const nlohmann::json& json);
+NetworkArchitecture NetworkArchitectureFromJson(const nlohmann::json& json);
+
+struct TensorSpec {
+  std::string name;            // official name without network prefix ("blocks.0.attn.qkv.weight")
+  std::vector<int64_t> shape;
+  std::string dtype = "float32";  // "float32" or "int64" (BatchNorm num_batches_tracked)
+};
+
+// Every tensor of the network, in the official state-dict order.
+std::vector<TensorSpec> ExpectedTensors(const AeNetArchitecture& arch);
+std::vector<TensorSpec> ExpectedTensors(const IstNetArchitecture& arch);
+// Both networks, with the weight-file prefixes "ae." and "ist.".
+std::vector<TensorSpec> ExpectedTensors(const NetworkArchitecture& arch);
+
+int64_t NumParameters(const AeNetArchitecture& arch);  // float elements
+int64_t NumParameters(const IstNetArchitecture& arch);
+
+// Multiply-add FLOPs (2 per MAC) of one 224x224 image (input_size crop) through the network:
+// F_ae: patch embedding, every block's Linears and both attention matmuls (257 tokens at 224).
+// F_ist: every convolution of the backbone at input_size, including the 1x1 outconv (resize/BN/ReLU ignored).
+double ForwardFlops(const AeNetArchitecture& arch, int image_size = 224);
+double ForwardFlops(const IstNetArchitecture& arch);
+// Regressor FLOPs per (query, template) pair (both heads).
+double RegressorFlopsPerPair(const IstNetArchitecture& arch);
+
+}  // namespace gigapose

@@ -1,0 +1,78 @@
+#pragma once
+
+// Where patch features and the per-correspondence scale / in-plane predictions come from.
+//
+// Two implementations:
+//   * NetworkBackend (network_backend.h): the trained F_ae, F_ist and regression heads (nn layer);
+//   * OracleBackend (oracle_backend.h): features computed from the rendered object-surface coordinates under
+//     each patch and ground-truth scale / in-plane angle. It proves the geometric chain (retrieval, RANSAC,
+//     recovery) independently of any training and stays in the test suite as its regression test.
+//
+// Shapes: features are float32 [N, dim, 16, 16] row-major (channel-major per image, patch (row, col)).
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "gigapose/geometry/camera.h"
+#include "gigapose/geometry/rigid3.h"
+
+namespace gigapose {
+
+// One 224x224 crop handed to a backend.
+struct CropInput {
+  cv::Mat rgb;   // 224x224 CV_32FC3, RGB in [0, 1], background (mask 0) and letterbox already black
+  cv::Mat mask;  // 224x224 CV_8U, 0/1
+  cv::Mat xyz;   // 224x224 CV_32FC3 object coordinates (mm), 0 where empty; only needed by the oracle
+  std::optional<Rigid3d> cam_from_obj;  // pose of the camera that saw the crop; only needed by the oracle
+};
+
+// A query patch <-> template patch correspondence in patch units (x = column, y = row).
+struct PatchCorrespondence {
+  int query_x = 0, query_y = 0;
+  int template_x = 0, template_y = 0;
+};
+
+// What the scale / in-plane heads predict for one correspondence (the reference's inference path:
+// (cos, sin) is the raw tanh output, not normalised).
+struct PairPrediction {
+  float scale = 1.0f;
+  float cos = 1.0f;
+  float sin = 0.0f;
+};
+
+// Geometry of the current query and candidate template, for backends that need it (the oracle).
+struct RegressionContext {
+  Rigid3d template_cam_from_obj;
+  Eigen::Matrix3d template_crop_from_image = Eigen::Matrix3d::Identity();
+  CameraIntrinsics template_camera;
+  Eigen::Matrix3d query_crop_from_image = Eigen::Matrix3d::Identity();
+  CameraIntrinsics query_camera;
+  std::optional<Rigid3d> query_cam_from_obj;  // ground truth of the query; only needed by the oracle
+};
+
+class FeatureBackend {
+ public:
+  virtual ~FeatureBackend() = default;
+
+  // Identifies the weights (a hash) or "oracle"; a template bank records it and refuses other backends.
+  virtual std::string Id() const = 0;
+  virtual std::string Description() const = 0;
+  virtual int AeDim() const = 0;
+  virtual int IstDim() const = 0;
+  virtual bool NeedsXyz() const { return false; }
+
+  // F_ae: [N, AeDim, 16, 16], L2-normalised over channels.
+  virtual std::vector<float> AeFeatures(const std::vector<CropInput>& crops) = 0;
+  // F_ist: [N, IstDim, 16, 16].
+  virtual std::vector<float> IstFeatures(const std::vector<CropInput>& crops) = 0;
+  // The heads for each pair, from the query's and the template's F_ist maps ([IstDim, 16, 16] each).
+  virtual std::vector<PairPrediction> Regress(const float* query_ist, const float* template_ist,
+                                              const std::vector<PatchCorrespondence>& pairs,
+                                              const RegressionContext& context) = 0;
+};
+
+}  // namespace gigapose

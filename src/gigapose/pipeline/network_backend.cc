@@ -1,0 +1,71 @@
+#include "gigapose/pipeline/network_backend.h"
+
+#include "gigapose/nn/preprocess.h"
+#include "gigapose/util/check.h"
+
+namespace gigapose {
+
+NetworkBackend::NetworkBackend(const std::string& weights_path, const NetworkOptions& options)
+    : networks_(GigaPoseNetworks::Load(weights_path, options)) {}
+
+NetworkBackend::NetworkBackend(std::unique_ptr<GigaPoseNetworks> networks) : networks_(std::move(networks)) {
+  GP_CHECK(networks_ != nullptr) << "NetworkBackend needs networks";
+}
+
+std::vector<float> NetworkBackend::NormalizedChw(const std::vector<CropInput>& crops) const {
+  std::vector<float> chw;
+  chw.reserve(crops.size() * 3 * kNetworkInputSize * kNetworkInputSize);
+  for (const CropInput& crop : crops) {
+    GP_CHECK(crop.rgb.type() == CV_32FC3 && crop.rgb.rows == kNetworkInputSize && crop.rgb.cols == kNetworkInputSize)
+        << "network input crops must be 224x224 CV_32FC3, got " << crop.rgb.cols << "x" << crop.rgb.rows;
+    ClipNormalizeToChw(crop.rgb, ClipNormalization(), &chw);
+  }
+  return chw;
+}
+
+std::vector<float> NetworkBackend::AeFeatures(const std::vector<CropInput>& crops) {
+  GP_CHECK(networks_->has_ae()) << "the weight file has no F_ae network";
+  if (crops.empty()) return {};
+  const std::vector<float> chw = NormalizedChw(crops);
+  return networks_->AeFeatures(chw.data(), static_cast<int>(crops.size())).data;
+}
+
+std::vector<float> NetworkBackend::IstFeatures(const std::vector<CropInput>& crops) {
+  GP_CHECK(networks_->has_ist()) << "the weight file has no F_ist network";
+  if (crops.empty()) return {};
+  const std::vector<float> chw = NormalizedChw(crops);
+  return networks_->IstFeatures(chw.data(), static_cast<int>(crops.size())).data;
+}
+
+std::vector<PairPrediction> NetworkBackend::Regress(const float* query_ist, const float* template_ist,
+                                                    const std::vector<PatchCorrespondence>& pairs,
+                                                    const RegressionContext&) {
+  const int dim = IstDim();
+  Features query, tmpl;
+  query.n = tmpl.n = 1;
+  query.c = tmpl.c = dim;
+  query.h = query.w = tmpl.h = tmpl.w = kFeatureGridSize;
+  const size_t size = static_cast<size_t>(dim) * kFeatureGridSize * kFeatureGridSize;
+  query.data.assign(query_ist, query_ist + size);
+  tmpl.data.assign(template_ist, template_ist + size);
+  std::vector<PatchPair> nn_pairs;
+  nn_pairs.reserve(pairs.size());
+  for (const PatchCorrespondence& p : pairs) {
+    PatchPair q;
+    q.query_x = p.query_x;
+    q.query_y = p.query_y;
+    q.template_x = p.template_x;
+    q.template_y = p.template_y;
+    nn_pairs.push_back(q);
+  }
+  const std::vector<Regression> regressions = networks_->RegressInference(query, tmpl, nn_pairs);
+  std::vector<PairPrediction> out(regressions.size());
+  for (size_t i = 0; i < regressions.size(); ++i) {
+    out[i].scale = regressions[i].scale;
+    out[i].cos = regressions[i].cos;
+    out[i].sin = regressions[i].sin;
+  }
+  return out;
+}
+
+}  // namespace gigapose

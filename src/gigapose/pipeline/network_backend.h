@@ -1,0 +1,38 @@
+#pragma once
+
+// The trained networks (nn/gigapose_networks.h) as a FeatureBackend: CLIP normalisation of the crops, F_ae,
+// F_ist and the regression heads (inference path: raw (cos, sin)).
+
+#include <memory>
+#include <string>
+
+#include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/pipeline/feature_backend.h"
+
+namespace gigapose {
+
+class NetworkBackend : public FeatureBackend {
+ public:
+  // Throws naming the file for a bad weight file (see GigaPoseNetworks::Load).
+  NetworkBackend(const std::string& weights_path, const NetworkOptions& options);
+  explicit NetworkBackend(std::unique_ptr<GigaPoseNetworks> networks);
+
+  std::string Id() const override { return networks_->weights_hash(); }
+  std::string Description() const override { return networks_->Description(); }
+  int AeDim() const override { return networks_->ae_dim(); }
+  int IstDim() const override { return networks_->ist_dim(); }
+
+  std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override;
+  std::vector<float> IstFeatures(const std::vector<CropInput>& crops) override;
+  std::vector<PairPrediction> Regress(const float* query_ist, const float* template_ist,
+                                      const std::vector<PatchCorrespondence>& pairs,
+                                      const RegressionContext& context) override;
+
+  const GigaPoseNetworks& networks() const { return *networks_; }
+
+ private:
+  std::vector<float> NormalizedChw(const std::vector<CropInput>& crops) const;
+  std::unique_ptr<GigaPoseNetworks> networks_;
+};
+
+}  // namespace gigapose

@@ -1,0 +1,133 @@
+#include "gigapose/pipeline/onboarding.h"
+
+#include <cmath>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "gigapose/geometry/template_poses.h"
+#include "gigapose/mesh/model_info.h"
+#include "gigapose/retrieval/local_similarity.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/progress_bar.h"
+#include "gigapose/util/timer.h"
+
+namespace gigapose {
+
+void OnboardingOptions::Check() const {
+  render.Check();
+  GP_CHECK(batch_size > 0) << "onboarding batch_size must be positive, got " << batch_size;
+}
+
+cv::Mat ObjectCoordinatesFromDepth(const cv::Mat& depth, const CameraIntrinsics& camera, const Rigid3d& cam_from_obj) {
+  GP_CHECK(depth.type() == CV_32F) << "depth must be CV_32F (mm)";
+  cv::Mat xyz(depth.size(), CV_32FC3, cv::Scalar::all(0));
+  const Rigid3d obj_from_cam = cam_from_obj.Inverse();
+  for (int v = 0; v < depth.rows; ++v) {
+    const float* d = depth.ptr<float>(v);
+    cv::Vec3f* out = xyz.ptr<cv::Vec3f>(v);
+    for (int u = 0; u < depth.cols; ++u) {
+      if (d[u] <= 0) continue;
+      const Eigen::Vector3d p = obj_from_cam * camera.Unproject(Eigen::Vector2d(u + 0.5, v + 0.5), d[u]);
+      out[u] = cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
+    }
+  }
+  return xyz;
+}
+
+TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_path, FeatureBackend& backend,
+                           const OnboardingOptions& options, OnboardingReport* report) {
+  options.Check();
+  mesh.Check();
+  Timer total;
+  OnboardingReport local_report;
+  TemplateBank bank;
+  bank.mesh_path = mesh_path;
+  bank.mesh_hash = FileExists(mesh_path) ? HashFile(mesh_path) : "in-memory";
+  bank.object_name = mesh_path.empty() ? "object" : mesh_path.substr(mesh_path.find_last_of('/') + 1);
+  bank.features_id = backend.Id();
+  bank.features_description = backend.Description();
+  bank.diameter_mm = MeshDiameter(mesh.vertices);
+  bank.level = options.render.level;
+  bank.template_distance_mm = options.render.distance_mm;
+  bank.template_camera = options.render.camera;
+  bank.ae_dim = backend.AeDim();
+  bank.ist_dim = backend.IstDim();
+
+  // 1. Render.
+  Timer timer;
+  TemplateSet templates;
+  {
+    ProgressBar bar("rendering templates", NumTemplateViews(options.render.level), options.show_progress);
+    templates = RenderTemplates(mesh, options.render, [&](int, int) { bar.Tick(); });
+  }
+  local_report.render_seconds = timer.ElapsedSeconds();
+  bank.num_templates = static_cast<int>(templates.views.size());
+
+  // 2. Crop (tight alpha box, CropResizePad, M_T), masks, object coordinates.
+  timer.Restart();
+  std::vector<CropInput> crops(bank.num_templates);
+  const int size = TemplateBank::kCropSize;
+  for (int n = 0; n < bank.num_templates; ++n) {
+    const TemplateView& view = templates.views[n];
+    const TemplateCrop crop = CropTemplate(view.rgba, size);
+    bank.poses.push_back(view.cam_from_obj);
+    bank.crop_from_image.push_back(crop.transform.crop_from_image);
+    bank.boxes.push_back(crop.transform.box);
+    cv::Mat channels[4];
+    cv::split(crop.rgba, channels);
+    const cv::Mat mask = channels[3] > 0;  // 0/255
+    cv::Mat mask01 = mask / 255;
+    cv::Mat rgb8;
+    cv::merge(channels, 3, rgb8);
+    cv::Mat rgb;
+    rgb8.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
+    rgb.setTo(cv::Scalar::all(0), mask == 0);  // the reference relies on the black background; make it explicit
+    crops[n].rgb = rgb;
+    crops[n].mask = mask01;
+    const cv::Mat xyz_full = ObjectCoordinatesFromDepth(view.depth, templates.camera, view.cam_from_obj);
+    crops[n].xyz = ApplyCropResizePad(xyz_full, crop.transform);
+    crops[n].cam_from_obj = view.cam_from_obj;
+    bank.masks.insert(bank.masks.end(), mask01.data, mask01.data + size * size);
+    const std::vector<uint8_t> patch_mask = PatchMaskFromImageMask(mask01.ptr<uint8_t>(), size, size, 16);
+    bank.patch_masks.insert(bank.patch_masks.end(), patch_mask.begin(), patch_mask.end());
+    for (int row = 0; row < 16; ++row) {
+      for (int col = 0; col < 16; ++col) {
+        const int y = 14 * row, x = 14 * col;  // RANSAC's patch -> pixel convention (top-left)
+        const cv::Vec3f p = crops[n].xyz.at<cv::Vec3f>(y, x);
+        const bool valid = mask01.at<uint8_t>(y, x) != 0;
+        for (int k = 0; k < 3; ++k) bank.patch_xyz.push_back(valid ? p[k] : NAN);
+      }
+    }
+    if (options.keep_crop_png) {
+      cv::Mat bgr;
+      cv::cvtColor(rgb8, bgr, cv::COLOR_RGB2BGR);
+      std::vector<uint8_t> png;
+      cv::imencode(".png", bgr, png);
+      bank.crop_png.push_back(std::move(png));
+    }
+  }
+  local_report.crop_seconds = timer.ElapsedSeconds();
+
+  // 3. Features, in batches.
+  auto extract = [&](const char* label, bool ae, std::vector<float>* out, double* seconds) {
+    Timer t;
+    ProgressBar bar(label, bank.num_templates, options.show_progress);
+    for (int start = 0; start < bank.num_templates; start += options.batch_size) {
+      const int end = std::min(bank.num_templates, start + options.batch_size);
+      const std::vector<CropInput> batch(crops.begin() + start, crops.begin() + end);
+      const std::vector<float> features = ae ? backend.AeFeatures(batch) : backend.IstFeatures(batch);
+      out->insert(out->end(), features.begin(), features.end());
+      bar.Tick(end - start);
+    }
+    *seconds = t.ElapsedSeconds();
+  };
+  extract("F_ae template features", true, &bank.ae_features, &local_report.ae_seconds);
+  extract("F_ist template features", false, &bank.ist_features, &local_report.ist_seconds);
+  bank.Check();
+  local_report.total_seconds = total.ElapsedSeconds();
+  if (report) *report = local_report;
+  return bank;
+}
+
+}  // namespace gigapose

@@ -1,0 +1,235 @@
+// The geometric chain of GigaPose (retrieval, one-correspondence RANSAC, 6D recovery), proven on synthetic renders
+// with the oracle feature backend (oracle_backend.h): surface-coordinate features and ground-truth scale/in-plane.
+// Queries are NOT template views: uniformly random rotations (so random in-plane rotation), random distance,
+// off-centre positions, intrinsics other than K_T.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+
+#include "gigapose/eval/pose_error.h"
+#include "gigapose/geometry/rotation.h"
+#include "gigapose/mesh/mesh_io.h"
+#include "gigapose/mesh/model_info.h"
+#include "gigapose/pipeline/oracle_backend.h"
+#include "gigapose/pipeline/pose_estimator.h"
+#include "gigapose/pipeline/synthetic_scene.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+TriangleMesh LoadYcbvModel(const std::string& name) {
+  MeshLoadOptions options;
+  options.units = MeshUnits::kMetres;  // google_16k OBJ files are in metres
+  TriangleMesh mesh = LoadMesh(JoinPaths(testing::SharedDir(), "data/models/ycbv/" + name + "/textured.obj"), options);
+  // The BOP ycbv frame is bbox-centred (../shared/data/README.md).
+  const Eigen::Vector3f centre = (mesh.MinCorner() + mesh.MaxCorner()) / 2;
+  mesh.Transform(1.0f, -centre);
+  return mesh;
+}
+
+struct OracleRun {
+  int cases = 0;
+  int passed = 0;   // MSSD < 0.1 diameter and MSPD < 10 px
+  int rotation_within_2deg = 0;
+  std::vector<double> mssd_over_d, mspd, rotation_deg;
+};
+
+struct OracleProtocol {
+  int level = 1;                       // template level (1 = the reference's 162 views)
+  bool improvements = false;           // refine_translation + correct_off_axis (off = the reference)
+  bool at_template_viewpoints = false; // queries seen from a template viewpoint (random in-plane, on the axis)
+};
+
+OracleRun RunOracleCases(const std::string& model, int cases, uint32_t seed, const OracleProtocol& protocol) {
+  const TriangleMesh mesh = LoadYcbvModel(model);
+  const double diameter = MeshDiameter(mesh.vertices);
+  auto backend = std::make_shared<OracleBackend>(diameter);
+  PoseEstimatorOptions options;
+  options.onboarding.show_progress = false;
+  options.onboarding.render.level = protocol.level;
+  options.coarse.ransac.refine_translation = protocol.improvements;
+  options.coarse.recovery.correct_off_axis = protocol.improvements;
+  auto estimator = PoseEstimator::Create(options, backend);
+  const TemplateBank bank = estimator->Onboard(mesh, model);
+
+  auto renderer = Renderer::Create(RendererOptions());
+  renderer->AddMesh(0, mesh);
+  Eigen::Matrix3Xd points(3, mesh.vertices.size());
+  for (size_t i = 0; i < mesh.vertices.size(); ++i) points.col(i) = mesh.vertices[i].cast<double>();
+  const std::vector<SymmetryTransform> identity(1);
+
+  std::mt19937 rng(seed);
+  SyntheticSceneOptions scene_options;
+  if (protocol.at_template_viewpoints) scene_options.max_offset_px = 0;
+  OracleRun run;
+  for (int i = 0; i < cases; ++i) {
+    SyntheticScene scene = RenderSyntheticScene(*renderer, 0, diameter, scene_options, rng);
+    if (protocol.at_template_viewpoints) {
+      // Re-render from a template viewpoint with a random in-plane rotation, at the same distance and camera.
+      const int view = static_cast<int>(rng() % bank.poses.size());
+      const double inplane = std::uniform_real_distribution<double>(0, 2 * M_PI)(rng);
+      const Eigen::Vector3d t(0, 0, scene.cam_from_obj.translation.norm());
+      const Rigid3d pose(RotationZ(inplane) * bank.poses[view].rotation, t);
+      RenderRequest request;
+      request.xyz = true;
+      CameraIntrinsics camera = scene.camera;
+      const RenderResult result = renderer->Render({{0, pose}}, camera, request);
+      scene.rgb = result.rgb;
+      scene.mask = result.ForegroundMask();
+      scene.xyz = result.xyz;
+      scene.cam_from_obj = pose;
+    }
+    Detection detection;
+    detection.mask = scene.mask;
+    detection.xyz = scene.xyz;
+    detection.cam_from_obj = scene.cam_from_obj;
+    const EstimateReport report = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
+    ++run.cases;
+    if (!report.success) {
+      run.mssd_over_d.push_back(1e9);
+      run.mspd.push_back(1e9);
+      run.rotation_deg.push_back(180);
+      continue;
+    }
+    const Rigid3d& est = report.hypotheses[0].cam_from_obj;
+    const Rigid3d& gt = scene.cam_from_obj;
+    const double mssd = Mssd(est.rotation, est.translation, gt.rotation, gt.translation, points, identity);
+    const double mspd =
+        Mspd(est.rotation, est.translation, gt.rotation, gt.translation, scene.camera.K(), points, identity);
+    run.mssd_over_d.push_back(mssd / diameter);
+    run.mspd.push_back(mspd);
+    run.rotation_deg.push_back(GeodesicDistance(est.rotation, gt.rotation) * 180 / M_PI);
+    if (run.rotation_deg.back() < 2.0) ++run.rotation_within_2deg;
+    if (mssd < 0.1 * diameter && mspd < 10.0) ++run.passed;
+  }
+  return run;
+}
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+OracleRun RunTwoObjects(const OracleProtocol& protocol, const char* name) {
+  OracleRun total;
+  for (const auto& [model, seed] : std::vector<std::pair<std::string, uint32_t>>{{"006_mustard_bottle", 11},
+                                                                                 {"035_power_drill", 12}}) {
+    const OracleRun run = RunOracleCases(model, 50, seed, protocol);
+    std::printf("[oracle %s] %s: %d/%d pass (MSSD < 0.1 d and MSPD < 10 px), median MSSD/d %.4f, median MSPD %.2f px, "
+                "median rotation error %.2f deg\n",
+                name, model.c_str(), run.passed, run.cases, Median(run.mssd_over_d), Median(run.mspd),
+                Median(run.rotation_deg));
+    total.cases += run.cases;
+    total.passed += run.passed;
+    total.rotation_within_2deg += run.rotation_within_2deg;
+    total.mssd_over_d.insert(total.mssd_over_d.end(), run.mssd_over_d.begin(), run.mssd_over_d.end());
+    total.rotation_deg.insert(total.rotation_deg.end(), run.rotation_deg.begin(), run.rotation_deg.end());
+  }
+  return total;
+}
+
+// Queries seen from a template viewpoint (random in-plane rotation, random distance, other intrinsics than K_T):
+// retrieval must find that template and RANSAC + recovery must give its rotation back (in-plane included).
+// The translation keeps the method's own error: templates are rendered at 400 mm whatever the object size, so
+// their perspective differs from the query's (~1-2 m here) and a 2D similarity cannot absorb it (median MSSD
+// ~0.05 d even with the exact rotation); the pass rate is therefore a measured floor, not 95 %.
+TEST(OraclePipeline, RecoversInplaneRotatedTemplateViewpoints) {
+  OracleProtocol protocol;
+  protocol.at_template_viewpoints = true;
+  const OracleRun run = RunTwoObjects(protocol, "template viewpoints, reference");
+  EXPECT_EQ(run.cases, 100);
+  EXPECT_GE(run.rotation_within_2deg, 95) << run.rotation_within_2deg << " of 100 within 2 deg";
+  EXPECT_LT(Median(run.rotation_deg), 0.5);
+  EXPECT_LT(Median(run.mssd_over_d), 0.07);
+  EXPECT_GE(run.passed, 70) << "passed " << run.passed << " of " << run.cases;
+}
+
+// The protocol: uniformly random rotations, random distance, off-centre positions, other intrinsics.
+// With 162 templates (16 deg apart) the reference's coarse pose keeps the out-of-plane discretisation error
+// (up to ~9 deg, median ~5 deg, which alone is MSSD ~0.05 d), and its on-axis approximation adds the off-centre
+// angle; the measured pass rates (docs/BENCHMARKS.md "Geometric chain (oracle)") are the regression floors here.
+TEST(OraclePipeline, RandomPosesReferenceChain) {
+  const OracleRun run = RunTwoObjects(OracleProtocol(), "reference, level 1");
+  EXPECT_EQ(run.cases, 100);
+  EXPECT_GE(run.passed, 40) << "passed " << run.passed << " of " << run.cases;
+  EXPECT_LT(Median(run.mssd_over_d), 0.12);
+  EXPECT_LT(Median(run.rotation_deg), 8.0);
+}
+
+TEST(OraclePipeline, RandomPosesWithImprovementsAndLevel2) {
+  OracleProtocol protocol;
+  protocol.level = 2;
+  protocol.improvements = true;
+  const OracleRun run = RunTwoObjects(protocol, "improved, level 2");
+  EXPECT_EQ(run.cases, 100);
+  EXPECT_GE(run.passed, 65) << "passed " << run.passed << " of " << run.cases;
+}
+
+TEST(PoseEstimator, RejectsBadDetections) {
+  const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
+  auto backend = std::make_shared<OracleBackend>(MeshDiameter(mesh.vertices));
+  PoseEstimatorOptions options;
+  options.onboarding.show_progress = false;
+  options.onboarding.render.level = 0;  // 42 views are enough here
+  auto estimator = PoseEstimator::Create(options, backend);
+  const TemplateBank bank = estimator->Onboard(mesh);
+  const cv::Mat rgb(480, 640, CV_8UC3, cv::Scalar::all(0));
+  const CameraIntrinsics camera(600, 600, 320, 240, 640, 480);
+  auto expect_error = [&](const Detection& detection, const std::string& text, const CameraIntrinsics& cam) {
+    try {
+      estimator->Estimate(rgb, detection, cam, bank);
+      ADD_FAILURE() << "no error for: " << text;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
+    }
+  };
+  Detection empty_mask;
+  empty_mask.mask = cv::Mat::zeros(480, 640, CV_8U);
+  empty_mask.xyz = cv::Mat::zeros(480, 640, CV_32FC3);
+  empty_mask.cam_from_obj = Rigid3d(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 500));
+  expect_error(empty_mask, "mask is empty", camera);
+  Detection wrong_size;
+  wrong_size.mask = cv::Mat::ones(100, 100, CV_8U);
+  expect_error(wrong_size, "differs from the image size", camera);
+  Detection outside;
+  outside.box_xywh = cv::Rect2d(700, 10, 50, 50);
+  outside.xyz = cv::Mat::zeros(480, 640, CV_32FC3);
+  outside.cam_from_obj = empty_mask.cam_from_obj;
+  expect_error(outside, "outside", camera);
+  Detection box_only;
+  box_only.box_xywh = cv::Rect2d(10, 10, 50, 50);
+  box_only.xyz = cv::Mat::zeros(480, 640, CV_32FC3);
+  box_only.cam_from_obj = empty_mask.cam_from_obj;
+  expect_error(box_only, "fy must be positive", CameraIntrinsics(600, 0, 320, 240));
+  // A detection of nothing (black image, no object coordinates): no correspondences -> failed, with a reason.
+  const EstimateReport report = estimator->Estimate(rgb, box_only, camera, bank);
+  EXPECT_FALSE(report.success);
+  EXPECT_FALSE(report.failure_reason.empty());
+}
+
+TEST(PoseEstimator, RefusesABankMadeWithOtherFeatures) {
+  const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
+  auto backend = std::make_shared<OracleBackend>(MeshDiameter(mesh.vertices));
+  PoseEstimatorOptions options;
+  options.onboarding.show_progress = false;
+  options.onboarding.render.level = 0;
+  auto estimator = PoseEstimator::Create(options, backend);
+  TemplateBank bank = estimator->Onboard(mesh);
+  bank.features_id = "0123456789abcdef";
+  Detection detection;
+  detection.box_xywh = cv::Rect2d(10, 10, 50, 50);
+  try {
+    estimator->Estimate(cv::Mat(480, 640, CV_8UC3, cv::Scalar::all(0)), detection,
+                        CameraIntrinsics(600, 600, 320, 240), bank);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("re-run `gigapose onboard`"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace gigapose

@@ -1,0 +1,136 @@
+#pragma once
+
+// GigaPose coarse pose estimation of a novel object from one RGB image and one detection.
+//
+// Basic usage:
+//
+//   PoseEstimatorOptions options;
+//   options.weights = "models/gigapose-lite.gpw";              // or a converted official checkpoint
+//   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(options);
+//
+//   TemplateBank bank = estimator->Onboard(LoadMesh("obj_000005.ply"), "obj_000005.ply");  // once per object
+//   bank.Save("obj_000005.bank");                                // or TemplateBank::Load(...) later
+//
+//   Detection detection;
+//   detection.mask = mask;                                        // H x W CV_8U, non-zero = object (or set box)
+//   CameraIntrinsics camera(fx, fy, cx, cy, width, height);       // OpenCV camera, pixels
+//   EstimateReport report = estimator->Estimate(rgb, detection, camera, bank);
+//   if (report.success) {
+//     const Rigid3d& cam_from_obj = report.hypotheses[0].cam_from_obj;   // R, t (mm)
+//   }
+//
+// The steps (paper Fig. 2; reference-implementation.md §3, §6–§8): mask the RGB, crop the detection box,
+// letterbox to 224 (M_Q), F_ae features, patch-level nearest-neighbour template retrieval (top-5), F_ist
+// features + heads per correspondence (scale, in-plane), one-correspondence RANSAC per candidate, candidates
+// re-ranked by inliers / 256, pose = (in-plane rotation from M) o (template rotation), translation from
+// A = M_Q^-1 M M_T and the depth ratio. Poses are cam_from_obj in mm (BOP cam_R_m2c / cam_t_m2c).
+
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "gigapose/estimators/coarse_pose.h"
+#include "gigapose/geometry/camera.h"
+#include "gigapose/geometry/crop.h"
+#include "gigapose/geometry/rigid3.h"
+#include "gigapose/mesh/triangle_mesh.h"
+#include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/pipeline/feature_backend.h"
+#include "gigapose/pipeline/onboarding.h"
+#include "gigapose/pipeline/template_bank.h"
+#include "gigapose/retrieval/local_similarity.h"
+
+namespace gigapose {
+
+struct PoseEstimatorOptions {
+  std::string weights;              // weight file (nn/weight_file.h); required by Create()
+  NetworkOptions network;           // device (cpu | cuda), bf16, batch size, threads
+  OnboardingOptions onboarding;     // template level 1 (162 views), 400 mm, K_T (reference defaults)
+  LocalSimilarityOptions similarity;  // k = 5, sim_threshold 0.5, patch_threshold 3 (configs/model/large.yaml)
+  CoarsePoseOptions coarse;         // RANSAC 14 px, one correspondence (ObjectPoseRecovery defaults)
+  int min_correspondences = 2;      // fewer valid correspondences for the best candidate -> report.success = false
+  void Check() const;
+};
+
+// One detection in the query image: a mask, a box, or both (CNOS gives both; the crop uses the box as the
+// reference does, and the mask zeroes the background).
+struct Detection {
+  cv::Mat mask;                           // H x W CV_8U, non-zero = object; empty -> the box is the mask
+  std::optional<cv::Rect2d> box_xywh;     // COCO/BOP xywh (px); empty -> tight box of the mask
+  // Ground truth, only for the oracle backend (oracle_backend.h): the object coordinates of every pixel
+  // (H x W CV_32FC3, mm) and the pose.
+  cv::Mat xyz;
+  std::optional<Rigid3d> cam_from_obj;
+};
+
+struct PoseHypothesis {
+  Rigid3d cam_from_obj;            // mm
+  float score = 0;                 // RANSAC inliers / 256 (the reference's pose confidence)
+  int template_id = -1;            // the template (view) it came from
+  int retrieval_rank = -1;         // its rank in the retrieval top-K
+  float retrieval_score = 0;       // LocalSimilarity score of that template
+  int num_correspondences = 0;     // valid patch correspondences of the candidate
+  int num_inliers = 0;             // RANSAC inliers (excluding the hypothesis itself)
+  bool ransac_failed = false;      // the reference's idx_failed (stored, never used to filter)
+  Eigen::Matrix3d query_crop_from_template_crop = Eigen::Matrix3d::Identity();  // the RANSAC similarity M
+  // Correspondences of this candidate in patch units: (query x, y, template x, y), and inlier flags.
+  std::vector<Eigen::Vector4i> correspondences;
+  std::vector<uint8_t> inliers;
+};
+
+struct EstimateTimings {
+  double preprocess_ms = 0;    // masking, crop, normalisation
+  double ae_ms = 0;            // F_ae of the query
+  double retrieval_ms = 0;     // patch similarity + top-K
+  double ist_ms = 0;           // F_ist of the query + heads for every correspondence of the K candidates
+  double ransac_ms = 0;        // RANSAC + pose recovery of the K candidates
+  double total_ms = 0;
+};
+
+struct EstimateReport {
+  bool success = false;
+  std::string failure_reason;                 // why success is false
+  std::vector<PoseHypothesis> hypotheses;     // top-K, best first (filled even when success is false)
+  BoxXyxy query_box;                          // the crop box in the image
+  Eigen::Matrix3d query_crop_from_image = Eigen::Matrix3d::Identity();  // M_Q
+  cv::Mat query_crop_rgb;                     // 224 x 224 CV_8UC3, the masked letterboxed query (visualisation)
+  EstimateTimings timings;
+};
+
+class PoseEstimator {
+ public:
+  // Loads the networks of options.weights. Throws naming the file on a bad weight file.
+  static std::unique_ptr<PoseEstimator> Create(const PoseEstimatorOptions& options);
+  // Uses a given feature backend (the oracle, tests).
+  static std::unique_ptr<PoseEstimator> Create(const PoseEstimatorOptions& options,
+                                               std::shared_ptr<FeatureBackend> backend);
+
+  // Renders and encodes the templates of `mesh` (mm). `mesh_path` is recorded and hashed.
+  TemplateBank Onboard(const TriangleMesh& mesh, const std::string& mesh_path = "",
+                       OnboardingReport* report = nullptr);
+
+  // Estimates the pose of the bank's object in `rgb` (H x W CV_8UC3, RGB). Throws gigapose::Error on bad input
+  // (empty or all-zero mask, box outside the image, mask/image size mismatch, bad camera, a bank made with other
+  // features); returns success = false with a reason when there are too few correspondences.
+  EstimateReport Estimate(const cv::Mat& rgb, const Detection& detection, const CameraIntrinsics& camera,
+                          const TemplateBank& bank);
+
+  FeatureBackend& backend() { return *backend_; }
+  const PoseEstimatorOptions& options() const { return options_; }
+
+ private:
+  PoseEstimator(const PoseEstimatorOptions& options, std::shared_ptr<FeatureBackend> backend);
+  const TemplateIndex& IndexFor(const TemplateBank& bank);
+
+  PoseEstimatorOptions options_;
+  std::shared_ptr<FeatureBackend> backend_;
+  // Search indices of the banks seen so far (keyed by the address of their feature storage).
+  std::map<const float*, std::unique_ptr<TemplateIndex>> indices_;
+};
+
+}  // namespace gigapose

@@ -1,0 +1,199 @@
+#include "gigapose/retrieval/local_similarity.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "gigapose/nn/pt_fixture.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+constexpr int kP = 256;
+
+void ExpectSameReport(const LocalSimilarityReport& a, const LocalSimilarityReport& b) {
+  ASSERT_EQ(a.template_scores.size(), b.template_scores.size());
+  for (size_t n = 0; n < a.template_scores.size(); ++n) EXPECT_NEAR(a.template_scores[n], b.template_scores[n], 1e-6);
+  ASSERT_EQ(a.candidates.size(), b.candidates.size());
+  for (size_t k = 0; k < a.candidates.size(); ++k) {
+    const auto &ca = a.candidates[k], &cb = b.candidates[k];
+    EXPECT_EQ(ca.template_id, cb.template_id) << "rank " << k;
+    EXPECT_NEAR(ca.score, cb.score, 1e-6);
+    EXPECT_EQ(ca.query_pts, cb.query_pts) << "rank " << k;
+    EXPECT_EQ(ca.template_pts, cb.template_pts) << "rank " << k;
+    EXPECT_EQ(ca.num_kept, cb.num_kept);
+    for (int t = 0; t < kP; ++t) EXPECT_NEAR(ca.score_pts[t], cb.score_pts[t], 1e-6);
+  }
+}
+
+TEST(PatchMask, NearestSamplesTopLeftPixel) {
+  std::vector<float> mask(224 * 224, 0.f);
+  // Only the top-left pixel of patch (row 3, col 5) is set, plus a pixel that is not a sample point.
+  mask[(14 * 3) * 224 + 14 * 5] = 1.f;
+  mask[(14 * 7 + 7) * 224 + 14 * 2 + 7] = 1.f;
+  const auto m = PatchMaskFromImageMask(mask.data(), 224, 224, 16);
+  ASSERT_EQ(m.size(), 256u);
+  for (int i = 0; i < 256; ++i) EXPECT_EQ(m[i], i == 3 * 16 + 5 ? 1 : 0) << i;
+  cv::Mat as_u8;
+  cv::Mat(224, 224, CV_32F, mask.data()).convertTo(as_u8, CV_8U, 255);
+  EXPECT_EQ(PatchMaskFromImageMask(as_u8, 16), m);
+  EXPECT_EQ(PatchMaskFromImageMask(cv::Mat(224, 224, CV_32F, mask.data()), 16), m);
+  EXPECT_THROW(PatchMaskFromImageMask(cv::Mat(224, 224, CV_8UC3), 16), Error);
+}
+
+TEST(LocalSimilarityOptions, CheckRejectsBadValues) {
+  LocalSimilarityOptions o;
+  EXPECT_NO_THROW(o.Check());
+  o.k = 0;
+  EXPECT_THROW(o.Check(), Error);
+  o = {};
+  o.image_size = 225;
+  EXPECT_THROW(o.Check(), Error);
+}
+
+// Random data with structured matches so that many patches pass the 0.5 threshold and the cycle test.
+struct RandomProblem {
+  int N, D;
+  std::vector<float> templates, query;
+  std::vector<uint8_t> tmasks, qmask;
+};
+
+RandomProblem MakeProblem(int N, int D, double fill, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> g(0, 1);
+  std::uniform_real_distribution<double> u(0, 1);
+  RandomProblem pr{N, D, {}, {}, {}, {}};
+  pr.query.resize(static_cast<size_t>(D) * kP);
+  for (float& v : pr.query) v = g(rng);
+  pr.qmask.resize(kP);
+  for (auto& m : pr.qmask) m = u(rng) < fill;
+  pr.templates.resize(static_cast<size_t>(N) * D * kP);
+  pr.tmasks.resize(static_cast<size_t>(N) * kP);
+  for (int n = 0; n < N; ++n) {
+    const int shift = n % 3;
+    const float noise = 0.3f + 0.1f * (n % 5);
+    for (int s = 0; s < kP; ++s) {
+      pr.tmasks[n * kP + s] = u(rng) < fill;
+      const int t = (s + shift) % kP;
+      for (int c = 0; c < D; ++c)
+        pr.templates[(static_cast<size_t>(n) * D + c) * kP + s] =
+            (n % 2 == 0 ? pr.query[static_cast<size_t>(c) * kP + t] : 0.f) + noise * g(rng);
+    }
+  }
+  return pr;
+}
+
+TEST(LocalSimilarity, FastEqualsNaiveOnRandomData) {
+  for (const int D : {16, 64}) {
+    const RandomProblem pr = MakeProblem(40, D, 0.5, 7 + D);
+    const FeatureMapsView tv{pr.templates.data(), pr.N, D, 16};
+    const FeatureMapsView qv{pr.query.data(), 1, D, 16};
+    const auto naive = LocalSimilarityNaive(tv, pr.tmasks, qv, pr.qmask);
+    const TemplateIndex bank(tv, pr.tmasks);
+    const auto fast = bank.Search(qv, pr.qmask);
+    int kept = 0;
+    for (const auto& c : naive.candidates) kept += c.num_kept;
+    EXPECT_GT(kept, 50) << "the random problem should keep matches";
+    ExpectSameReport(naive, fast);
+  }
+}
+
+TEST(LocalSimilarity, BatchEqualsSingleAndHandlesEmptyMask) {
+  const int D = 32;
+  RandomProblem a = MakeProblem(20, D, 0.6, 11), b = MakeProblem(20, D, 0.4, 12);
+  const FeatureMapsView tv{a.templates.data(), a.N, D, 16};
+  const TemplateIndex bank(tv, a.tmasks);
+  std::vector<float> queries = a.query;
+  queries.insert(queries.end(), b.query.begin(), b.query.end());
+  queries.insert(queries.end(), a.query.begin(), a.query.end());
+  const std::vector<uint8_t> empty(kP, 0);
+  const auto batch = bank.SearchBatch(FeatureMapsView{queries.data(), 3, D, 16}, {a.qmask, b.qmask, empty});
+  ASSERT_EQ(batch.size(), 3u);
+  ExpectSameReport(batch[0], bank.Search(FeatureMapsView{a.query.data(), 1, D, 16}, a.qmask));
+  ExpectSameReport(batch[1], bank.Search(FeatureMapsView{b.query.data(), 1, D, 16}, b.qmask));
+  ExpectSameReport(batch[1], LocalSimilarityNaive(tv, a.tmasks, FeatureMapsView{b.query.data(), 1, D, 16}, b.qmask));
+  for (float s : batch[2].template_scores) EXPECT_EQ(s, 0.f);
+  // All scores 0: top-K ties resolve to the lowest ids.
+  ASSERT_EQ(batch[2].candidates.size(), 5u);
+  for (int k = 0; k < 5; ++k) EXPECT_EQ(batch[2].candidates[k].template_id, k);
+}
+
+TEST(LocalSimilarity, RejectsBadShapes) {
+  const RandomProblem pr = MakeProblem(3, 8, 0.5, 1);
+  const FeatureMapsView tv{pr.templates.data(), pr.N, 8, 16};
+  EXPECT_THROW(TemplateIndex(tv, std::vector<uint8_t>(10, 1)), Error);
+  const TemplateIndex bank(tv, pr.tmasks);
+  EXPECT_THROW(bank.Search(FeatureMapsView{pr.query.data(), 1, 4, 16}, pr.qmask), Error);
+  EXPECT_THROW(bank.Search(FeatureMapsView{pr.query.data(), 1, 8, 14}, pr.qmask), Error);
+}
+
+TEST(LocalSimilarity, ParityWithReferenceFixture) {
+  const PtFixture fx = PtFixture::Load(testing::SharedDir() + "/fixtures/reference/matching.pt");
+  const auto labels = fx.Get("labels").AsInt64();
+  const FixtureTensor& feats_t = fx.Get("template_feats");
+  const int num_obj = static_cast<int>(feats_t.shape[0]), N = static_cast<int>(feats_t.shape[1]);
+  const int D = static_cast<int>(feats_t.shape[2]);
+  const auto feats = feats_t.AsFloat();
+  const auto bank_masks = fx.Get("template_mask_bank").AsFloat();  // 18x224x224
+  const auto mask_index = fx.Get("template_mask_index").AsInt64();
+  const auto tar_feat = fx.Get("tar_feat").AsFloat();
+  const auto tar_mask = fx.Get("tar_mask").AsFloat();
+  const auto id_src = fx.Get("out.id_src").AsInt64();
+  const auto score_src = fx.Get("out.score_src").AsFloat();
+  const auto score_pts = fx.Get("out.score_pts").AsFloat();
+  const auto tar_pts = fx.Get("out.tar_pts").AsInt64();
+  const auto src_pts = fx.Get("out.src_pts").AsInt64();
+  const auto tar_mask_16 = fx.Get("debug.tar_mask_16").AsInt64();
+  const auto src_masks_16 = fx.Get("debug.src_masks_16").AsInt64();
+  LocalSimilarityOptions options;
+  options.k = static_cast<int>(fx.Get("cfg.k").scalar());
+  options.sim_threshold = fx.Get("cfg.sim_threshold").scalar();
+  options.patch_threshold = static_cast<int>(fx.Get("cfg.patch_threshold").scalar());
+  EXPECT_EQ(options.k, LocalSimilarityOptions{}.k);
+  EXPECT_EQ(options.sim_threshold, LocalSimilarityOptions{}.sim_threshold);
+  EXPECT_EQ(options.patch_threshold, LocalSimilarityOptions{}.patch_threshold);
+  EXPECT_EQ(fx.Get("cfg.image_size").scalar(), options.image_size);
+  EXPECT_EQ(fx.Get("cfg.patch_size").scalar(), options.patch_size);
+
+  const int B = static_cast<int>(labels.size());
+  for (int b = 0; b < B; ++b) {
+    const int obj = static_cast<int>(labels[b] - 1);
+    ASSERT_TRUE(obj >= 0 && obj < num_obj);
+    std::vector<uint8_t> tmasks;
+    for (int n = 0; n < N; ++n) {
+      const auto m = PatchMaskFromImageMask(&bank_masks[mask_index[obj * N + n] * 224 * 224], 224, 224, 16);
+      for (int p = 0; p < kP; ++p) EXPECT_EQ(m[p], src_masks_16[(static_cast<size_t>(b) * N + n) * kP + p]);
+      tmasks.insert(tmasks.end(), m.begin(), m.end());
+    }
+    const auto qmask = PatchMaskFromImageMask(&tar_mask[static_cast<size_t>(b) * 224 * 224], 224, 224, 16);
+    for (int p = 0; p < kP; ++p) EXPECT_EQ(qmask[p], tar_mask_16[b * kP + p]);
+
+    const FeatureMapsView tv{&feats[static_cast<size_t>(obj) * N * D * kP], N, D, 16};
+    const FeatureMapsView qv{&tar_feat[static_cast<size_t>(b) * D * kP], 1, D, 16};
+    const TemplateIndex bank(tv, tmasks, options);
+    const auto fast = bank.Search(qv, qmask);
+    const auto naive = LocalSimilarityNaive(tv, tmasks, qv, qmask, options);
+    for (const auto* rep : {&fast, &naive}) {
+      ASSERT_EQ(rep->candidates.size(), 5u);
+      for (int k = 0; k < 5; ++k) {
+        const auto& c = rep->candidates[k];
+        EXPECT_EQ(c.template_id, id_src[b * 5 + k]) << "det " << b << " rank " << k;
+        EXPECT_NEAR(c.score, score_src[b * 5 + k], 1e-5);
+        for (int t = 0; t < kP; ++t) {
+          const size_t i = (static_cast<size_t>(b) * 5 + k) * kP + t;
+          EXPECT_NEAR(c.score_pts[t], score_pts[i], 1e-5);
+          EXPECT_EQ(c.query_pts[2 * t], tar_pts[2 * i]);
+          EXPECT_EQ(c.query_pts[2 * t + 1], tar_pts[2 * i + 1]);
+          EXPECT_EQ(c.template_pts[2 * t], src_pts[2 * i]);
+          EXPECT_EQ(c.template_pts[2 * t + 1], src_pts[2 * i + 1]);
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace gigapose

@@ -1,0 +1,91 @@
+#include "gigapose/train/losses.h"
+
+#include "gigapose/util/check.h"
+
+namespace gigapose {
+
+void LossOptions::Check() const {
+  GP_CHECK(tau > 0) << "LossOptions.tau must be > 0, got " << tau;
+  GP_CHECK(scale_clamp_min > 0) << "LossOptions.scale_clamp_min must be > 0, got " << scale_clamp_min;
+  GP_CHECK(inplane_eps >= 0 && inplane_eps < 1) << "LossOptions.inplane_eps must be in [0, 1), got " << inplane_eps;
+  GP_CHECK(warmup_steps >= 0) << "LossOptions.warmup_steps must be >= 0, got " << warmup_steps;
+}
+
+namespace {
+
+torch::Tensor L2Normalize(const torch::Tensor& x) {
+  namespace F = torch::nn::functional;
+  return F::normalize(x, F::NormalizeFuncOptions().p(2).dim(1).eps(1e-12));
+}
+
+void CheckPairs(const torch::Tensor& a, const torch::Tensor& b, int64_t cols, const char* what) {
+  GP_CHECK(a.dim() == 2 && b.dim() == 2 && a.size(0) == b.size(0) && a.size(1) == b.size(1))
+      << what << ": expected two N x D tensors of the same shape, got " << a.sizes() << " and " << b.sizes();
+  if (cols > 0) {
+    GP_CHECK(a.size(1) == cols) << what << ": expected N x " << cols << ", got " << a.sizes();
+  }
+}
+
+}  // namespace
+
+torch::Tensor InfoNceLoss(const torch::Tensor& template_features, const torch::Tensor& query_features, double tau,
+                          const torch::Tensor& labels) {
+  CheckPairs(template_features, query_features, -1, "InfoNceLoss");
+  GP_CHECK(template_features.size(0) >= 1) << "InfoNceLoss: no valid correspondence in the batch";
+  GP_CHECK(tau > 0) << "InfoNceLoss: tau must be > 0, got " << tau;
+  const torch::Tensor logits = torch::matmul(L2Normalize(template_features), L2Normalize(query_features).t()) / tau;
+  torch::Tensor target = labels;
+  if (!target.defined()) {
+    target = torch::arange(logits.size(0), torch::TensorOptions().dtype(torch::kInt64).device(logits.device()));
+  }
+  GP_CHECK(target.dim() == 1 && target.size(0) == logits.size(0))
+      << "InfoNceLoss: labels must have N = " << logits.size(0) << " entries, got " << target.sizes();
+  return torch::nn::functional::cross_entropy(logits, target.to(torch::kInt64));
+}
+
+torch::Tensor ScaleLoss(const torch::Tensor& pred_scale, const torch::Tensor& gt_scale, double clamp_min) {
+  GP_CHECK(pred_scale.sizes() == gt_scale.sizes() && pred_scale.numel() >= 1)
+      << "ScaleLoss: pred and gt must have the same non-empty shape, got " << pred_scale.sizes() << " and "
+      << gt_scale.sizes();
+  const torch::Tensor diff = torch::log(torch::clamp_min(pred_scale, clamp_min)) - torch::log(gt_scale);
+  return (diff * diff).mean();
+}
+
+torch::Tensor InplaneLoss(const torch::Tensor& pred_cos_sin, const torch::Tensor& gt_cos_sin, double eps,
+                          bool normalize) {
+  CheckPairs(pred_cos_sin, gt_cos_sin, 2, "InplaneLoss");
+  const torch::Tensor pred = normalize ? L2Normalize(pred_cos_sin) : pred_cos_sin;
+  const torch::Tensor dot = (pred * gt_cos_sin).sum(1);
+  return torch::acos(torch::clamp(dot, -1.0 + eps, 1.0 - eps)).mean();
+}
+
+torch::Tensor InplaneGeodesicDistance(const torch::Tensor& pred_cos_sin, const torch::Tensor& gt_cos_sin) {
+  CheckPairs(pred_cos_sin, gt_cos_sin, 2, "InplaneGeodesicDistance");
+  return torch::acos(torch::clamp((pred_cos_sin * gt_cos_sin).sum(1), -1.0, 1.0)).mean();
+}
+
+torch::Tensor CosSin(const torch::Tensor& angles) {
+  GP_CHECK(angles.dim() == 1) << "CosSin: expected N angles, got " << angles.sizes();
+  return torch::stack({torch::cos(angles), torch::sin(angles)}, 1);
+}
+
+RegressionLosses ComputeRegressionLosses(const torch::Tensor& pred_scale, const torch::Tensor& pred_cos_sin,
+                                         const torch::Tensor& gt_scale, const torch::Tensor& gt_cos_sin,
+                                         int64_t global_step, const LossOptions& options) {
+  options.Check();
+  RegressionLosses out;
+  out.warmup = global_step < options.warmup_steps;
+  if (out.warmup) {
+    GP_CHECK(pred_scale.sizes() == gt_scale.sizes()) << "ComputeRegressionLosses: scale shapes differ, "
+                                                     << pred_scale.sizes() << " vs " << gt_scale.sizes();
+    CheckPairs(pred_cos_sin, gt_cos_sin, 2, "ComputeRegressionLosses");
+    out.scale = torch::mse_loss(pred_scale, gt_scale);
+    out.inplane = torch::mse_loss(pred_cos_sin, gt_cos_sin);
+  } else {
+    out.scale = ScaleLoss(pred_scale, gt_scale, options.scale_clamp_min);
+    out.inplane = InplaneLoss(pred_cos_sin, gt_cos_sin, options.inplane_eps, options.inplane_normalize);
+  }
+  return out;
+}
+
+}  // namespace gigapose

@@ -1,0 +1,63 @@
+#pragma once
+
+// GigaPose training losses (reference-implementation.md §9.5; src/models/loss.py and
+// src/models/gigaPose.py l.146-314; the logged metric geodesic_distance and cosSin from
+// src/lib3d/torch.py). LibTorch header (train layer).
+//
+// Conventions: "template" = src (rendered), "query" = tar (real image crop). Every tensor is float32
+// or float64 on any device; losses are returned as 0-d tensors with gradient.
+
+#include <cstdint>
+
+#include <torch/torch.h>
+
+namespace gigapose {
+
+struct LossOptions {
+  double tau = 0.1;                  // InfoNCE temperature (configs/model/large.yaml InfoNCE(tau=0.1))
+  double scale_clamp_min = 1e-6;     // ScaleLoss: log(clamp(pred, min)) (loss.py ScaleLoss(log=True))
+  double inplane_eps = 1e-6;         // InplaneLoss: acos(clamp(dot, -1 + eps, 1 - eps))
+  bool inplane_normalize = false;    // InplaneLoss(normalize=False): the network already L2-normalises
+  int64_t warmup_steps = 200;        // global_step < warmup_steps: MSE losses instead (gigaPose.py)
+  void Check() const;
+};
+
+// One-direction InfoNCE over all valid correspondences of a batch.
+//   template_features, query_features: N x D (row i of each = one GT pair); both are L2-normalised here
+//   (F.normalize, eps 1e-12), logits = template_n * query_n^T / tau (N x N), loss = mean cross-entropy with
+//   labels (default: the diagonal 0..N-1). N must be >= 1.
+torch::Tensor InfoNceLoss(const torch::Tensor& template_features, const torch::Tensor& query_features,
+                          double tau = 0.1, const torch::Tensor& labels = torch::Tensor());
+
+// mean((log(clamp(pred, clamp_min)) - log(gt))^2); pred, gt: N (linear relative scales, gt > 0).
+torch::Tensor ScaleLoss(const torch::Tensor& pred_scale, const torch::Tensor& gt_scale, double clamp_min = 1e-6);
+
+// Geodesic in-plane loss: mean(acos(clamp(sum(pred * gt, 1), -1 + eps, 1 - eps))); pred, gt: N x 2
+// (cos, sin). With normalize, pred is L2-normalised first (the reference config does not: the network's
+// forward already normalises).
+torch::Tensor InplaneLoss(const torch::Tensor& pred_cos_sin, const torch::Tensor& gt_cos_sin, double eps = 1e-6,
+                          bool normalize = false);
+
+// The logged angle metric: mean(acos(clamp(sum(pred * gt, 1), -1, 1))) in radians; N x 2 each.
+torch::Tensor InplaneGeodesicDistance(const torch::Tensor& pred_cos_sin, const torch::Tensor& gt_cos_sin);
+
+// (cos a, sin a) of angles a (N, radians) -> N x 2.
+torch::Tensor CosSin(const torch::Tensor& angles);
+
+struct RegressionLosses {
+  torch::Tensor scale;    // 0-d
+  torch::Tensor inplane;  // 0-d
+  bool warmup = false;    // true when the MSE warm-up rule was used
+};
+
+// The reference's regression terms for one step:
+//   global_step < warmup_steps: scale = MSE(pred_scale, gt_scale) on raw (linear) values,
+//                               inplane = MSE(pred_cos_sin, gt_cos_sin) (prediction as given, i.e. the
+//                               network's normalised output);
+//   otherwise: ScaleLoss (log MSE) and InplaneLoss (geodesic).
+// pred_scale, gt_scale: N; pred_cos_sin, gt_cos_sin: N x 2.
+RegressionLosses ComputeRegressionLosses(const torch::Tensor& pred_scale, const torch::Tensor& pred_cos_sin,
+                                         const torch::Tensor& gt_scale, const torch::Tensor& gt_cos_sin,
+                                         int64_t global_step, const LossOptions& options = LossOptions());
+
+}  // namespace gigapose

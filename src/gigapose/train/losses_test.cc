@@ -1,0 +1,117 @@
+#include "gigapose/train/losses.h"
+
+#include <cmath>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+// The reference fixture (../shared/fixtures/reference/losses.pt, README §7): a plain dict str -> Tensor.
+class LossesFixture : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    const std::string path = JoinPaths(testing::SharedDir(), "fixtures/reference/losses.pt");
+    const std::vector<char> bytes = ReadBinaryFile(path);
+    dict_ = new c10::impl::GenericDict(torch::pickle_load(bytes).toGenericDict());
+  }
+  static void TearDownTestSuite() {
+    delete dict_;
+    dict_ = nullptr;
+  }
+  static torch::Tensor Get(const std::string& key) {
+    for (const auto& item : *dict_) {
+      if (item.key().toStringRef() == key) return item.value().toTensor();
+    }
+    ADD_FAILURE() << "losses.pt has no key " << key;
+    return torch::Tensor();
+  }
+  static void ExpectRelNear(const torch::Tensor& value, const std::string& key) {
+    const double expected = Get(key).item<double>();
+    const double actual = value.item<double>();
+    EXPECT_NEAR(actual, expected, 1e-5 * std::max(1.0, std::abs(expected))) << key;
+    EXPECT_NEAR(actual / expected, 1.0, 1e-5) << key;
+  }
+  static c10::impl::GenericDict* dict_;
+};
+c10::impl::GenericDict* LossesFixture::dict_ = nullptr;
+
+TEST_F(LossesFixture, ConfigMatchesDefaults) {
+  LossOptions options;
+  EXPECT_DOUBLE_EQ(Get("cfg.tau").item<double>(), options.tau);
+  EXPECT_NEAR(Get("cfg.inplane_eps").item<double>(), options.inplane_eps, 1e-12);
+  EXPECT_NEAR(Get("cfg.scale_clamp_min").item<double>(), options.scale_clamp_min, 1e-12);
+}
+
+TEST_F(LossesFixture, InfoNceMatchesReference) {
+  for (const std::string prefix : {"infonce", "infonce_raw"}) {
+    const torch::Tensor loss = InfoNceLoss(Get(prefix + ".query"), Get(prefix + ".ref"), LossOptions().tau,
+                                           Get(prefix + ".labels"));
+    ExpectRelNear(loss, prefix + ".loss");
+    // Default labels are the diagonal, which is what the fixture uses.
+    ExpectRelNear(InfoNceLoss(Get(prefix + ".query"), Get(prefix + ".ref")), prefix + ".loss");
+  }
+}
+
+TEST_F(LossesFixture, ScaleLossMatchesReference) {
+  for (const std::string prefix : {"scale", "scale_clamped"}) {
+    ExpectRelNear(ScaleLoss(Get(prefix + ".pred"), Get(prefix + ".gt")), prefix + ".loss");
+  }
+}
+
+TEST_F(LossesFixture, InplaneLossMatchesReference) {
+  const torch::Tensor gt = Get("inplane.gt_cos_sin");
+  const torch::Tensor pred = Get("inplane.pred_cos_sin");
+  EXPECT_TRUE(torch::allclose(CosSin(Get("inplane.gt_angle")), gt, 1e-6, 1e-6));
+  ExpectRelNear(InplaneLoss(pred, gt), "inplane.loss");
+  ExpectRelNear(InplaneGeodesicDistance(pred, gt), "inplane.geodesic_distance");
+  // Unit predictions: normalising again changes nothing.
+  ExpectRelNear(InplaneLoss(pred, gt, 1e-6, /*normalize=*/true), "inplane.loss");
+}
+
+TEST(Losses, InfoNceIsLowWhenPairsMatchAndHasGradient) {
+  torch::manual_seed(0);
+  const torch::Tensor a = torch::randn({20, 16});
+  const torch::Tensor b = torch::randn({20, 16}, torch::requires_grad());
+  const torch::Tensor matched = InfoNceLoss(a, a);
+  const torch::Tensor random = InfoNceLoss(a, b);
+  EXPECT_LT(matched.item<double>(), random.item<double>());
+  random.backward();
+  EXPECT_GT(b.grad().abs().sum().item<double>(), 0.0);
+  EXPECT_THROW(InfoNceLoss(torch::zeros({0, 16}), torch::zeros({0, 16})), gigapose::Error);
+  EXPECT_THROW(InfoNceLoss(a, torch::zeros({19, 16})), gigapose::Error);
+}
+
+TEST(Losses, WarmupUsesMseThenLogAndGeodesic) {
+  const torch::Tensor pred_scale = torch::tensor({1.0, 2.0, 0.5}, torch::kFloat64);
+  const torch::Tensor gt_scale = torch::tensor({1.5, 1.0, 0.5}, torch::kFloat64);
+  const torch::Tensor angles = torch::tensor({0.1, 1.0, 3.0}, torch::kFloat64);
+  const torch::Tensor gt_cs = CosSin(angles);
+  const torch::Tensor pred_cs = CosSin(angles + 0.2);
+  const RegressionLosses warm = ComputeRegressionLosses(pred_scale, pred_cs, gt_scale, gt_cs, 199);
+  EXPECT_TRUE(warm.warmup);
+  EXPECT_NEAR(warm.scale.item<double>(), (0.25 + 1.0 + 0.0) / 3, 1e-12);
+  EXPECT_NEAR(warm.inplane.item<double>(), ((pred_cs - gt_cs).pow(2)).mean().item<double>(), 1e-12);
+  const RegressionLosses after = ComputeRegressionLosses(pred_scale, pred_cs, gt_scale, gt_cs, 200);
+  EXPECT_FALSE(after.warmup);
+  const double l1 = std::log(1.0 / 1.5), l2 = std::log(2.0);
+  EXPECT_NEAR(after.scale.item<double>(), (l1 * l1 + l2 * l2) / 3, 1e-12);
+  EXPECT_NEAR(after.inplane.item<double>(), 0.2, 1e-9);
+}
+
+TEST(Losses, OptionsCheckRejectsImpossibleValues) {
+  LossOptions options;
+  options.tau = 0;
+  EXPECT_THROW(options.Check(), gigapose::Error);
+  options = LossOptions();
+  options.warmup_steps = -1;
+  EXPECT_THROW(options.Check(), gigapose::Error);
+}
+
+}  // namespace
+}  // namespace gigapose

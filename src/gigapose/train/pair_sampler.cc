@@ -1,0 +1,335 @@
+#include "gigapose/train/pair_sampler.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include <opencv2/imgproc.hpp>
+
+#include "gigapose/geometry/crop.h"
+#include "gigapose/geometry/rotation.h"
+#include "gigapose/geometry/template_poses.h"
+#include "gigapose/util/check.h"
+
+namespace gigapose {
+
+InMemoryMeshSource::InMemoryMeshSource(std::vector<TriangleMesh> meshes) {
+  GP_CHECK(!meshes.empty()) << "InMemoryMeshSource: no mesh";
+  for (TriangleMesh& m : meshes) {
+    m.Check();
+    meshes_.push_back(std::make_shared<const TriangleMesh>(std::move(m)));
+  }
+}
+
+std::shared_ptr<const TriangleMesh> InMemoryMeshSource::Get(int index) const {
+  GP_CHECK(index >= 0 && index < size()) << "InMemoryMeshSource: index " << index << " out of range " << size();
+  return meshes_[index];
+}
+
+std::string InMemoryMeshSource::Name(int index) const { return "mesh_" + std::to_string(index); }
+
+CorpusMeshSource::CorpusMeshSource(std::vector<CorpusEntry> entries, int capacity)
+    : entries_(std::move(entries)), capacity_(capacity) {
+  GP_CHECK(!entries_.empty()) << "CorpusMeshSource: the corpus is empty";
+  GP_CHECK(capacity_ >= 1) << "CorpusMeshSource: capacity must be >= 1, got " << capacity_;
+}
+
+std::shared_ptr<const TriangleMesh> CorpusMeshSource::Get(int index) const {
+  GP_CHECK(index >= 0 && index < size()) << "CorpusMeshSource: index " << index << " out of range " << size();
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = cache_.find(index);
+    if (it != cache_.end()) return it->second;
+  }
+  auto mesh = std::make_shared<const TriangleMesh>(LoadCorpusMesh(entries_[index].dir));
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!cache_.count(index)) {
+    cache_[index] = mesh;
+    order_.push_back(index);
+    while (static_cast<int>(order_.size()) > capacity_) {
+      cache_.erase(order_.front());
+      order_.pop_front();
+    }
+  }
+  return mesh;
+}
+
+std::string CorpusMeshSource::Name(int index) const { return entries_.at(index).id; }
+
+void PairSamplerOptions::Check() const {
+  GP_CHECK(width >= 64 && height >= 64) << "PairSamplerOptions: image size " << width << "x" << height << " too small";
+  GP_CHECK(fx_min > 0 && fx_min <= fx_max) << "PairSamplerOptions: focal range [" << fx_min << ", " << fx_max
+                                           << "] is invalid";
+  GP_CHECK(principal_jitter_px >= 0) << "PairSamplerOptions.principal_jitter_px must be >= 0";
+  GP_CHECK(object_size_min_px > 0 && object_size_min_px <= object_size_max_px)
+      << "PairSamplerOptions: object size range [" << object_size_min_px << ", " << object_size_max_px
+      << "] is invalid";
+  GP_CHECK(max_offset_px >= 0) << "PairSamplerOptions.max_offset_px must be >= 0";
+  GP_CHECK(max_occluders >= 0) << "PairSamplerOptions.max_occluders must be >= 0, got " << max_occluders;
+  GP_CHECK(occluder_probability >= 0 && occluder_probability <= 1)
+      << "PairSamplerOptions.occluder_probability must be in [0, 1], got " << occluder_probability;
+  GP_CHECK(min_visible_fraction >= 0 && min_visible_fraction < 1)
+      << "PairSamplerOptions.min_visible_fraction must be in [0, 1), got " << min_visible_fraction;
+  GP_CHECK(min_correspondences >= 1) << "PairSamplerOptions.min_correspondences must be >= 1";
+  GP_CHECK(max_attempts >= 1) << "PairSamplerOptions.max_attempts must be >= 1";
+  GP_CHECK(max_uploaded_meshes >= 2 + max_occluders)
+      << "PairSamplerOptions.max_uploaded_meshes must be >= 2 + max_occluders";
+  augmentation.Check();
+  keypoints.Check();
+}
+
+uint64_t SampleSeed(uint64_t seed, uint64_t index) {
+  uint64_t z = seed + 0x9E3779B97F4A7C15ull * (index + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+namespace {
+
+// Smooth colour blobs (a random low-resolution image upsampled) plus pixel noise.
+cv::Mat RandomBackground(int width, int height, std::mt19937_64& rng) {
+  std::uniform_int_distribution<int> cells(2, 48);
+  const int gw = cells(rng), gh = std::max(2, gw * height / width);
+  cv::Mat small(gh, gw, CV_8UC3);
+  std::uniform_int_distribution<int> byte(0, 255);
+  for (int y = 0; y < gh; ++y) {
+    for (int x = 0; x < gw; ++x) small.at<cv::Vec3b>(y, x) = cv::Vec3b(byte(rng), byte(rng), byte(rng));
+  }
+  cv::Mat background;
+  cv::resize(small, background, cv::Size(width, height), 0, 0, cv::INTER_LINEAR);
+  const int noise = std::uniform_int_distribution<int>(0, 40)(rng);
+  if (noise > 0) {
+    cv::Mat n(height, width, CV_16SC3);
+    cv::RNG cv_rng(rng());
+    cv_rng.fill(n, cv::RNG::UNIFORM, -noise, noise + 1);
+    cv::Mat b16;
+    background.convertTo(b16, CV_16SC3);
+    b16 += n;
+    b16.convertTo(background, CV_8UC3);
+  }
+  return background;
+}
+
+double Diagonal(const TriangleMesh& mesh) { return (mesh.MaxCorner() - mesh.MinCorner()).norm(); }
+
+Eigen::Matrix3d DrawRotation(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0, 1);
+  const double a = u(rng), b = u(rng), c = u(rng);
+  return RandomRotation(a, b, c);
+}
+
+}  // namespace
+
+PairSampler::PairSampler(std::shared_ptr<const MeshSource> meshes, const PairSamplerOptions& options)
+    : meshes_(std::move(meshes)), options_(options) {
+  options_.Check();
+  GP_CHECK(meshes_ != nullptr && meshes_->size() >= 1) << "PairSampler: no mesh";
+  RendererOptions r;
+  r.width = options_.width;
+  r.height = options_.height;
+  r.lighting = Lighting::kShaded;
+  r.light_direction = options_.light_direction.normalized();
+  r.ambient = options_.ambient;
+  r.light_intensity = options_.light_intensity;
+  renderer_ = Renderer::Create(r);
+  templates_ = TemplatePoses(options_.template_level, options_.template_distance_mm);
+}
+
+PairSampler::~PairSampler() = default;
+
+void PairSampler::Upload(int index) {
+  if (renderer_->HasMesh(index)) return;
+  renderer_->AddMesh(index, *meshes_->Get(index));
+  uploaded_.push_back(index);
+  while (static_cast<int>(uploaded_.size()) > options_.max_uploaded_meshes) {
+    renderer_->RemoveMesh(uploaded_.front());
+    uploaded_.pop_front();
+  }
+}
+
+TrainingPair PairSampler::Sample(uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  auto uniform = [&](double lo, double hi) { return lo + (hi - lo) * u(rng); };
+  const int n = meshes_->size();
+  for (int attempt = 1; attempt <= options_.max_attempts; ++attempt) {
+    TrainingPair pair;
+    pair.seed = seed;
+    pair.attempts = attempt;
+    pair.object_index = std::uniform_int_distribution<int>(0, n - 1)(rng);
+    const std::shared_ptr<const TriangleMesh> mesh = meshes_->Get(pair.object_index);
+    const double diameter = Diagonal(*mesh);
+
+    // Camera and object pose.
+    const double fx = uniform(options_.fx_min, options_.fx_max);
+    const double fy = fx * uniform(0.99, 1.01);
+    const double cx = 0.5 * options_.width + uniform(-1, 1) * options_.principal_jitter_px;
+    const double cy = 0.5 * options_.height + uniform(-1, 1) * options_.principal_jitter_px;
+    const CameraIntrinsics camera(fx, fy, cx, cy, options_.width, options_.height);
+    const double size_px = uniform(options_.object_size_min_px, options_.object_size_max_px);
+    const double z = fx * diameter / size_px;
+    const double u0 = 0.5 * options_.width + uniform(-1, 1) * options_.max_offset_px;
+    const double v0 = 0.5 * options_.height + uniform(-1, 1) * options_.max_offset_px;
+    const Rigid3d query_pose(DrawRotation(rng), Eigen::Vector3d((u0 - cx) * z / fx, (v0 - cy) * z / fy, z));
+    std::vector<RenderInstance> instances = {{pair.object_index, query_pose}};
+
+    // Occluders between the camera and the object, overlapping its silhouette.
+    if (n > 1 && u(rng) < options_.occluder_probability) {
+      const int count = std::uniform_int_distribution<int>(1, std::max(1, options_.max_occluders))(rng);
+      for (int k = 0; k < count && options_.max_occluders > 0; ++k) {
+        int other = std::uniform_int_distribution<int>(0, n - 2)(rng);
+        if (other >= pair.object_index) ++other;
+        const double zo = z * uniform(0.45, 0.85);
+        const double angle = uniform(0, 2 * M_PI);
+        const double shift_px = uniform(0.45, 1.1) * size_px;  // centre distance, object-size units
+        const double uo = u0 + shift_px * std::cos(angle), vo = v0 + shift_px * std::sin(angle);
+        instances.push_back({other, Rigid3d(DrawRotation(rng), Eigen::Vector3d((uo - cx) * zo / fx,
+                                                                                (vo - cy) * zo / fy, zo))});
+      }
+    }
+    const cv::Mat background = RandomBackground(options_.width, options_.height, rng);
+    ColorAugmentationReport augmentation;
+    std::mt19937_64 augmentation_rng(rng());
+
+    for (const RenderInstance& instance : instances) Upload(instance.mesh_id);
+    RenderRequest request;
+    request.full_masks = true;
+    renderer_->set_lighting(Lighting::kShaded);
+    const RenderResult query = renderer_->Render(instances, camera, request);
+    const int visible = cv::countNonZero(query.visible_masks[0]);
+    const int full = cv::countNonZero(query.full_masks[0]);
+    pair.visible_fraction = full > 0 ? static_cast<double>(visible) / full : 0.0;
+    pair.num_occluders = static_cast<int>(instances.size()) - 1;
+    if (visible < options_.min_visible_pixels || pair.visible_fraction <= options_.min_visible_fraction) continue;
+
+    cv::Mat rgb = query.rgb.clone();
+    background.copyTo(rgb, query.instance_ids < 0);
+    if (options_.color_augmentation) rgb = AugmentColor(rgb, options_.augmentation, augmentation_rng, &augmentation);
+    const cv::Mat& mask = query.visible_masks[0];
+    cv::Mat masked = cv::Mat::zeros(rgb.size(), CV_8UC3);
+    rgb.copyTo(masked, mask);
+    const int size = options_.keypoints.image_size;
+    const CropTransform q_crop = ComputeCropResizePad(TightBox(mask), size);
+    pair.query_rgb = ApplyCropResizePad(masked, q_crop);
+    pair.query_mask = ApplyCropResizePad(mask, q_crop);
+    pair.query.crop_mask = pair.query_mask;
+    pair.query.crop_from_image = q_crop.crop_from_image;
+    pair.query.camera = camera;
+    pair.query.cam_from_obj = query_pose;
+
+    // The nearest template, rendered as onboarding does.
+    pair.template_index = NearestTemplateIndex(templates_, query_pose.rotation);
+    const Rigid3d& template_pose = templates_[pair.template_index];
+    const CameraIntrinsics template_camera = TemplateCamera();
+    renderer_->set_lighting(Lighting::kFlat);
+    RenderRequest template_request;
+    const RenderResult templ = renderer_->Render({{pair.object_index, template_pose}}, template_camera, template_request);
+    const cv::Mat& t_mask = templ.visible_masks[0];
+    if (cv::countNonZero(t_mask) == 0) continue;
+    cv::Mat t_masked = cv::Mat::zeros(templ.rgb.size(), CV_8UC3);
+    templ.rgb.copyTo(t_masked, t_mask);
+    const CropTransform t_crop = ComputeCropResizePad(TightBox(t_mask), size);
+    pair.template_rgb = ApplyCropResizePad(t_masked, t_crop);
+    pair.template_mask = ApplyCropResizePad(t_mask, t_crop);
+    pair.templ.crop_mask = pair.template_mask;
+    pair.templ.crop_from_image = t_crop.crop_from_image;
+    pair.templ.camera = template_camera;
+    pair.templ.cam_from_obj = template_pose;
+
+    pair.correspondences = SamplePatchCorrespondences(pair.query, query.depth, pair.templ, options_.keypoints);
+    if (pair.correspondences.num_valid < options_.min_correspondences) continue;
+    pair.relative_scale = RelativeScale(pair.query, pair.templ);
+    pair.inplane_angle = RelativeInplane(pair.query, pair.templ);
+    return pair;
+  }
+  GP_THROW() << "PairSampler: no usable pair after " << options_.max_attempts << " attempts (seed " << seed
+             << "); relax min_visible_fraction / min_correspondences or check the meshes";
+}
+
+void PairQueueOptions::Check() const {
+  GP_CHECK(num_workers >= 1) << "PairQueueOptions.num_workers must be >= 1, got " << num_workers;
+  GP_CHECK(capacity >= 1) << "PairQueueOptions.capacity must be >= 1, got " << capacity;
+}
+
+PairQueue::PairQueue(std::shared_ptr<const MeshSource> meshes, const PairSamplerOptions& sampler_options,
+                     const PairQueueOptions& queue_options, uint64_t seed, uint64_t first_index)
+    : meshes_(std::move(meshes)),
+      sampler_options_(sampler_options),
+      queue_options_(queue_options),
+      seed_(seed),
+      next_to_draw_(first_index),
+      next_to_return_(first_index),
+      start_(std::chrono::steady_clock::now()) {
+  sampler_options_.Check();
+  queue_options_.Check();
+  for (int i = 0; i < queue_options_.num_workers; ++i) workers_.emplace_back([this] { Work(); });
+}
+
+PairQueue::~PairQueue() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  consumed_.notify_all();
+  produced_.notify_all();
+  for (std::thread& t : workers_) t.join();
+}
+
+void PairQueue::Work() {
+  std::unique_ptr<PairSampler> sampler;
+  try {
+    sampler = std::make_unique<PairSampler>(meshes_, sampler_options_);
+  } catch (...) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!error_) error_ = std::current_exception();
+    produced_.notify_all();
+    return;
+  }
+  while (true) {
+    uint64_t index;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      consumed_.wait(lock, [&] {
+        return stop_ || error_ || next_to_draw_ < next_to_return_ + static_cast<uint64_t>(queue_options_.capacity);
+      });
+      if (stop_ || error_) return;
+      index = next_to_draw_++;
+    }
+    try {
+      TrainingPair pair = sampler->Sample(SampleSeed(seed_, index));
+      std::lock_guard<std::mutex> lock(mutex_);
+      ready_.emplace(index, std::move(pair));
+      ++produced_count_;
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!error_) error_ = std::current_exception();
+    }
+    produced_.notify_all();
+  }
+}
+
+TrainingPair PairQueue::Next() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  produced_.wait(lock, [&] { return error_ || ready_.count(next_to_return_) > 0; });
+  if (ready_.count(next_to_return_) == 0 && error_) std::rethrow_exception(error_);
+  TrainingPair pair = std::move(ready_[next_to_return_]);
+  ready_.erase(next_to_return_);
+  ++next_to_return_;
+  lock.unlock();
+  consumed_.notify_all();
+  return pair;
+}
+
+uint64_t PairQueue::next_index() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return next_to_return_;
+}
+
+double PairQueue::SamplesPerSecond() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  return seconds > 0 ? produced_count_ / seconds : 0.0;
+}
+
+}  // namespace gigapose

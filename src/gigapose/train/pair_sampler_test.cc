@@ -1,0 +1,104 @@
+#include "gigapose/train/pair_sampler.h"
+
+#include <iostream>
+
+#include <gtest/gtest.h>
+
+#include "gigapose/geometry/template_poses.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/timer.h"
+
+namespace gigapose {
+namespace {
+
+// Boxes of different proportions with random per-vertex colours, normalised to a 150 mm diagonal.
+std::shared_ptr<const MeshSource> TestMeshes() {
+  std::vector<TriangleMesh> meshes;
+  cv::RNG rng(3);
+  for (const Eigen::Vector3f& size : {Eigen::Vector3f(90, 60, 40), Eigen::Vector3f(40, 40, 120),
+                                      Eigen::Vector3f(100, 100, 20), Eigen::Vector3f(70, 50, 50)}) {
+    TriangleMesh mesh = MakeBoxMesh(size);
+    mesh.colors.resize(mesh.vertices.size());
+    for (auto& c : mesh.colors) c = Eigen::Vector3f(rng.uniform(0.f, 1.f), rng.uniform(0.f, 1.f), rng.uniform(0.f, 1.f));
+    NormalizeMesh(&mesh, 150.0);
+    meshes.push_back(std::move(mesh));
+  }
+  return std::make_shared<InMemoryMeshSource>(std::move(meshes));
+}
+
+bool SameImage(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
+}
+
+TEST(PairSampler, PairsAreConsistentAndDeterministic) {
+  PairSampler sampler(TestMeshes(), PairSamplerOptions());
+  const std::vector<Rigid3d> templates = TemplatePoses(1, 400);
+  int occluded = 0;
+  for (uint64_t seed = 1; seed <= 12; ++seed) {
+    const TrainingPair pair = sampler.Sample(seed);
+    ASSERT_EQ(pair.query_rgb.rows, 224);
+    ASSERT_EQ(pair.template_rgb.cols, 224);
+    EXPECT_GE(pair.correspondences.num_valid, PairSamplerOptions().min_correspondences);
+    EXPECT_GT(pair.visible_fraction, 0.1);
+    occluded += pair.visible_fraction < 0.99;
+    EXPECT_EQ(pair.template_index, NearestTemplateIndex(templates, pair.query.cam_from_obj.rotation));
+    EXPECT_GE(pair.inplane_angle, 0);
+    EXPECT_LT(pair.inplane_angle, 2 * M_PI);
+    EXPECT_GT(pair.relative_scale, 0.05);
+    EXPECT_LT(pair.relative_scale, 20);
+    // The masked query crop is black outside its mask.
+    cv::Mat outside;
+    cv::bitwise_not(pair.query_mask, outside);
+    cv::Mat rgb_outside = cv::Mat::zeros(pair.query_rgb.size(), CV_8UC3);
+    pair.query_rgb.copyTo(rgb_outside, outside);
+    EXPECT_EQ(cv::countNonZero(rgb_outside.reshape(1)), 0);
+  }
+  EXPECT_GT(occluded, 0) << "no pair had an occluder";
+  const TrainingPair a = sampler.Sample(99), b = sampler.Sample(99);
+  EXPECT_TRUE(SameImage(a.query_rgb, b.query_rgb));
+  EXPECT_TRUE(SameImage(a.template_rgb, b.template_rgb));
+  EXPECT_EQ(a.correspondences.template_patches, b.correspondences.template_patches);
+  EXPECT_EQ(a.relative_scale, b.relative_scale);
+  const TrainingPair c = sampler.Sample(100);
+  EXPECT_FALSE(SameImage(a.query_rgb, c.query_rgb));
+}
+
+TEST(PairSampler, QueueIsDeterministicWhateverTheThreadsAndReportsRate) {
+  const auto meshes = TestMeshes();
+  PairSamplerOptions options;
+  PairQueueOptions queue_options;
+  queue_options.num_workers = 2;
+  queue_options.capacity = 4;
+  Timer timer;
+  std::vector<TrainingPair> from_queue;
+  double rate = 0;
+  {
+    PairQueue queue(meshes, options, queue_options, /*seed=*/5, /*first_index=*/3);
+    for (int i = 0; i < 8; ++i) from_queue.push_back(queue.Next());
+    rate = queue.SamplesPerSecond();
+    EXPECT_EQ(queue.next_index(), 11u);
+  }
+  std::cerr << "pair generation: " << rate << " samples/s with 2 workers (" << timer.ElapsedSeconds() << " s)\n";
+  EXPECT_GT(rate, 0);
+  PairSampler sampler(meshes, options);
+  for (int i = 0; i < 8; ++i) {
+    const TrainingPair expected = sampler.Sample(SampleSeed(5, 3 + i));
+    EXPECT_EQ(from_queue[i].seed, expected.seed);
+    EXPECT_TRUE(SameImage(from_queue[i].query_rgb, expected.query_rgb)) << i;
+    EXPECT_EQ(from_queue[i].correspondences.query_patches, expected.correspondences.query_patches);
+  }
+}
+
+TEST(PairSampler, RejectsImpossibleOptions) {
+  PairSamplerOptions options;
+  options.fx_min = -1;
+  EXPECT_THROW(options.Check(), gigapose::Error);
+  options = PairSamplerOptions();
+  options.min_correspondences = 300;  // more than the 256 patches: every attempt fails
+  options.max_attempts = 2;
+  PairSampler sampler(TestMeshes(), options);
+  EXPECT_THROW(sampler.Sample(1), gigapose::Error);
+}
+
+}  // namespace
+}  // namespace gigapose

@@ -1,0 +1,600 @@
+#include "gigapose/train/trainer.h"
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <iomanip>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include <ATen/autocast_mode.h>
+
+#include "gigapose/nn/weight_file.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/logging.h"
+#include "gigapose/util/progress_bar.h"
+#include "gigapose/util/timer.h"
+
+namespace gigapose {
+using nlohmann::json;
+
+namespace {
+
+std::atomic<bool> g_stop_requested{false};
+extern "C" void HandleTrainingSignal(int) { g_stop_requested.store(true); }
+
+// Reads fields of one JSON object and rejects keys nobody asked for.
+class JsonFields {
+ public:
+  JsonFields(const json& j, std::string context) : j_(j), context_(std::move(context)) {
+    GP_CHECK(j_.is_object()) << context_ << " must be a JSON object, got " << j_.dump();
+  }
+  template <typename T>
+  void Get(const std::string& key, T* value) {
+    used_.insert(key);
+    if (!j_.contains(key)) return;
+    try {
+      *value = j_.at(key).get<T>();
+    } catch (const json::exception& e) {
+      GP_THROW() << context_ << "." << key << " has the wrong type (" << j_.at(key).dump() << "): " << e.what();
+    }
+  }
+  const json* Sub(const std::string& key) {
+    used_.insert(key);
+    return j_.contains(key) ? &j_.at(key) : nullptr;
+  }
+  void Finish() const {
+    for (const auto& item : j_.items()) {
+      GP_CHECK(used_.count(item.key())) << "unknown option '" << context_ << "." << item.key() << "'";
+    }
+  }
+
+ private:
+  const json& j_;
+  std::string context_;
+  std::set<std::string> used_;
+};
+
+std::string StepDirName(int64_t step) {
+  std::ostringstream s;
+  s << "step_" << std::setw(8) << std::setfill('0') << step;
+  return s.str();
+}
+
+torch::Tensor ImagesToTensor(const std::vector<TrainingPair>& pairs, bool query) {
+  // CLIP normalisation (configs/data/transform.yaml), images already masked (black background).
+  static const float kMean[3] = {0.48145466f, 0.4578275f, 0.40821073f};
+  static const float kStd[3] = {0.26862954f, 0.26130258f, 0.27577711f};
+  const int64_t b = static_cast<int64_t>(pairs.size());
+  torch::Tensor out = torch::empty({b, 3, 224, 224}, torch::kFloat32);
+  float* data = out.data_ptr<float>();
+  for (int64_t i = 0; i < b; ++i) {
+    const cv::Mat& rgb = query ? pairs[i].query_rgb : pairs[i].template_rgb;
+    GP_CHECK(rgb.rows == 224 && rgb.cols == 224 && rgb.type() == CV_8UC3) << "CollateBatch: crops must be 224x224 RGB";
+    for (int c = 0; c < 3; ++c) {
+      float* plane = data + (i * 3 + c) * 224 * 224;
+      for (int y = 0; y < 224; ++y) {
+        const cv::Vec3b* row = rgb.ptr<cv::Vec3b>(y);
+        for (int x = 0; x < 224; ++x) plane[y * 224 + x] = (row[x][c] / 255.0f - kMean[c]) / kStd[c];
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+void InstallTrainingSignalHandlers() {
+  std::signal(SIGINT, HandleTrainingSignal);
+  std::signal(SIGTERM, HandleTrainingSignal);
+}
+bool TrainingStopRequested() { return g_stop_requested.load(); }
+void ResetTrainingStopRequest() { g_stop_requested.store(false); }
+
+void TrainOptions::Check() const {
+  GP_CHECK(batch_size >= 1) << "train option batch_size must be >= 1, got " << batch_size;
+  GP_CHECK(steps >= 0) << "train option steps must be >= 0, got " << steps;
+  GP_CHECK(lr_ae >= 0) << "train option lr_ae must be >= 0, got " << lr_ae;
+  GP_CHECK(lr_ist >= 0) << "train option lr_ist must be >= 0, got " << lr_ist;
+  GP_CHECK(weight_decay >= 0) << "train option weight_decay must be >= 0, got " << weight_decay;
+  GP_CHECK(lr_warmup_steps >= 0) << "train option lr_warmup_steps must be >= 0, got " << lr_warmup_steps;
+  GP_CHECK(grad_clip_norm >= 0) << "train option grad_clip_norm must be >= 0, got " << grad_clip_norm;
+  GP_CHECK(num_threads >= 0) << "train option num_threads must be >= 0, got " << num_threads;
+  GP_CHECK(checkpoint_every >= 1) << "train option checkpoint_every must be >= 1, got " << checkpoint_every;
+  GP_CHECK(log_every >= 1) << "train option log_every must be >= 1, got " << log_every;
+  GP_CHECK(train_ae || train_ist) << "train options train_ae and train_ist are both false: nothing to train";
+  GP_CHECK(mesh_source == "corpus" || mesh_source == "boxes")
+      << "train option mesh_source must be \"corpus\" or \"boxes\", got \"" << mesh_source << "\"";
+  if (!init_weights.empty()) GP_CHECK(FileExists(init_weights)) << "init_weights '" << init_weights << "' does not exist";
+  const NetworkArchitecture arch = Architecture();
+  GP_CHECK(!train_ae || arch.has_ae) << "train_ae is set but the architecture has no F_ae";
+  GP_CHECK(!train_ist || arch.has_ist) << "train_ist is set but the architecture has no F_ist";
+  GP_CHECK(sampler.keypoints.image_size == 224) << "train option sampler image size must be 224";
+  corpus.Check();
+  sampler.Check();
+  queue.Check();
+  loss.Check();
+  validation.Check();
+}
+
+NetworkArchitecture TrainOptions::Architecture() const {
+  if (!architecture.is_null()) return NetworkArchitectureFromJson(architecture);
+  NetworkArchitecture a;
+  a.ae = AeNetArchitecture::Preset(ae_preset);
+  a.Check();
+  return a;
+}
+
+json ToJson(const TrainOptions& o) {
+  json j;
+  j["ae_preset"] = o.ae_preset;
+  if (!o.architecture.is_null()) j["architecture"] = o.architecture;
+  j["init_weights"] = o.init_weights;
+  j["train_ae"] = o.train_ae;
+  j["train_ist"] = o.train_ist;
+  j["batch_size"] = o.batch_size;
+  j["steps"] = o.steps;
+  j["lr_ae"] = o.lr_ae;
+  j["lr_ist"] = o.lr_ist;
+  j["weight_decay"] = o.weight_decay;
+  j["lr_warmup_steps"] = o.lr_warmup_steps;
+  j["grad_clip_norm"] = o.grad_clip_norm;
+  j["bf16"] = o.bf16;
+  j["seed"] = o.seed;
+  j["num_threads"] = o.num_threads;
+  j["checkpoint_every"] = o.checkpoint_every;
+  j["log_every"] = o.log_every;
+  j["progress_bar"] = o.progress_bar;
+  j["mesh_source"] = o.mesh_source;
+  j["corpus"] = {{"furniture_dir", o.corpus.furniture_dir}, {"cache_dir", o.corpus.cache_dir},
+                 {"excluded_categories", o.corpus.excluded_categories}, {"diameter_mm", o.corpus.diameter_mm},
+                 {"max_texture_size", o.corpus.max_texture_size}, {"min_vertices", o.corpus.min_vertices},
+                 {"max_meshes", o.corpus.max_meshes}};
+  const PairSamplerOptions& s = o.sampler;
+  j["sampler"] = {{"width", s.width}, {"height", s.height}, {"fx_min", s.fx_min}, {"fx_max", s.fx_max},
+                  {"principal_jitter_px", s.principal_jitter_px}, {"object_size_min_px", s.object_size_min_px},
+                  {"object_size_max_px", s.object_size_max_px}, {"max_offset_px", s.max_offset_px},
+                  {"max_occluders", s.max_occluders}, {"occluder_probability", s.occluder_probability},
+                  {"min_visible_fraction", s.min_visible_fraction}, {"min_visible_pixels", s.min_visible_pixels},
+                  {"min_correspondences", s.min_correspondences}, {"max_attempts", s.max_attempts},
+                  {"color_augmentation", s.color_augmentation}, {"template_level", s.template_level},
+                  {"template_distance_mm", s.template_distance_mm}, {"max_uploaded_meshes", s.max_uploaded_meshes}};
+  j["queue"] = {{"num_workers", o.queue.num_workers}, {"capacity", o.queue.capacity}};
+  j["loss"] = {{"tau", o.loss.tau}, {"scale_clamp_min", o.loss.scale_clamp_min},
+               {"inplane_eps", o.loss.inplane_eps}, {"warmup_steps", o.loss.warmup_steps}};
+  j["validation"] = {{"models_dir", o.validation.models_dir}, {"max_objects", o.validation.max_objects},
+                     {"queries_per_object", o.validation.queries_per_object}, {"every", o.validation.every},
+                     {"seed", o.validation.seed}, {"max_texture_size", o.validation.max_texture_size}};
+  return j;
+}
+
+TrainOptions TrainOptionsFromJson(const json& j) {
+  TrainOptions o;
+  JsonFields f(j, "train");
+  f.Get("ae_preset", &o.ae_preset);
+  if (const json* a = f.Sub("architecture")) o.architecture = *a;
+  f.Get("init_weights", &o.init_weights);
+  f.Get("train_ae", &o.train_ae);
+  f.Get("train_ist", &o.train_ist);
+  f.Get("batch_size", &o.batch_size);
+  f.Get("steps", &o.steps);
+  f.Get("lr_ae", &o.lr_ae);
+  f.Get("lr_ist", &o.lr_ist);
+  f.Get("weight_decay", &o.weight_decay);
+  f.Get("lr_warmup_steps", &o.lr_warmup_steps);
+  f.Get("grad_clip_norm", &o.grad_clip_norm);
+  f.Get("bf16", &o.bf16);
+  f.Get("seed", &o.seed);
+  f.Get("num_threads", &o.num_threads);
+  f.Get("checkpoint_every", &o.checkpoint_every);
+  f.Get("log_every", &o.log_every);
+  f.Get("progress_bar", &o.progress_bar);
+  f.Get("mesh_source", &o.mesh_source);
+  if (const json* c = f.Sub("corpus")) {
+    JsonFields g(*c, "train.corpus");
+    g.Get("furniture_dir", &o.corpus.furniture_dir);
+    g.Get("cache_dir", &o.corpus.cache_dir);
+    g.Get("excluded_categories", &o.corpus.excluded_categories);
+    g.Get("diameter_mm", &o.corpus.diameter_mm);
+    g.Get("max_texture_size", &o.corpus.max_texture_size);
+    g.Get("min_vertices", &o.corpus.min_vertices);
+    g.Get("max_meshes", &o.corpus.max_meshes);
+    g.Finish();
+  }
+  if (const json* c = f.Sub("sampler")) {
+    PairSamplerOptions& s = o.sampler;
+    JsonFields g(*c, "train.sampler");
+    g.Get("width", &s.width);
+    g.Get("height", &s.height);
+    g.Get("fx_min", &s.fx_min);
+    g.Get("fx_max", &s.fx_max);
+    g.Get("principal_jitter_px", &s.principal_jitter_px);
+    g.Get("object_size_min_px", &s.object_size_min_px);
+    g.Get("object_size_max_px", &s.object_size_max_px);
+    g.Get("max_offset_px", &s.max_offset_px);
+    g.Get("max_occluders", &s.max_occluders);
+    g.Get("occluder_probability", &s.occluder_probability);
+    g.Get("min_visible_fraction", &s.min_visible_fraction);
+    g.Get("min_visible_pixels", &s.min_visible_pixels);
+    g.Get("min_correspondences", &s.min_correspondences);
+    g.Get("max_attempts", &s.max_attempts);
+    g.Get("color_augmentation", &s.color_augmentation);
+    g.Get("template_level", &s.template_level);
+    g.Get("template_distance_mm", &s.template_distance_mm);
+    g.Get("max_uploaded_meshes", &s.max_uploaded_meshes);
+    g.Finish();
+  }
+  if (const json* c = f.Sub("queue")) {
+    JsonFields g(*c, "train.queue");
+    g.Get("num_workers", &o.queue.num_workers);
+    g.Get("capacity", &o.queue.capacity);
+    g.Finish();
+  }
+  if (const json* c = f.Sub("loss")) {
+    JsonFields g(*c, "train.loss");
+    g.Get("tau", &o.loss.tau);
+    g.Get("scale_clamp_min", &o.loss.scale_clamp_min);
+    g.Get("inplane_eps", &o.loss.inplane_eps);
+    g.Get("warmup_steps", &o.loss.warmup_steps);
+    g.Finish();
+  }
+  if (const json* c = f.Sub("validation")) {
+    JsonFields g(*c, "train.validation");
+    g.Get("models_dir", &o.validation.models_dir);
+    g.Get("max_objects", &o.validation.max_objects);
+    g.Get("queries_per_object", &o.validation.queries_per_object);
+    g.Get("every", &o.validation.every);
+    g.Get("seed", &o.validation.seed);
+    g.Get("max_texture_size", &o.validation.max_texture_size);
+    g.Finish();
+  }
+  f.Finish();
+  o.Check();
+  return o;
+}
+
+TrainOptions ReadTrainOptions(const std::string& path) {
+  try {
+    return TrainOptionsFromJson(ReadJsonFile(path));
+  } catch (const Error& e) {
+    GP_THROW() << "bad training options file '" << path << "': " << e.what();
+  }
+}
+
+TrainingBatch CollateBatch(const std::vector<TrainingPair>& pairs) {
+  GP_CHECK(!pairs.empty()) << "CollateBatch: empty batch";
+  const int64_t b = static_cast<int64_t>(pairs.size());
+  TrainingBatch batch;
+  batch.template_images = ImagesToTensor(pairs, false);
+  batch.query_images = ImagesToTensor(pairs, true);
+  const int64_t n = static_cast<int64_t>(pairs[0].correspondences.query_patches.size());
+  batch.template_points = torch::full({b, n, 2}, -1, torch::kInt64);
+  batch.query_points = torch::full({b, n, 2}, -1, torch::kInt64);
+  batch.gt_scale = torch::empty({b}, torch::kFloat32);
+  batch.gt_inplane = torch::empty({b}, torch::kFloat32);
+  auto tp = batch.template_points.accessor<int64_t, 3>();
+  auto qp = batch.query_points.accessor<int64_t, 3>();
+  for (int64_t i = 0; i < b; ++i) {
+    const PatchCorrespondences& c = pairs[i].correspondences;
+    GP_CHECK(static_cast<int64_t>(c.query_patches.size()) == n) << "CollateBatch: pairs have different grids";
+    for (int64_t k = 0; k < n; ++k) {
+      tp[i][k][0] = c.template_patches[k].x();
+      tp[i][k][1] = c.template_patches[k].y();
+      qp[i][k][0] = c.query_patches[k].x();
+      qp[i][k][1] = c.query_patches[k].y();
+    }
+    batch.gt_scale[i] = static_cast<float>(pairs[i].relative_scale);
+    batch.gt_inplane[i] = static_cast<float>(pairs[i].inplane_angle);
+  }
+  return batch;
+}
+
+std::shared_ptr<const MeshSource> MakeMeshSource(const TrainOptions& options) {
+  if (options.mesh_source == "boxes") {
+    std::vector<TriangleMesh> meshes;
+    std::mt19937_64 rng(options.seed);
+    std::uniform_real_distribution<float> u(0, 1);
+    for (int i = 0; i < 8; ++i) {
+      TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(20 + 100 * u(rng), 20 + 100 * u(rng), 20 + 100 * u(rng)));
+      mesh.colors.resize(mesh.vertices.size());
+      for (auto& c : mesh.colors) c = Eigen::Vector3f(u(rng), u(rng), u(rng));
+      NormalizeMesh(&mesh, options.corpus.diameter_mm);
+      meshes.push_back(std::move(mesh));
+    }
+    return std::make_shared<InMemoryMeshSource>(std::move(meshes));
+  }
+  const MeshCorpusReport corpus = BuildMeshCorpus(options.corpus);
+  GP_LOG(INFO) << corpus.BriefReport();
+  return std::make_shared<CorpusMeshSource>(corpus.meshes);
+}
+
+Trainer::Trainer(const TrainOptions& options, const std::string& run_dir, bool resume)
+    : options_(options), run_dir_(run_dir) {
+  options_.Check();
+  architecture_ = options_.Architecture();
+  const int threads = options_.num_threads > 0 ? options_.num_threads
+                                               : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  at::set_num_threads(threads);
+  torch::manual_seed(options_.seed);
+  if (architecture_.has_ae) {
+    ae_ = DinoVisionTransformer(architecture_.ae);
+    ae_->InitRandom();
+  }
+  if (architecture_.has_ist) {
+    ist_ = IstNet(architecture_.ist);
+    ist_->InitRandom();
+  }
+  if (!options_.init_weights.empty()) {
+    const WeightFile weights = ReadWeightFile(options_.init_weights);
+    std::set<std::string> consumed;
+    if (ae_) LoadModuleTensors(*ae_, weights.tensors, "ae.", options_.init_weights, &consumed);
+    if (ist_) LoadModuleTensors(*ist_, weights.tensors, "ist.", options_.init_weights, &consumed);
+  }
+  using torch::optim::AdamW;
+  using torch::optim::AdamWOptions;
+  if (ae_ && options_.train_ae) {
+    optim_ae_ = std::make_unique<AdamW>(ae_->parameters(), AdamWOptions(options_.lr_ae).weight_decay(options_.weight_decay));
+  }
+  if (ist_ && options_.train_ist) {
+    optim_ist_ =
+        std::make_unique<AdamW>(ist_->parameters(), AdamWOptions(options_.lr_ist).weight_decay(options_.weight_decay));
+  }
+  if (ae_) ae_->train(options_.train_ae);
+  if (ist_) ist_->train(options_.train_ist);
+
+  const std::string latest = JoinPaths(run_dir_, "checkpoints/latest");
+  const std::string options_path = JoinPaths(run_dir_, "options.json");
+  if (resume) {
+    GP_CHECK(FileExists(latest)) << "--resume: '" << run_dir_ << "' has no checkpoint (" << latest << ")";
+    json saved = ReadJsonFile(options_path), now = ToJson(options_);
+    saved.erase("steps");
+    now.erase("steps");
+    GP_CHECK(saved == now) << "--resume: the options differ from the run's " << options_path
+                           << " (only 'steps' may change)";
+    std::string name = ReadTextFile(latest);
+    while (!name.empty() && (name.back() == '\n' || name.back() == ' ')) name.pop_back();
+    LoadCheckpoint(JoinPaths(JoinPaths(run_dir_, "checkpoints"), name));
+    GP_LOG(INFO) << "resumed " << run_dir_ << " at step " << step_;
+  } else {
+    GP_CHECK(!FileExists(options_path))
+        << "'" << run_dir_ << "' already holds a run (options.json); use --resume or another --out";
+    CreateDirs(JoinPaths(run_dir_, "checkpoints"));
+    WriteJsonFile(options_path, ToJson(options_));
+  }
+}
+
+Trainer::~Trainer() = default;
+
+torch::Tensor Trainer::FlatParameters() const {
+  std::vector<torch::Tensor> parts;
+  if (ae_) for (const auto& p : ae_->parameters()) parts.push_back(p.detach().reshape(-1));
+  if (ist_) for (const auto& p : ist_->parameters()) parts.push_back(p.detach().reshape(-1));
+  return torch::cat(parts);
+}
+
+void Trainer::SetLearningRates() {
+  const double f = options_.lr_warmup_steps > 0
+                       ? std::min(1.0, static_cast<double>(step_ + 1) / static_cast<double>(options_.lr_warmup_steps))
+                       : 1.0;
+  auto set = [f](torch::optim::AdamW* optim, double base) {
+    if (optim == nullptr) return;
+    for (auto& group : optim->param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(base * f);
+  };
+  set(optim_ae_.get(), options_.lr_ae);
+  set(optim_ist_.get(), options_.lr_ist);
+}
+
+StepStats Trainer::Forward(const TrainingBatch& batch, bool backward) {
+  StepStats stats;
+  stats.step = step_;
+  const int64_t b = batch.query_images.size(0);
+  const torch::Tensor valid = (batch.template_points >= 0).all(-1).logical_and((batch.query_points >= 0).all(-1));
+  stats.num_pairs = valid.sum().item<int64_t>();
+  GP_CHECK(stats.num_pairs > 0) << "training batch has no valid correspondence";
+  const bool autocast = options_.bf16;
+  if (autocast) {
+    at::autocast::set_cpu_enabled(true);
+    at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+  }
+  torch::Tensor total = torch::zeros({}, torch::kFloat32);
+  try {
+    if (options_.train_ae) {
+      const torch::Tensor f_t = ae_->AeFeatures(batch.template_images);  // B x D x 16 x 16, normalised
+      const torch::Tensor f_q = ae_->AeFeatures(batch.query_images);
+      const int64_t d = f_t.size(1), g = f_t.size(3);
+      const torch::Tensor b_index = torch::arange(b).unsqueeze(1).expand_as(valid).index({valid});
+      const torch::Tensor t_flat = (batch.template_points.select(2, 1) * g + batch.template_points.select(2, 0)).index({valid});
+      const torch::Tensor q_flat = (batch.query_points.select(2, 1) * g + batch.query_points.select(2, 0)).index({valid});
+      const torch::Tensor t_feat = f_t.reshape({b, d, -1}).permute({0, 2, 1}).index({b_index, t_flat});
+      const torch::Tensor q_feat = f_q.reshape({b, d, -1}).permute({0, 2, 1}).index({b_index, q_flat});
+      const torch::Tensor infonce = InfoNceLoss(t_feat.to(torch::kFloat32), q_feat.to(torch::kFloat32), options_.loss.tau);
+      stats.infonce = infonce.item<double>();
+      total = total + infonce;
+    }
+    if (options_.train_ist) {
+      const IstForwardOutput out =
+          ist_->Forward(batch.template_images, batch.query_images, batch.template_points, batch.query_points);
+      const torch::Tensor gt_scale = batch.gt_scale.unsqueeze(1).expand({b, valid.size(1)}).index({valid});
+      const torch::Tensor gt_cs = CosSin(batch.gt_inplane.unsqueeze(1).expand({b, valid.size(1)}).index({valid}));
+      const torch::Tensor pred_scale = out.scale.reshape({-1}).to(torch::kFloat32);
+      const torch::Tensor pred_cs = out.cos_sin.to(torch::kFloat32);
+      const RegressionLosses r = ComputeRegressionLosses(pred_scale, pred_cs, gt_scale, gt_cs, step_, options_.loss);
+      stats.scale = r.scale.item<double>();
+      stats.inplane = r.inplane.item<double>();
+      stats.inplane_error_deg = InplaneGeodesicDistance(pred_cs.detach(), gt_cs).item<double>() * 180.0 / M_PI;
+      total = total + r.scale + r.inplane;
+    }
+  } catch (...) {
+    if (autocast) at::autocast::set_cpu_enabled(false);
+    throw;
+  }
+  if (autocast) {
+    at::autocast::set_cpu_enabled(false);
+    at::autocast::clear_cache();
+  }
+  stats.loss = total.item<double>();
+  GP_CHECK(std::isfinite(stats.loss)) << "training loss is not finite at step " << step_ << " (infonce "
+                                      << stats.infonce << ", scale " << stats.scale << ", inplane " << stats.inplane
+                                      << ")";
+  if (backward) {
+    if (optim_ae_) optim_ae_->zero_grad();
+    if (optim_ist_) optim_ist_->zero_grad();
+    total.backward();
+    if (options_.grad_clip_norm > 0) {
+      if (optim_ae_) torch::nn::utils::clip_grad_norm_(ae_->parameters(), options_.grad_clip_norm);
+      if (optim_ist_) torch::nn::utils::clip_grad_norm_(ist_->parameters(), options_.grad_clip_norm);
+    }
+  }
+  return stats;
+}
+
+StepStats Trainer::Step(const TrainingBatch& batch) {
+  SetLearningRates();
+  StepStats stats = Forward(batch, /*backward=*/true);
+  if (optim_ae_) {
+    optim_ae_->step();
+    ae_->ClearCache();  // the cached positional table was computed from the old pos_embed
+    stats.lr_ae = static_cast<torch::optim::AdamWOptions&>(optim_ae_->param_groups()[0].options()).lr();
+  }
+  if (optim_ist_) {
+    optim_ist_->step();
+    stats.lr_ist = static_cast<torch::optim::AdamWOptions&>(optim_ist_->param_groups()[0].options()).lr();
+  }
+  ++step_;
+  return stats;
+}
+
+StepStats Trainer::Evaluate(const TrainingBatch& batch) {
+  torch::NoGradGuard no_grad;
+  return Forward(batch, /*backward=*/false);
+}
+
+TrainingBatch Trainer::NextBatch() {
+  if (!queue_) {
+    if (!meshes_) meshes_ = MakeMeshSource(options_);
+    queue_ = std::make_unique<PairQueue>(meshes_, options_.sampler, options_.queue, options_.seed, next_sample_);
+  }
+  std::vector<TrainingPair> pairs;
+  for (int i = 0; i < options_.batch_size; ++i) pairs.push_back(queue_->Next());
+  next_sample_ += options_.batch_size;
+  return CollateBatch(pairs);
+}
+
+void Trainer::SaveCheckpoint() {
+  const std::string name = StepDirName(step_);
+  const std::string dir = JoinPaths(JoinPaths(run_dir_, "checkpoints"), name);
+  CreateDirs(dir);
+  if (ae_) {
+    torch::serialize::OutputArchive archive;
+    ae_->save(archive);
+    archive.save_to(JoinPaths(dir, "ae.pt"));
+  }
+  if (ist_) {
+    torch::serialize::OutputArchive archive;
+    ist_->save(archive);
+    archive.save_to(JoinPaths(dir, "ist.pt"));
+  }
+  if (optim_ae_) torch::save(*optim_ae_, JoinPaths(dir, "optim_ae.pt"));
+  if (optim_ist_) torch::save(*optim_ist_, JoinPaths(dir, "optim_ist.pt"));
+  torch::save(at::detail::getDefaultCPUGenerator().get_state(), JoinPaths(dir, "torch_rng.pt"));
+  WriteJsonFile(JoinPaths(dir, "state.json"), {{"step", step_}, {"next_sample", next_sample_}, {"seed", options_.seed}});
+  WriteTextFile(JoinPaths(run_dir_, "checkpoints/latest"), name + "\n");
+}
+
+void Trainer::LoadCheckpoint(const std::string& dir) {
+  const json state = ReadJsonFile(JoinPaths(dir, "state.json"));
+  step_ = state.at("step").get<int64_t>();
+  next_sample_ = state.at("next_sample").get<uint64_t>();
+  if (ae_) {
+    torch::serialize::InputArchive archive;
+    archive.load_from(JoinPaths(dir, "ae.pt"));
+    ae_->load(archive);
+    ae_->ClearCache();
+  }
+  if (ist_) {
+    torch::serialize::InputArchive archive;
+    archive.load_from(JoinPaths(dir, "ist.pt"));
+    ist_->load(archive);
+  }
+  if (optim_ae_) torch::load(*optim_ae_, JoinPaths(dir, "optim_ae.pt"));
+  if (optim_ist_) torch::load(*optim_ist_, JoinPaths(dir, "optim_ist.pt"));
+  torch::Tensor rng_state;
+  torch::load(rng_state, JoinPaths(dir, "torch_rng.pt"));
+  at::Generator generator = at::detail::getDefaultCPUGenerator();
+  generator.set_state(rng_state);
+}
+
+void Trainer::SaveWeights(const std::string& path) {
+  WeightFile weights;
+  weights.architecture = architecture_;
+  weights.provenance = {{"trainer", "gigapose train"}, {"step", step_}, {"options", ToJson(options_)}};
+  if (ae_) for (auto& item : ModuleTensors(*ae_, "ae.")) weights.tensors.insert(item);
+  if (ist_) for (auto& item : ModuleTensors(*ist_, "ist.")) weights.tensors.insert(item);
+  WriteWeightFile(path, weights);
+}
+
+ValidationReport Trainer::RunValidation() {
+  GP_CHECK(!options_.validation.models_dir.empty()) << "validation.models_dir is empty";
+  GP_CHECK(ae_ && ist_) << "validation needs both F_ae and F_ist";
+  if (validation_meshes_.empty()) validation_meshes_ = LoadValidationMeshes(options_.validation);
+  const ValidationReport r = Validate(ae_, ist_, validation_meshes_, options_.sampler, options_.validation);
+  const std::string path = JoinPaths(run_dir_, "val.csv");
+  const bool fresh = !FileExists(path);
+  std::ofstream csv(path, std::ios::app);
+  GP_CHECK(csv.good()) << "cannot write '" << path << "'";
+  if (fresh) csv << "step,num_queries,acc_20deg,acc_40deg,median_viewpoint_error_deg,median_inplane_error_deg,median_scale_error\n";
+  csv << step_ << "," << r.num_queries << "," << r.accuracy_20deg << "," << r.accuracy_40deg << ","
+      << r.median_viewpoint_error_deg << "," << r.median_inplane_error_deg << "," << r.median_scale_error << "\n";
+  GP_LOG(INFO) << "step " << step_ << ": " << r.BriefReport();
+  return r;
+}
+
+int64_t Trainer::Run() {
+  const int64_t start = step_;
+  const std::string csv_path = JoinPaths(run_dir_, "log.csv");
+  const bool new_csv = !FileExists(csv_path);
+  std::ofstream csv(csv_path, std::ios::app);
+  GP_CHECK(csv.good()) << "cannot write '" << csv_path << "'";
+  if (new_csv) csv << "step,loss,infonce,scale,inplane,inplane_error_deg,num_pairs,lr_ae,lr_ist,samples_per_s,seconds\n";
+  const int64_t todo = std::max<int64_t>(0, options_.steps - step_);
+  ProgressBar bar("training", static_cast<int>(todo), options_.progress_bar);
+  Timer timer;
+  while (step_ < options_.steps) {
+    if (TrainingStopRequested()) {
+      GP_LOG(WARNING) << "stop requested at step " << step_ << ": writing a checkpoint";
+      break;
+    }
+    const TrainingBatch batch = NextBatch();
+    const StepStats s = Step(batch);
+    const double elapsed = timer.ElapsedSeconds();
+    const double rate = elapsed > 0 ? (step_ - start) * options_.batch_size / elapsed : 0.0;
+    if (step_ % options_.log_every == 0 || step_ == options_.steps) {
+      csv << step_ << "," << s.loss << "," << s.infonce << "," << s.scale << "," << s.inplane << ","
+          << s.inplane_error_deg << "," << s.num_pairs << "," << s.lr_ae << "," << s.lr_ist << "," << rate << ","
+          << elapsed << "\n";
+      csv.flush();
+    }
+    std::ostringstream suffix;
+    suffix << std::setprecision(4) << "loss " << s.loss << " (nce " << s.infonce << ", scale " << s.scale
+           << ", inplane " << s.inplane << ") " << std::setprecision(3) << rate << " pairs/s";
+    bar.Tick(1, suffix.str());
+    if (step_ % options_.checkpoint_every == 0) SaveCheckpoint();
+    if (!options_.validation.models_dir.empty() && options_.validation.every > 0 &&
+        step_ % options_.validation.every == 0 && step_ < options_.steps) {
+      RunValidation();
+    }
+  }
+  bar.Finish();
+  SaveCheckpoint();
+  if (step_ >= options_.steps) {
+    SaveWeights(JoinPaths(run_dir_, "weights.gpw"));
+    if (!options_.validation.models_dir.empty() && step_ > start) RunValidation();
+  }
+  if (queue_) GP_LOG(INFO) << "data generation: " << queue_->SamplesPerSecond() << " pairs/s";
+  return step_ - start;
+}
+
+}  // namespace gigapose

@@ -1,0 +1,149 @@
+#pragma once
+
+// GigaPose training loop (reference-implementation.md §9.5-§9.6; LibTorch header, train layer).
+//
+//   TrainOptions options = ReadTrainOptions("configs/train_tiny.json");   // checked before any work
+//   Trainer trainer(options, "run/");          // builds the networks, optimisers and the data queue
+//   trainer.Run();                              // steps until options.steps, checkpoints, CSV log
+//
+// Per step: a batch of `batch_size` pairs (pair_sampler.h) -> F_ae on template and query crops, InfoNCE over
+// every valid GT patch pair of the batch (template features first); F_ist forward (ISTNet.forward: both
+// backbones, gather [query, template] features, regress, normalise) -> scale and in-plane losses with the
+// warm-up rule (losses.h). Total = InfoNCE + scale + in-plane. Two AdamW optimisers (F_ae lr 1e-5, F_ist
+// lr 1e-4, weight decay 5e-4) with a linear lr warm-up over 200 steps (lr = base * min(1, (step + 1) / 200)),
+// then constant; optional gradient-norm clipping and bf16 autocast.
+//
+// Run directory: options.json (the options used), log.csv (one line per logged step), checkpoints/
+// step_<N>/{model.pt, optim_ae.pt, optim_ist.pt, state.json} and checkpoints/latest (the name of the last
+// complete one), final weights.gpw (nn/weight_file.h). A checkpoint is written every checkpoint_every steps
+// and when SIGINT/SIGTERM arrives (then Run() returns early). Resume (Trainer(options, dir, true)) restores
+// model, optimiser moments, step, the torch RNG and the data-stream position, so it continues exactly.
+// The data stream is deterministic per (seed, sample index) (pair_sampler.h). With validation.models_dir set,
+// validation.h runs every validation.every steps and at the end (val.csv).
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <torch/torch.h>
+
+#include "gigapose/nn/ae_net.h"
+#include "gigapose/nn/ist_net.h"
+#include "gigapose/nn/network_architecture.h"
+#include "gigapose/train/losses.h"
+#include "gigapose/train/pair_sampler.h"
+#include "gigapose/train/training_data.h"
+#include "gigapose/train/validation.h"
+
+namespace gigapose {
+
+struct TrainOptions {
+  // Networks.
+  std::string ae_preset = "vit_s";     // AeNetArchitecture::Preset name (official: vit_l); "architecture" overrides
+  nlohmann::json architecture;         // optional NetworkArchitecture JSON (network_architecture.h)
+  std::string init_weights;            // optional weight file to start from (else random init)
+  bool train_ae = true;                // InfoNCE term (reference trains both)
+  bool train_ist = true;               // scale + in-plane terms
+  // Optimisation (§9.6).
+  int batch_size = 12;                 // machine.batch_size: 12 pairs per GPU per step
+  int64_t steps = 10000;               // the released checkpoint is at 10k iterations
+  double lr_ae = 1e-5;                 // AdamW lr of F_ae (DINOv2)
+  double lr_ist = 1e-4;                // AdamW lr of F_ist
+  double weight_decay = 5e-4;          // both optimisers
+  int64_t lr_warmup_steps = 200;       // linear lr warm-up
+  double grad_clip_norm = 0.0;         // max total gradient norm per network (0 = off; the reference has none)
+  bool bf16 = false;                   // CPU autocast to bfloat16 for the forward pass
+  uint64_t seed = 0;                   // torch init + data stream
+  int num_threads = 0;                 // torch intra-op threads (0 = hardware concurrency)
+  // Bookkeeping.
+  int64_t checkpoint_every = 1000;     // the reference checkpoints every 1000 steps
+  int64_t log_every = 10;              // CSV/progress line every N steps
+  bool progress_bar = true;
+  // Data.
+  std::string mesh_source = "corpus";  // "corpus" (Sweet Home 3D, training_data.h) or "boxes" (procedural, tests)
+  MeshCorpusOptions corpus;            // cache_dir, diameter_mm, max_meshes, ...
+  PairSamplerOptions sampler;          // rendering and augmentation of pairs
+  PairQueueOptions queue;              // background generator threads
+  LossOptions loss;                    // tau, clamps, the 200-step MSE warm-up
+  ValidationOptions validation;        // held-out YCB-V objects (models_dir empty = off)
+
+  void Check() const;  // throws naming the field for impossible values
+  NetworkArchitecture Architecture() const;
+};
+
+// JSON I/O. FromJson throws naming the key for an unknown key (at any level), a wrong type or an impossible
+// value; missing keys keep their defaults.
+nlohmann::json ToJson(const TrainOptions& options);
+TrainOptions TrainOptionsFromJson(const nlohmann::json& json);
+TrainOptions ReadTrainOptions(const std::string& path);
+
+struct StepStats {
+  int64_t step = 0;
+  double loss = 0, infonce = 0, scale = 0, inplane = 0;
+  double inplane_error_deg = 0;  // geodesic_distance metric of the batch, degrees
+  int64_t num_pairs = 0;         // valid correspondences
+  double lr_ae = 0, lr_ist = 0;
+};
+
+// A collated batch: tensors on CPU, float32 CLIP-normalised images.
+struct TrainingBatch {
+  torch::Tensor template_images, query_images;  // B x 3 x 224 x 224
+  torch::Tensor template_points, query_points;  // B x 256 x 2 int64 (x, y) patch coordinates, -1 = invalid
+  torch::Tensor gt_scale, gt_inplane;           // B, B (radians)
+};
+TrainingBatch CollateBatch(const std::vector<TrainingPair>& pairs);
+
+class Trainer {
+ public:
+  // Creates (or, with resume, reopens) the run directory. Throws if it holds a run and resume is false, or
+  // resume is true and it holds no checkpoint, or the saved options differ in anything but `steps`.
+  Trainer(const TrainOptions& options, const std::string& run_dir, bool resume = false);
+  ~Trainer();
+
+  // Steps until options.steps (or a signal); returns the number of steps done in this call.
+  int64_t Run();
+  // One optimisation step on a given batch (no data queue involved); increments step().
+  StepStats Step(const TrainingBatch& batch);
+  // Loss on a batch without updating anything (eval mode off: same BN mode as training).
+  StepStats Evaluate(const TrainingBatch& batch);
+  void SaveCheckpoint();
+  void SaveWeights(const std::string& path);
+  // Validation on options.validation (appends to <run>/val.csv); throws if models_dir is empty.
+  ValidationReport RunValidation();
+
+  int64_t step() const { return step_; }
+  DinoVisionTransformer& ae() { return ae_; }
+  IstNet& ist() { return ist_; }
+  // All parameters of both networks flattened in one tensor (tests).
+  torch::Tensor FlatParameters() const;
+
+ private:
+  StepStats Forward(const TrainingBatch& batch, bool backward);
+  void SetLearningRates();
+  void LoadCheckpoint(const std::string& dir);
+  TrainingBatch NextBatch();
+
+  TrainOptions options_;
+  std::string run_dir_;
+  NetworkArchitecture architecture_;
+  DinoVisionTransformer ae_{nullptr};
+  IstNet ist_{nullptr};
+  std::unique_ptr<torch::optim::AdamW> optim_ae_, optim_ist_;
+  std::shared_ptr<const MeshSource> meshes_;
+  std::unique_ptr<PairQueue> queue_;
+  std::vector<TriangleMesh> validation_meshes_;
+  int64_t step_ = 0;
+  uint64_t next_sample_ = 0;
+};
+
+// Builds the mesh source named by options.mesh_source.
+std::shared_ptr<const MeshSource> MakeMeshSource(const TrainOptions& options);
+
+// Installs SIGINT/SIGTERM handlers that make Trainer::Run checkpoint and return; returns whether one arrived.
+void InstallTrainingSignalHandlers();
+bool TrainingStopRequested();
+void ResetTrainingStopRequest();
+
+}  // namespace gigapose

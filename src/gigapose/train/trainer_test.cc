@@ -1,0 +1,152 @@
+#include "gigapose/train/trainer.h"
+
+#include <csignal>
+
+#include <gtest/gtest.h>
+
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+// Tiny networks, small renders and procedural boxes: seconds per step on 2 cores.
+TrainOptions TinyOptions() {
+  TrainOptions o;
+  NetworkArchitecture arch;
+  arch.ae = AeNetArchitecture::Preset("vit_tiny");
+  arch.ist.initial_dim = 16;
+  arch.ist.block_dims = {16, 24, 32, 48};
+  arch.ist.descriptor_size = 32;
+  arch.ist.hidden_dim = 32;
+  o.architecture = ToJson(arch);
+  o.batch_size = 2;
+  o.steps = 4;
+  o.lr_ae = 1e-3;
+  o.lr_ist = 1e-3;
+  o.lr_warmup_steps = 0;
+  o.num_threads = 2;
+  o.checkpoint_every = 2;
+  o.log_every = 1;
+  o.progress_bar = false;
+  o.mesh_source = "boxes";
+  o.sampler.width = 320;
+  o.sampler.height = 240;
+  o.sampler.fx_min = 250;
+  o.sampler.fx_max = 500;
+  o.sampler.object_size_min_px = 70;
+  o.sampler.object_size_max_px = 140;
+  o.sampler.max_offset_px = 40;
+  o.queue.num_workers = 1;
+  o.queue.capacity = 4;
+  o.seed = 3;
+  return o;
+}
+
+TEST(Trainer, OptionsRejectUnknownKeysAndImpossibleValues) {
+  const TrainOptions o = TinyOptions();
+  const nlohmann::json j = ToJson(o);
+  EXPECT_EQ(ToJson(TrainOptionsFromJson(j)), j);
+  auto with = [&](const std::string& key, const nlohmann::json& value) {
+    nlohmann::json k = j;
+    k[key] = value;
+    return k;
+  };
+  EXPECT_THROW(TrainOptionsFromJson(with("batch_size", 0)), gigapose::Error);
+  EXPECT_THROW(TrainOptionsFromJson(with("lr_ae", -1e-5)), gigapose::Error);
+  EXPECT_THROW(TrainOptionsFromJson(with("steps", -1)), gigapose::Error);
+  EXPECT_THROW(TrainOptionsFromJson(with("bogus", 1)), gigapose::Error);
+  EXPECT_THROW(TrainOptionsFromJson(with("batch_size", "twelve")), gigapose::Error);
+  EXPECT_THROW(TrainOptionsFromJson(with("mesh_source", "ycbv")), gigapose::Error);
+  nlohmann::json nested = j;
+  nested["sampler"]["bogus"] = 1;
+  EXPECT_THROW(TrainOptionsFromJson(nested), gigapose::Error);
+  nested = j;
+  nested["queue"]["num_workers"] = 0;
+  EXPECT_THROW(TrainOptionsFromJson(nested), gigapose::Error);
+  // Defaults are the reference's.
+  const TrainOptions d;
+  EXPECT_EQ(d.batch_size, 12);
+  EXPECT_DOUBLE_EQ(d.lr_ae, 1e-5);
+  EXPECT_DOUBLE_EQ(d.lr_ist, 1e-4);
+  EXPECT_DOUBLE_EQ(d.weight_decay, 5e-4);
+  EXPECT_EQ(d.lr_warmup_steps, 200);
+}
+
+TEST(Trainer, OneStepChangesTheWeightsAndLowersTheLossOnAFixedBatch) {
+  const TrainOptions o = TinyOptions();
+  Trainer trainer(o, JoinPaths(testing::CreateTestDir(), "run"));
+  PairSampler sampler(MakeMeshSource(o), o.sampler);
+  const TrainingBatch batch = CollateBatch({sampler.Sample(11), sampler.Sample(12)});
+  const torch::Tensor before = trainer.FlatParameters().clone();
+  const StepStats s0 = trainer.Evaluate(batch);
+  EXPECT_GT(s0.num_pairs, 10);
+  EXPECT_GT(s0.infonce, 0);
+  const StepStats step = trainer.Step(batch);
+  EXPECT_NEAR(step.loss, s0.loss, 1e-4 * std::abs(s0.loss));
+  EXPECT_EQ(trainer.step(), 1);
+  EXPECT_FALSE(torch::equal(before, trainer.FlatParameters()));
+  const StepStats s1 = trainer.Evaluate(batch);
+  EXPECT_LT(s1.loss, s0.loss) << "infonce " << s0.infonce << " -> " << s1.infonce << ", scale " << s0.scale << " -> "
+                              << s1.scale << ", inplane " << s0.inplane << " -> " << s1.inplane;
+}
+
+TEST(Trainer, Bf16AutocastStepIsFiniteAndCloseToFp32) {
+  TrainOptions o = TinyOptions();
+  PairSampler sampler(MakeMeshSource(o), o.sampler);
+  const TrainingBatch batch = CollateBatch({sampler.Sample(21), sampler.Sample(22)});
+  Trainer fp32(o, JoinPaths(testing::CreateTestDir(), "fp32"));
+  o.bf16 = true;
+  Trainer bf16(o, JoinPaths(testing::CreateTestDir(), "bf16"));
+  const StepStats a = fp32.Evaluate(batch), b = bf16.Evaluate(batch);
+  EXPECT_TRUE(std::isfinite(b.loss));
+  EXPECT_NEAR(b.loss, a.loss, 0.05 * std::abs(a.loss));
+  EXPECT_NE(b.loss, a.loss) << "autocast had no effect";
+  const StepStats step = bf16.Step(batch);
+  EXPECT_TRUE(std::isfinite(step.loss));
+  EXPECT_FALSE(torch::equal(fp32.FlatParameters(), bf16.FlatParameters()));
+}
+
+TEST(Trainer, ResumeGivesBitIdenticalWeights) {
+  const std::string root = testing::CreateTestDir();
+  TrainOptions o = TinyOptions();
+  torch::Tensor straight;
+  {
+    Trainer a(o, JoinPaths(root, "a"));
+    EXPECT_EQ(a.Run(), 4);
+    straight = a.FlatParameters().clone();
+  }
+  EXPECT_TRUE(FileExists(JoinPaths(root, "a/weights.gpw")));
+  EXPECT_TRUE(FileExists(JoinPaths(root, "a/log.csv")));
+  TrainOptions half = o;
+  half.steps = 2;
+  {
+    Trainer b(half, JoinPaths(root, "b"));
+    EXPECT_EQ(b.Run(), 2);
+  }
+  EXPECT_THROW(Trainer(half, JoinPaths(root, "b")), gigapose::Error);  // a run is there: needs resume
+  TrainOptions changed = o;
+  changed.lr_ist = 5e-4;
+  EXPECT_THROW(Trainer(changed, JoinPaths(root, "b"), true), gigapose::Error);
+  Trainer resumed(o, JoinPaths(root, "b"), /*resume=*/true);
+  EXPECT_EQ(resumed.step(), 2);
+  EXPECT_EQ(resumed.Run(), 2);
+  EXPECT_TRUE(torch::equal(straight, resumed.FlatParameters()));
+}
+
+TEST(Trainer, SignalCheckpointsAndStops) {
+  const std::string dir = JoinPaths(testing::CreateTestDir(), "run");
+  Trainer trainer(TinyOptions(), dir);
+  InstallTrainingSignalHandlers();
+  std::raise(SIGTERM);
+  EXPECT_TRUE(TrainingStopRequested());
+  EXPECT_EQ(trainer.Run(), 0);
+  ResetTrainingStopRequest();
+  EXPECT_TRUE(FileExists(JoinPaths(dir, "checkpoints/latest")));
+  EXPECT_FALSE(FileExists(JoinPaths(dir, "weights.gpw")));
+  std::signal(SIGTERM, SIG_DFL);
+}
+
+}  // namespace
+}  // namespace gigapose
