@@ -15,11 +15,15 @@ int RunRenderTemplates(int, char**);
 int RunBopEval(int, char**);
 int RunBenchNets(int, char**);
 int RunTrain(int, char**);
+int RunOnboard(int, char**);
+int RunEstimate(int, char**);
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"version", "print the version", RunVersion},
       {"mesh-info", "load a mesh and print counts, bbox, diameter, appearance as JSON", RunMeshInfo},
+      {"onboard", "onboard an object: render + encode its templates into a template bank file", RunOnboard},
+      {"estimate", "6D pose of an onboarded object in an RGB image from a mask/box and intrinsics", RunEstimate},
       {"render-templates", "render the 162 GigaPose templates of a mesh (RGBA, depth, poses.json)", RunRenderTemplates},
       {"bop-eval", "BOP'19 evaluation (AR, VSD/MSSD/MSPD) of a results CSV on a BOP dataset", RunBopEval},
       {"bench-nets", "benchmark F_ae (DINOv2 ViT) and F_ist: ms/image, GFLOP/s, peak RSS, fp32 vs bf16", RunBenchNets},

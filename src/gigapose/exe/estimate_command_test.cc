@@ -1,0 +1,83 @@
+// End-to-end CLI test of `gigapose onboard` + `gigapose estimate` on the shipped LM-O example, with small
+// random-initialised networks (the plumbing, file formats and error paths; pose accuracy is tested elsewhere).
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "gigapose/exe/commands.h"
+#include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+int RunCli(std::vector<std::string> args) {
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  return RunGigaPose(static_cast<int>(argv.size()), argv.data());
+}
+
+std::string Example(const std::string& name) {
+  return JoinPaths(testing::SourceDir(), "examples/lmo_obj5/" + name);
+}
+
+std::string MakeRandomWeights(const std::string& dir) {
+  NetworkArchitecture arch;
+  arch.ae = AeNetArchitecture::Preset("vit_tiny");
+  arch.ist.initial_dim = 16;
+  arch.ist.block_dims = {16, 24, 32, 64};
+  arch.ist.descriptor_size = 32;
+  arch.ist.hidden_dim = 32;
+  const std::string path = JoinPaths(dir, "tiny.gpw");
+  GigaPoseNetworks::CreateRandom(arch, NetworkOptions(), 3)->Save(path, nlohmann::json{{"source", "test"}});
+  return path;
+}
+
+TEST(EstimateCommand, OnboardThenEstimateTheLmoExample) {
+  const std::string dir = testing::CreateTestDir();
+  const std::string weights = MakeRandomWeights(dir);
+  const std::string bank = JoinPaths(dir, "obj5.bank");
+  ASSERT_EQ(RunCli({"gigapose", "onboard", "--mesh", Example("obj_000005.ply"), "--out", bank, "--weights", weights,
+                    "--level", "0", "--no-progress"}),
+            0);
+  ASSERT_TRUE(FileExists(bank));
+  const std::string out = JoinPaths(dir, "pose.json"), vis = JoinPaths(dir, "vis.png");
+  const int rc = RunCli({"gigapose", "estimate", "--bank", bank, "--image", Example("rgb_000003.png"), "--mask",
+                         Example("mask_visib_000003_000001.png"), "--camera", Example("example.json"), "--weights",
+                         weights, "--out", out, "--vis", vis, "--gt", Example("example.json")});
+  EXPECT_TRUE(rc == 0 || rc == 2) << rc;  // random weights: a pose or a reported failure, never a crash
+  const nlohmann::json result = ReadJsonFile(out);
+  EXPECT_TRUE(result.contains("success"));
+  EXPECT_TRUE(result.contains("timings_ms"));
+  EXPECT_EQ(result["success"].get<bool>(), rc == 0);
+  if (rc == 0) {
+    EXPECT_EQ(result["pose"]["cam_R_m2c"].size(), 9u);
+    EXPECT_EQ(result["pose"]["cam_t_m2c"].size(), 3u);
+  }
+  EXPECT_TRUE(FileExists(vis));
+
+  // Bad input: clear errors, exit code 1.
+  EXPECT_EQ(RunCli({"gigapose", "estimate", "--bank", bank, "--image", JoinPaths(dir, "missing.png"), "--mask",
+                    Example("mask_visib_000003_000001.png"), "--camera", Example("example.json"), "--weights",
+                    weights}),
+            1);
+  EXPECT_EQ(RunCli({"gigapose", "estimate", "--bank", bank, "--image", Example("rgb_000003.png"), "--bbox",
+                    "10,10,50,50", "--camera", "572,0,320,240", "--weights", weights}),
+            1);
+  EXPECT_EQ(RunCli({"gigapose", "estimate", "--bank", JoinPaths(dir, "missing.bank"), "--image",
+                    Example("rgb_000003.png"), "--bbox", "10,10,50,50", "--camera", "572,573,320,240", "--weights",
+                    weights}),
+            1);
+  EXPECT_EQ(RunCli({"gigapose", "estimate", "--bank", bank, "--image", Example("rgb_000003.png"), "--bbox",
+                    "900,10,50,50", "--camera", "572,573,320,240", "--weights", weights}),
+            1);
+  EXPECT_EQ(RunCli({"gigapose", "onboard", "--mesh", JoinPaths(dir, "missing.ply"), "--out", bank, "--weights",
+                    weights}),
+            1);
+}
+
+}  // namespace
+}  // namespace gigapose
