@@ -17,6 +17,7 @@ int RunBenchNets(int, char**);
 int RunTrain(int, char**);
 int RunOnboard(int, char**);
 int RunEstimate(int, char**);
+int RunBopInfer(int, char**);
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
@@ -25,6 +26,7 @@ const std::vector<Command>& Commands() {
       {"onboard", "onboard an object: render + encode its templates into a template bank file", RunOnboard},
       {"estimate", "6D pose of an onboarded object in an RGB image from a mask/box and intrinsics", RunEstimate},
       {"render-templates", "render the 162 GigaPose templates of a mesh (RGBA, depth, poses.json)", RunRenderTemplates},
+      {"bop-infer", "GigaPose over a BOP dataset + CNOS detections -> BOP results CSV (localization, resumable)", RunBopInfer},
       {"bop-eval", "BOP'19 evaluation (AR, VSD/MSSD/MSPD) of a results CSV on a BOP dataset", RunBopEval},
       {"bench-nets", "benchmark F_ae (DINOv2 ViT) and F_ist: ms/image, GFLOP/s, peak RSS, fp32 vs bf16", RunBenchNets},
       {"train", "train F_ae and F_ist on rendered pairs of the mesh corpus (JSON options, checkpoints, resume)", RunTrain},

@@ -7,3 +7,4 @@ gigapose_add_library(NAME gigapose_pipeline
 
 gigapose_add_test(NAME template_bank_test SRCS template_bank_test.cc LINK_LIBS gigapose_pipeline)
 gigapose_add_test(NAME oracle_pipeline_test SRCS oracle_pipeline_test.cc LINK_LIBS gigapose_pipeline)
+gigapose_add_test(NAME bop_inference_test SRCS bop_inference_test.cc LINK_LIBS gigapose_pipeline)

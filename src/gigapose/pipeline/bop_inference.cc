@@ -74,12 +74,15 @@ struct ResumeState {
 // recorded, so a crash in between redoes that image).
 ResumeState PrepareResume(const std::string& csv_path, const std::string& multi_path) {
   ResumeState state;
-  if (!FileExists(csv_path) || !FileExists(multi_path)) return state;  // start from scratch
   bool partial = false, multi_partial = false;
   const std::string text = ReadCompleteLines(csv_path, &partial);
-  const std::string multi_text = ReadCompleteLines(multi_path, &multi_partial);
   BopResults results, multi;
-  if (!text.empty()) results = ParseBopResults(text, csv_path);
+  if (!text.empty()) results = ParseBopResults(text, csv_path);  // refuses to overwrite what is not a results CSV
+  if (!FileExists(csv_path) || !FileExists(multi_path)) {  // start from scratch
+    state.dropped = static_cast<int>(results.estimates.size());
+    return state;
+  }
+  const std::string multi_text = ReadCompleteLines(multi_path, &multi_partial);
   if (!multi_text.empty()) multi = ParseBopResults(multi_text, multi_path);
   GP_CHECK(multi.estimates.empty() || multi.has_instance_id)
       << "'" << multi_path << "' exists but is not a MultiHypothesis CSV (no instance_id column)";
@@ -174,6 +177,9 @@ BopInferenceReport RunBopInference(const BopInferenceOptions& options, const Bop
   report.rows_dropped_on_resume = resume.dropped;
   WriteTextFile(report.csv_path, FormatBopResults(resume.rows, /*header=*/true));
   WriteTextFile(report.multi_csv_path, FormatBopResults(resume.multi_rows, /*header=*/true, /*with_instance_id=*/true));
+  WriteTextFile(ProgressPath(report.csv_path),
+                resume.up_to ? std::to_string(resume.up_to->first) + " " + std::to_string(resume.up_to->second) + "\n"
+                             : std::string());
   std::vector<ImageKey> todo;
   for (const auto& [key, unused] : image_targets) {
     if (resume.Complete(key)) {
@@ -312,6 +318,14 @@ BopInferenceReport RunBopInference(const BopInferenceOptions& options, const Bop
           continue;
         }
         estimation_ms += candidate.report.timings.total_ms;
+        if (!candidate.report.success) {
+          ++report.estimates_unsuccessful;
+          report.warnings.push_back("scene " + std::to_string(scene_id) + " image " + std::to_string(im_id) +
+                                    " obj " + std::to_string(obj_id) + " detection entry " +
+                                    std::to_string(d->index) + ": " + candidate.report.failure_reason +
+                                    (candidate.report.hypotheses.empty() ? " (not written)" : " (written, low score)"));
+          if (logged_failures++ < 10) GP_LOG(WARNING) << report.warnings.back();
+        }
         if (candidate.report.hypotheses.empty()) {
           ++report.estimates_failed;
           continue;

@@ -106,6 +106,8 @@ struct BopInferenceReport {
   int empty_masks = 0;            // skipped detections with an empty mask
   int estimates = 0;              // Estimate calls
   int estimates_failed = 0;       // threw (bad detection) or returned no hypothesis; not written
+  int estimates_unsuccessful = 0; // success = false (too few correspondences); written if it has hypotheses, as the
+                                  // reference writes every detection's pose
   int rows_written = 0, hypothesis_rows_written = 0;  // in this run
   int rows_dropped_on_resume = 0; // rows of a possibly incomplete last image (and a partial line) dropped
   int banks_onboarded = 0, banks_loaded = 0, banks_remade = 0;

@@ -9,6 +9,8 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include <opencv2/imgproc.hpp>
+
 #include "gigapose/bop/bop_dataset.h"
 #include "gigapose/bop/detections.h"
 #include "gigapose/bop/results_csv.h"
@@ -18,6 +20,7 @@
 #include "gigapose/render/renderer.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
+#include "gigapose/util/logging.h"
 #include "gigapose/util/testing.h"
 
 namespace gigapose {
@@ -156,9 +159,19 @@ BopInferenceOptions Options(const std::string& out_name) {
   return options;
 }
 
+// The 42 views of level 0 are ~30 deg apart: a wider viewing-direction kernel than the default (tuned for the 162
+// views of level 1) lets the nearest template match.
+OracleBackendOptions CoarseViewOracle() {
+  OracleBackendOptions options;
+  options.view_sigma = 0.5;
+  return options;
+}
+
 BopInferenceHooks OracleHooks() {
   BopInferenceHooks hooks;
-  hooks.backend_for_object = [](int, double diameter_mm) { return std::make_shared<OracleBackend>(diameter_mm); };
+  hooks.backend_for_object = [](int, double diameter_mm) {
+    return std::make_shared<OracleBackend>(diameter_mm, CoarseViewOracle());
+  };
   hooks.oracle_query = [](const InferenceDetection&, int obj_id) { return Oracle().Query(obj_id); };
   return hooks;
 }
@@ -230,6 +243,9 @@ TEST(BopInference, WritesValidCsvsThatTheEvaluatorScores) {
   eval_options.error_types = {BopErrorType::kMssd, BopErrorType::kMspd};
   const Bop19Report eval = EvaluateBop19(dataset, GetFixture().targets, results.estimates, dataset.ModelsInfo(true),
                                          provider, DepthRenderer(), eval_options);
+  GP_LOG(INFO) << "oracle bop-infer: AR " << eval.ar << " (MSSD " << eval.metrics.at(BopErrorType::kMssd).ar
+               << ", MSPD " << eval.metrics.at(BopErrorType::kMspd).ar << "), " << report.estimates_unsuccessful
+               << " unsuccessful estimates";
   EXPECT_EQ(eval.rows_evaluated, static_cast<int>(results.estimates.size()));
   EXPECT_GT(eval.ar, 0.3) << "oracle localisation on GT masks";
   EXPECT_GT(eval.average_time_per_image, 0.25);
@@ -244,13 +260,10 @@ TEST(BopInference, InterruptedRunsResumeToTheSameRows) {
   EXPECT_EQ(first.images_processed, 1);
   EXPECT_EQ(first.banks_loaded, 3);  // cached by the full run
   EXPECT_EQ(first.banks_onboarded, 0);
-  BopInferenceReport second = RunBopInference(options, hooks);  // redoes image 3 (the last one written), then stops
-  EXPECT_EQ(second.images_skipped, 0);
+  BopInferenceReport second = RunBopInference(options, hooks);  // image 3 complete, does image 4
+  EXPECT_EQ(second.images_skipped, 1);
   EXPECT_EQ(second.images_processed, 1);
-  hooks.max_new_images = 2;
-  BopInferenceReport third = RunBopInference(options, hooks);  // image 3 complete, redoes image 4, does image 5
-  EXPECT_EQ(third.images_skipped, 1);
-  EXPECT_EQ(third.images_processed, 2);
+  EXPECT_EQ(second.rows_dropped_on_resume, 0);
 
   // Simulate a crash in the middle of writing the last line.
   std::string text = ReadTextFile(options.out_path);
@@ -259,9 +272,13 @@ TEST(BopInference, InterruptedRunsResumeToTheSameRows) {
   WriteTextFile(options.out_path, text);
   hooks.max_new_images = -1;
   const BopInferenceReport last = RunBopInference(options, hooks);
-  EXPECT_EQ(last.images_skipped, 2);
-  EXPECT_EQ(last.images_processed, 1);
+  EXPECT_EQ(last.images_skipped, 1);   // image 4's last line was cut: image 4 is redone
+  EXPECT_EQ(last.images_processed, 2);
   EXPECT_GE(last.rows_dropped_on_resume, 1);
+  // A complete run is not redone.
+  const BopInferenceReport again = RunBopInference(options, hooks);
+  EXPECT_EQ(again.images_skipped, 3);
+  EXPECT_EQ(again.images_processed, 0);
 
   EXPECT_EQ(RowsWithoutTime(options.out_path, false), RowsWithoutTime(full.csv_path, false));
   EXPECT_EQ(RowsWithoutTime(MultiHypothesisPath(options.out_path), true),
@@ -286,7 +303,7 @@ TEST(BopInference, CachedBankWithOtherFeaturesIsRemade) {
     using OracleBackend::OracleBackend;
     std::string Id() const override { return "oracle-other"; }
   };
-  hooks.backend_for_object = [](int, double diameter_mm) { return std::make_shared<OtherOracle>(diameter_mm); };
+  hooks.backend_for_object = [](int, double diameter_mm) { return std::make_shared<OtherOracle>(diameter_mm, CoarseViewOracle()); };
   hooks.max_new_images = 0;
   const BopInferenceReport report = RunBopInference(options, hooks);
   EXPECT_EQ(report.banks_remade, 1);
