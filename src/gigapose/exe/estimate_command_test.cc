@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "gigapose/exe/cli_test_util.h"
 #include "gigapose/exe/commands.h"
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/util/file.h"
@@ -14,11 +15,7 @@
 namespace gigapose {
 namespace {
 
-int RunCli(std::vector<std::string> args) {
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  return RunGigaPose(static_cast<int>(argv.size()), argv.data());
-}
+using testing::RunCli;
 
 std::string Example(const std::string& name) {
   return JoinPaths(testing::SourceDir(), "examples/lmo_obj5/" + name);

@@ -3,16 +3,13 @@
 #include <string>
 #include <vector>
 
+#include "gigapose/exe/cli_test_util.h"
 #include "gigapose/exe/commands.h"
 
 namespace gigapose {
 namespace {
 
-int RunCli(std::vector<std::string> args) {
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  return RunGigaPose(static_cast<int>(argv.size()), argv.data());
-}
+using testing::RunCli;
 
 TEST(Cli, HelpAndUnknownCommand) {
   EXPECT_EQ(RunCli({"gigapose", "--help"}), 0);

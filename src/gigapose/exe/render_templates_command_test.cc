@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "gigapose/exe/cli_test_util.h"
 #include "gigapose/exe/commands.h"
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/mesh/triangle_mesh.h"
@@ -15,11 +16,7 @@
 namespace gigapose {
 namespace {
 
-int RunCli(std::vector<std::string> args) {
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  return RunGigaPose(static_cast<int>(argv.size()), argv.data());
-}
+using testing::RunCli;
 
 int CountEntries(const std::string& dir) {
   int n = 0;

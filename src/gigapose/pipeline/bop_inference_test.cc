@@ -16,6 +16,8 @@
 #include "gigapose/bop/results_csv.h"
 #include "gigapose/eval/bop19_evaluator.h"
 #include "gigapose/mesh/mesh_io.h"
+#include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/nn/network_architecture.h"
 #include "gigapose/pipeline/oracle_backend.h"
 #include "gigapose/render/renderer.h"
 #include "gigapose/util/check.h"
@@ -247,7 +249,7 @@ TEST(BopInference, WritesValidCsvsThatTheEvaluatorScores) {
                << ", MSPD " << eval.metrics.at(BopErrorType::kMspd).ar << "), " << report.estimates_unsuccessful
                << " unsuccessful estimates";
   EXPECT_EQ(eval.rows_evaluated, static_cast<int>(results.estimates.size()));
-  EXPECT_GT(eval.ar, 0.3) << "oracle localisation on GT masks";
+  EXPECT_GT(eval.ar, 0.5) << "oracle localisation on GT masks (6 of the 7 targets are detected)";
   EXPECT_GT(eval.average_time_per_image, 0.25);
 }
 
@@ -309,6 +311,39 @@ TEST(BopInference, CachedBankWithOtherFeaturesIsRemade) {
   EXPECT_EQ(report.banks_remade, 1);
   EXPECT_EQ(report.banks_onboarded, 3);
   EXPECT_EQ(TemplateBank::Load(JoinPaths(options.banks_dir, "obj_000005.bank")).features_id, "oracle-other");
+}
+
+// The production path: networks from a weight file (small random-initialised ones: the plumbing, not accuracy).
+TEST(BopInference, NetworkPathWithRandomWeights) {
+  FullRun();
+  const std::string dir = testing::CreateTestDir();
+  NetworkArchitecture arch;
+  arch.ae = AeNetArchitecture::Preset("vit_tiny");
+  arch.ist.initial_dim = 16;
+  arch.ist.block_dims = {16, 24, 32, 64};
+  arch.ist.descriptor_size = 32;
+  arch.ist.hidden_dim = 32;
+  BopInferenceOptions options = Options("network.csv");
+  options.weights = JoinPaths(dir, "tiny.gpw");
+  GigaPoseNetworks::CreateRandom(arch, NetworkOptions(), 3)->Save(options.weights, nlohmann::json{{"source", "test"}});
+  options.out_path = JoinPaths(dir, "network.csv");
+  options.banks_dir = "";  // default: <out>.banks/
+  // An oracle bank in the cache is re-made with the networks.
+  CreateDirs(options.out_path + ".banks");
+  fs::copy_file(JoinPaths(GetFixture().banks_dir, "obj_000005.bank"),
+                JoinPaths(options.out_path + ".banks", "obj_000005.bank"));
+  const BopInferenceReport report = RunBopInference(options);
+  GP_LOG(INFO) << "network bop-infer (vit_tiny random, level 0): onboarding " << report.onboarding_seconds
+               << " s for 3 objects, estimation " << report.estimation_seconds << " s for " << report.estimates
+               << " detections, total " << report.total_seconds << " s";
+  EXPECT_EQ(report.banks_remade, 1);
+  EXPECT_EQ(report.banks_onboarded, 3);
+  EXPECT_EQ(report.images_processed, 3);
+  EXPECT_EQ(report.estimates, 12);
+  const BopResults results = ReadBopResults(report.csv_path);
+  EXPECT_EQ(static_cast<int>(results.estimates.size()), report.rows_written);
+  EXPECT_EQ(static_cast<int>(ReadBopResults(report.multi_csv_path).estimates.size()), report.hypothesis_rows_written);
+  EXPECT_NE(TemplateBank::Load(JoinPaths(options.out_path + ".banks", "obj_000005.bank")).features_id, "oracle");
 }
 
 std::string ErrorOf(const BopInferenceOptions& options) {
