@@ -24,12 +24,13 @@ function(gigapose_add_test)
     LABELS "${folder};${ARG_LABELS}")
 endfunction()
 
-# gigapose_add_benchmark(NAME n SRCS ... LINK_LIBS ...)
+# gigapose_add_benchmark(NAME n SRCS ... LINK_LIBS ...): the shared main applies the runtime environment, unless
+# the program has its own main() (which must call EnsureRuntimeEnvironment first).
 function(gigapose_add_benchmark)
   if(NOT GIGAPOSE_BENCHMARKS_ENABLED)
     return()
   endif()
   cmake_parse_arguments(ARG "" "NAME" "SRCS;LINK_LIBS" ${ARGN})
   add_executable(${ARG_NAME} ${ARG_SRCS})
-  target_link_libraries(${ARG_NAME} PRIVATE ${ARG_LINK_LIBS} benchmark::benchmark)
+  target_link_libraries(${ARG_NAME} PRIVATE ${ARG_LINK_LIBS} gigapose_benchmark_main benchmark::benchmark)
 endfunction()

@@ -76,4 +76,4 @@ BENCHMARK(BM_CoarsePose)->Args({60, 0})->Args({128, 0})->Args({256, 0})->Args({6
 }  // namespace
 }  // namespace gigapose
 
-BENCHMARK_MAIN();
+// main(): util/benchmark_main.cc (applies the runtime environment first).

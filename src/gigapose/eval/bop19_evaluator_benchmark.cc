@@ -101,4 +101,4 @@ BENCHMARK(BM_Bop19Vsd)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 }  // namespace
 }  // namespace gigapose
 
-BENCHMARK_MAIN();
+// main(): util/benchmark_main.cc (applies the runtime environment first).

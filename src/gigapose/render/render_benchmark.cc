@@ -11,6 +11,7 @@
 
 #include "gigapose/geometry/template_poses.h"
 #include "gigapose/mesh/mesh_io.h"
+#include "gigapose/util/runtime_env.h"
 #include "gigapose/render/renderer.h"
 #include "gigapose/render/template_renderer.h"
 #include "gigapose/util/file.h"
@@ -52,6 +53,7 @@ void RegisterMesh(const std::string& name, const std::string& path, MeshUnits un
 
 int main(int argc, char** argv) {
   using namespace gigapose;
+  EnsureRuntimeEnvironment(argc, argv);
   std::string mesh_path, units = "mm";
   std::vector<char*> rest;
   for (int i = 0; i < argc; ++i) {

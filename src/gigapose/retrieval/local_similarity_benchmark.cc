@@ -108,4 +108,4 @@ BENCHMARK(BM_BuildBank)->Arg(1024)->Unit(benchmark::kMillisecond)->UseRealTime()
 }  // namespace
 }  // namespace gigapose
 
-BENCHMARK_MAIN();
+// main(): util/benchmark_main.cc (applies the runtime environment first).

@@ -8,4 +8,9 @@ if(GIGAPOSE_TESTS_ENABLED)
   target_compile_definitions(gigapose_gtest_main PRIVATE GIGAPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
+if(GIGAPOSE_BENCHMARKS_ENABLED)
+  add_library(gigapose_benchmark_main STATIC benchmark_main.cc)
+  target_link_libraries(gigapose_benchmark_main PUBLIC gigapose_util benchmark::benchmark)
+endif()
+
 gigapose_add_test(NAME util_test SRCS util_test.cc LINK_LIBS gigapose_util)
