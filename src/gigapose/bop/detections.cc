@@ -104,7 +104,7 @@ DetectionsReadReport ReadDetections(const std::string& path) {
   for (size_t i = 0; i < json.size(); ++i) {
     const nlohmann::json& entry = json[i];
     const std::string where = "'" + path + "' entry " + std::to_string(i);
-    Detection d;
+    BopDetection d;
     d.index = static_cast<int>(i);
     try {
       d.scene_id = entry.at("scene_id").get<int>();
@@ -158,9 +158,9 @@ DetectionsReadReport ReadDetections(const std::string& path) {
   return report;
 }
 
-void WriteDetections(const std::string& path, const std::vector<Detection>& detections, bool compressed_rle) {
+void WriteDetections(const std::string& path, const std::vector<BopDetection>& detections, bool compressed_rle) {
   nlohmann::json list = nlohmann::json::array();
-  for (const Detection& d : detections) {
+  for (const BopDetection& d : detections) {
     nlohmann::json e;
     e["scene_id"] = d.scene_id;
     e["image_id"] = d.image_id;

@@ -31,7 +31,7 @@ std::vector<uint32_t> RleCountsFromString(const std::string& text, const std::st
 // Foreground pixel count without decoding.
 int64_t RleArea(const CocoRle& rle);
 
-struct Detection {
+struct BopDetection {
   int scene_id = 0, image_id = 0, category_id = 0;  // category_id = BOP obj_id
   Eigen::Vector4d bbox = Eigen::Vector4d::Zero();   // x, y, w, h (px)
   double score = 0;
@@ -42,13 +42,13 @@ struct Detection {
 };
 
 struct DetectionsReadReport {
-  std::vector<Detection> detections;  // file order (detections with an empty mask included)
+  std::vector<BopDetection> detections;  // file order (detections with an empty mask included)
   std::vector<std::string> warnings;  // e.g. "'file' entry 12 (scene 2, image 3, obj 5): empty segmentation mask"
   int empty_masks = 0;
 };
 
 // Throws gigapose::Error naming the file and entry on malformed entries.
 DetectionsReadReport ReadDetections(const std::string& path);
-void WriteDetections(const std::string& path, const std::vector<Detection>& detections, bool compressed_rle = true);
+void WriteDetections(const std::string& path, const std::vector<BopDetection>& detections, bool compressed_rle = true);
 
 }  // namespace gigapose

@@ -51,7 +51,7 @@ TEST(Detections, ReadsBothRleFormsAndWarnsOnEmptyMasks) {
   const std::string dir = testing::CreateTestDir();
   cv::Mat mask = cv::Mat::zeros(4, 5, CV_8U);
   mask(cv::Rect(1, 1, 2, 2)).setTo(1);
-  std::vector<Detection> ds(2);
+  std::vector<BopDetection> ds(2);
   ds[0].scene_id = 2;
   ds[0].image_id = 3;
   ds[0].category_id = 5;

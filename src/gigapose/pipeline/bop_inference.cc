@@ -1,5 +1,7 @@
 #include "gigapose/pipeline/bop_inference.h"
 
+#include "gigapose/bop/detections.h"
+
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
@@ -314,7 +316,9 @@ BopInferenceReport RunBopInference(const BopInferenceOptions& options, const Bop
           report.warnings.push_back("scene " + std::to_string(scene_id) + " image " + std::to_string(im_id) +
                                     " obj " + std::to_string(obj_id) + " detection entry " +
                                     std::to_string(d->index) + ": " + e.what());
-          if (logged_failures++ < 10) GP_LOG(WARNING) << report.warnings.back();
+          if (logged_failures++ < 10) {
+            GP_LOG(WARNING) << report.warnings.back();
+          }
           continue;
         }
         estimation_ms += candidate.report.timings.total_ms;
@@ -324,7 +328,9 @@ BopInferenceReport RunBopInference(const BopInferenceOptions& options, const Bop
                                     " obj " + std::to_string(obj_id) + " detection entry " +
                                     std::to_string(d->index) + ": " + candidate.report.failure_reason +
                                     (candidate.report.hypotheses.empty() ? " (not written)" : " (written, low score)"));
-          if (logged_failures++ < 10) GP_LOG(WARNING) << report.warnings.back();
+          if (logged_failures++ < 10) {
+            GP_LOG(WARNING) << report.warnings.back();
+          }
         }
         if (candidate.report.hypotheses.empty()) {
           ++report.estimates_failed;
@@ -372,6 +378,35 @@ BopInferenceReport RunBopInference(const BopInferenceOptions& options, const Bop
   bar.Finish();
   report.total_seconds = total_timer.ElapsedSeconds();
   return report;
+}
+
+InferenceDetections ReadInferenceDetections(const std::string& path) {
+  GP_CHECK(FileExists(path)) << "detections file '" << path << "' does not exist";
+  DetectionsReadReport read = ReadDetections(path);
+  InferenceDetections out;
+  out.warnings = read.warnings;
+  for (const BopDetection& d : read.detections) {
+    if (!d.has_segmentation || RleArea(d.segmentation) == 0) {
+      ++out.empty_masks;
+      if (!d.has_segmentation) {
+        out.warnings.push_back("'" + path + "' entry " + std::to_string(d.index) + " (scene " +
+                               std::to_string(d.scene_id) + ", image " + std::to_string(d.image_id) + ", obj " +
+                               std::to_string(d.category_id) + "): no segmentation mask");
+      }
+      continue;
+    }
+    InferenceDetection det;
+    det.scene_id = d.scene_id;
+    det.im_id = d.image_id;
+    det.obj_id = d.category_id;
+    det.index = d.index;
+    det.score = d.score;
+    det.time = d.time;
+    det.box_xywh = cv::Rect2d(d.bbox[0], d.bbox[1], d.bbox[2], d.bbox[3]);
+    det.mask = DecodeRle(d.segmentation);
+    out.detections.push_back(std::move(det));
+  }
+  return out;
 }
 
 }  // namespace gigapose

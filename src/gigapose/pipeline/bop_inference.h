@@ -19,14 +19,13 @@
 //    preprocessing + F_ae + retrieval + F_ist + RANSAC; the reference times only F_ist + RANSAC, §10.1), the same
 //    on every row of the image. The MultiHypothesis CSV (MultiHypothesisPath) holds all hypotheses of each kept
 //    detection, instance_id = its rank among the kept detections of the target;
-//  * resumable: images are processed in (scene_id, im_id) order and their rows appended (and flushed) only once the
-//    image is complete. On restart, a partially written last line is dropped, the rows of the last image found in
-//    the CSV are dropped and that image is redone (it may have been cut), every earlier image is skipped; both CSVs
-//    are rewritten to the kept rows first, so nothing is lost or duplicated.
+//  * resumable: images are processed in (scene_id, im_id) order; once an image is complete its rows are appended
+//    (MultiHypothesis first, then the main CSV, each flushed) and it is recorded in <out_path>.progress. On restart a
+//    partially written last line is dropped; the images before the last image of the CSV are complete, and so is
+//    every image up to the recorded one when the CSV ends with a complete line; the rest (a possibly cut last image)
+//    is redone. Both CSVs are first rewritten to the rows of the complete images, so nothing is lost or duplicated.
+//    An existing --out that is not a BOP results CSV is an error (never overwritten).
 //  * detections with an empty mask are skipped with a warning (counted in the report).
-//
-// This header deliberately includes neither bop/detections.h nor pipeline/pose_estimator.h: both declare a
-// `gigapose::Detection`, so one translation unit cannot include both.
 
 #include <functional>
 #include <memory>

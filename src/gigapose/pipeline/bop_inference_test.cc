@@ -79,14 +79,14 @@ const Fixture& GetFixture() {
     // keeps one) and one detection with an empty mask (skipped).
     const BopDataset source(LmoMini());
     const std::vector<BopGtInstance>& gt = source.ImageGt(kScene, kSourceImage);
-    std::vector<Detection> detections;
+    std::vector<BopDetection> detections;
     for (int im : kImages) {
       for (size_t gt_id = 0; gt_id < gt.size(); ++gt_id) {
         const int obj = gt[gt_id].obj_id;
         if (std::find(kDetectedObjects.begin(), kDetectedObjects.end(), obj) == kDetectedObjects.end()) continue;
         const cv::Mat mask = source.ReadMask(kScene, kSourceImage, static_cast<int>(gt_id), /*visib=*/true);
         const cv::Rect box = cv::boundingRect(mask);
-        Detection d;
+        BopDetection d;
         d.scene_id = kScene;
         d.image_id = im;
         d.category_id = obj;
@@ -102,7 +102,7 @@ const Fixture& GetFixture() {
         }
       }
     }
-    Detection empty = detections.front();
+    BopDetection empty = detections.front();
     empty.segmentation = EncodeRle(cv::Mat::zeros(480, 640, CV_8U));
     detections.push_back(empty);
     f.detections_path = JoinPaths(f.root, "detections.json");
@@ -362,7 +362,7 @@ TEST(BopInference, BadInputGivesClearErrors) {
   EXPECT_NE(error.find("no_such_detections.json"), std::string::npos) << error;
 
   // A detection naming an object without a model.
-  std::vector<Detection> detections = ReadDetections(GetFixture().detections_path).detections;
+  std::vector<BopDetection> detections = ReadDetections(GetFixture().detections_path).detections;
   detections.front().category_id = 99;
   options.detections_path = JoinPaths(GetFixture().root, "detections_obj99.json");
   WriteDetections(options.detections_path, detections);
