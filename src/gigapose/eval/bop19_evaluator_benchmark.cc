@@ -10,7 +10,7 @@
 #include "gigapose/eval/bop19_evaluator.h"
 #include "gigapose/geometry/rotation.h"
 #include "gigapose/mesh/mesh_io.h"
-#include "gigapose/render/renderer.h"
+#include "gigapose/render/depth_render_function.h"
 #include "gigapose/util/file.h"
 #include <cstdlib>
 #include <filesystem>
@@ -50,27 +50,17 @@ struct Setup {
   ModelPointsProvider Points() {
     return [this](int obj_id) {
       const TriangleMesh& mesh = meshes.at(obj_id);
-      Eigen::Matrix3Xd pts(3, mesh.vertices.size());
-      for (size_t i = 0; i < mesh.vertices.size(); ++i) pts.col(i) = mesh.vertices[i].cast<double>();
-      return pts;
+      return VerticesAsMatrix(mesh);
     };
   }
   DepthRenderer Depth() {
-    return [this](int obj_id, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const Eigen::Matrix3d& K, int w,
-                  int h) {
-      if (!renderer) renderer = Renderer::Create(RendererOptions{});
-      if (!renderer->HasMesh(obj_id)) renderer->AddMesh(obj_id, meshes.at(obj_id));
-      RenderRequest request;
-      request.instance_masks = false;
-      return renderer->Render({RenderInstance{obj_id, Rigid3d(R, t)}}, CameraIntrinsics::FromK(K, w, h), request).depth;
-    };
+    return MakeDepthRenderFunction([this](int obj_id) -> const TriangleMesh& { return meshes.at(obj_id); });
   }
   BopDataset dataset;
   std::map<int, ModelInfo> infos;
   std::vector<BopTarget> targets;
   std::vector<BopEstimate> estimates;
   std::map<int, TriangleMesh> meshes;
-  std::unique_ptr<Renderer> renderer;
 };
 
 Setup& GetSetup() {

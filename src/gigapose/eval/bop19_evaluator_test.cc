@@ -22,9 +22,7 @@ std::string LmoDir() { return JoinPaths(testing::SharedDir(), "data/lmo-mini"); 
 ModelPointsProvider PlyPoints(const BopDataset& dataset) {
   return [&dataset](int obj_id) {
     const TriangleMesh mesh = ReadPly(dataset.ModelPath(obj_id, true), PlyReadOptions{false});
-    Eigen::Matrix3Xd pts(3, mesh.vertices.size());
-    for (size_t i = 0; i < mesh.vertices.size(); ++i) pts.col(i) = mesh.vertices[i].cast<double>();
-    return pts;
+    return VerticesAsMatrix(mesh);
   };
 }
 

@@ -11,7 +11,7 @@
 
 #include "gigapose/eval/bop19_evaluator.h"
 #include "gigapose/mesh/mesh_io.h"
-#include "gigapose/render/renderer.h"
+#include "gigapose/render/depth_render_function.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
 
@@ -32,24 +32,14 @@ struct RenderSetup {
   ModelPointsProvider Points() {
     return [this](int obj_id) {
       const TriangleMesh& mesh = Mesh(obj_id);
-      Eigen::Matrix3Xd pts(3, mesh.vertices.size());
-      for (size_t i = 0; i < mesh.vertices.size(); ++i) pts.col(i) = mesh.vertices[i].cast<double>();
-      return pts;
+      return VerticesAsMatrix(mesh);
     };
   }
   DepthRenderer Depth() {
-    return [this](int obj_id, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const Eigen::Matrix3d& K, int w,
-                  int h) {
-      if (!renderer_) renderer_ = Renderer::Create(RendererOptions{});
-      if (!renderer_->HasMesh(obj_id)) renderer_->AddMesh(obj_id, Mesh(obj_id));
-      RenderRequest request;
-      request.instance_masks = false;
-      return renderer_->Render({RenderInstance{obj_id, Rigid3d(R, t)}}, CameraIntrinsics::FromK(K, w, h), request).depth;
-    };
+    return MakeDepthRenderFunction([this](int obj_id) -> const TriangleMesh& { return Mesh(obj_id); });
   }
   const BopDataset& dataset_;
   std::map<int, TriangleMesh> meshes_;
-  std::unique_ptr<Renderer> renderer_;
 };
 
 TEST(Bop19VsdRender, GroundTruthScoresOne) {

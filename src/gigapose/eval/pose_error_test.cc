@@ -27,9 +27,7 @@ Eigen::Vector3d V3(const nlohmann::json& v) { return {v[0].get<double>(), v[1].g
 
 Eigen::Matrix3Xd Points(int obj_id) {
   const TriangleMesh mesh = ReadPly(JoinPaths(FixtureDir(), "models/obj_" + BopId(obj_id) + ".ply"));
-  Eigen::Matrix3Xd pts(3, mesh.vertices.size());
-  for (size_t i = 0; i < mesh.vertices.size(); ++i) pts.col(i) = mesh.vertices[i].cast<double>();
-  return pts;
+  return VerticesAsMatrix(mesh);
 }
 
 void ExpectRel(double actual, double expected, double rel, const std::string& what) {

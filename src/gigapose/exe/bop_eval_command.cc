@@ -16,7 +16,7 @@
 #include "gigapose/bop/results_csv.h"
 #include "gigapose/eval/bop19_evaluator.h"
 #include "gigapose/mesh/mesh_io.h"
-#include "gigapose/render/renderer.h"
+#include "gigapose/render/depth_render_function.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/logging.h"
@@ -70,31 +70,12 @@ int RunBopEval(int argc, char** argv) {
   };
   ModelPointsProvider points = [&](int obj_id) {
     const TriangleMesh& mesh = mesh_of(obj_id);
-    Eigen::Matrix3Xd pts(3, mesh.vertices.size());
-    for (size_t i = 0; i < mesh.vertices.size(); ++i) pts.col(i) = mesh.vertices[i].cast<double>();
-    return pts;
+    return VerticesAsMatrix(mesh);
   };
-  std::unique_ptr<Renderer> renderer;
   DepthRenderer depth_renderer;
   const bool want_vsd =
       std::find(options.error_types.begin(), options.error_types.end(), BopErrorType::kVsd) != options.error_types.end();
-  if (want_vsd) {
-    depth_renderer = [&](int obj_id, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const Eigen::Matrix3d& K,
-                         int width, int height) {
-      if (!renderer) {
-        RendererOptions render_options;
-        render_options.width = width;
-        render_options.height = height;
-        renderer = Renderer::Create(render_options);
-      }
-      if (!renderer->HasMesh(obj_id)) renderer->AddMesh(obj_id, mesh_of(obj_id));
-      RenderRequest request;
-      request.instance_masks = false;
-      const RenderResult r =
-          renderer->Render({RenderInstance{obj_id, Rigid3d(R, t)}}, CameraIntrinsics::FromK(K, width, height), request);
-      return r.depth;
-    };
-  }
+  if (want_vsd) depth_renderer = MakeDepthRenderFunction(mesh_of);
   Timer timer;
   const Bop19Report report = EvaluateBop19(dataset, targets, results.estimates, infos, points, depth_renderer, options);
   const double seconds = timer.ElapsedSeconds();

@@ -66,6 +66,12 @@ void TriangleMesh::Transform(float scale, const Eigen::Vector3f& offset) {
   for (auto& v : vertices) v = scale * v + offset;
 }
 
+Eigen::Matrix3Xd VerticesAsMatrix(const TriangleMesh& mesh) {
+  Eigen::Matrix3Xd points(3, mesh.vertices.size());
+  for (size_t i = 0; i < mesh.vertices.size(); ++i) points.col(i) = mesh.vertices[i].cast<double>();
+  return points;
+}
+
 TriangleMesh MakeBoxMesh(const Eigen::Vector3f& size, const Eigen::Vector3f& color) {
   TriangleMesh mesh;
   const Eigen::Vector3f h = size / 2;

@@ -53,6 +53,9 @@ struct TriangleMesh {
   void Transform(float scale, const Eigen::Vector3f& offset);
 };
 
+// The vertices as a 3 x N double matrix (mm): the point set of the BOP errors (eval/pose_error.h).
+Eigen::Matrix3Xd VerticesAsMatrix(const TriangleMesh& mesh);
+
 // Simple meshes for tests and synthetic scenes (mm, centred at the origin, outward faces).
 TriangleMesh MakeBoxMesh(const Eigen::Vector3f& size, const Eigen::Vector3f& color = Eigen::Vector3f(0.7f, 0.7f, 0.7f));
 // A square of side `size` in the z = 0 plane, facing +z, with texcoords (0,0) at (-s/2, -s/2) and (1,1) at (+s/2, +s/2).

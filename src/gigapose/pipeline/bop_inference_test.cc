@@ -235,8 +235,7 @@ TEST(BopInference, WritesValidCsvsThatTheEvaluatorScores) {
       MeshLoadOptions load;
       load.units = MeshUnits::kMillimetres;
       const TriangleMesh mesh = LoadMesh(dataset.ModelPath(obj_id, true), load);
-      Eigen::Matrix3Xd pts(3, mesh.vertices.size());
-      for (size_t i = 0; i < mesh.vertices.size(); ++i) pts.col(i) = mesh.vertices[i].cast<double>();
+      const Eigen::Matrix3Xd pts = VerticesAsMatrix(mesh);
       points[obj_id] = pts;
     }
     return points[obj_id];

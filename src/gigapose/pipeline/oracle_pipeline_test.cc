@@ -58,8 +58,7 @@ OracleRun RunOracleCases(const std::string& model, int cases, uint32_t seed, con
 
   auto renderer = Renderer::Create(RendererOptions());
   renderer->AddMesh(0, mesh);
-  Eigen::Matrix3Xd points(3, mesh.vertices.size());
-  for (size_t i = 0; i < mesh.vertices.size(); ++i) points.col(i) = mesh.vertices[i].cast<double>();
+  const Eigen::Matrix3Xd points = VerticesAsMatrix(mesh);
   const std::vector<SymmetryTransform> identity(1);
 
   std::mt19937 rng(seed);
