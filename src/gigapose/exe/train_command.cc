@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 
 #include "gigapose/train/trainer.h"
+#include "gigapose/train/training_plot.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/logging.h"
@@ -16,10 +17,10 @@ int RunTrain(int argc, char** argv) {
   CLI::App app{
       "Train GigaPose's networks (F_ae: DINOv2 ViT with InfoNCE on GT patch correspondences; F_ist: ResNet + "
       "scale/in-plane regressor) on rendered query/template pairs of the Sweet Home 3D furniture corpus. Writes "
-      "<out>/options.json, log.csv, checkpoints/ (every checkpoint_every steps and on SIGINT/SIGTERM) and, at the "
+      "<out>/options.json, log.csv, val.csv and plot.png (losses and validation metrics), checkpoints/ (every checkpoint_every steps and on SIGINT/SIGTERM) and, at the "
       "end, weights.gpw (a weight file for the other commands)."};
   std::string config, out;
-  bool resume = false, print_defaults = false, corpus_only = false;
+  bool resume = false, print_defaults = false, corpus_only = false, plot_only = false;
   int64_t steps = -1;
   app.add_option("--config", config,
                  "training options JSON (configs/train*.json); unknown keys and impossible values are rejected "
@@ -30,7 +31,16 @@ int RunTrain(int argc, char** argv) {
   app.add_flag("--print-default-config", print_defaults, "print the default options as JSON to stdout and exit");
   app.add_flag("--build-corpus-only", corpus_only,
                "only build (or check) the cached mesh corpus of the options' 'corpus' section and print its report");
+  app.add_flag("--plot-only", plot_only,
+               "only (re)draw <out>/plot.png from <out>/log.csv and val.csv (losses, validation accuracy, errors)");
   CLI11_PARSE(app, argc, argv);
+
+  if (plot_only) {
+    GP_CHECK(!out.empty()) << "--plot-only needs --out RUN_DIR";
+    WriteTrainingPlot(out);
+    std::printf("%s\n", JoinPaths(out, "plot.png").c_str());
+    return 0;
+  }
 
   if (print_defaults) {
     std::printf("%s\n", ToJson(TrainOptions()).dump(2).c_str());

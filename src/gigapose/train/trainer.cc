@@ -12,6 +12,7 @@
 #include <ATen/autocast_mode.h>
 
 #include "gigapose/nn/weight_file.h"
+#include "gigapose/train/training_plot.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/logging.h"
@@ -106,6 +107,10 @@ void TrainOptions::Check() const {
   GP_CHECK(checkpoint_every >= 1) << "train option checkpoint_every must be >= 1, got " << checkpoint_every;
   GP_CHECK(log_every >= 1) << "train option log_every must be >= 1, got " << log_every;
   GP_CHECK(train_ae || train_ist) << "train options train_ae and train_ist are both false: nothing to train";
+  GP_CHECK(corpus_holdout >= 0) << "train option corpus_holdout must be >= 0, got " << corpus_holdout;
+  GP_CHECK(mesh_cache_capacity >= 1) << "train option mesh_cache_capacity must be >= 1, got " << mesh_cache_capacity;
+  GP_CHECK(validation.source != "corpus_holdout" || (mesh_source == "corpus" && corpus_holdout > 0))
+      << "validation source \"corpus_holdout\" needs mesh_source \"corpus\" and corpus_holdout > 0";
   GP_CHECK(mesh_source == "corpus" || mesh_source == "boxes")
       << "train option mesh_source must be \"corpus\" or \"boxes\", got \"" << mesh_source << "\"";
   if (!init_weights.empty()) GP_CHECK(FileExists(init_weights)) << "init_weights '" << init_weights << "' does not exist";
@@ -153,6 +158,8 @@ json ToJson(const TrainOptions& o) {
                  {"excluded_categories", o.corpus.excluded_categories}, {"diameter_mm", o.corpus.diameter_mm},
                  {"max_texture_size", o.corpus.max_texture_size}, {"min_vertices", o.corpus.min_vertices},
                  {"max_meshes", o.corpus.max_meshes}};
+  j["corpus_holdout"] = o.corpus_holdout;
+  j["mesh_cache_capacity"] = o.mesh_cache_capacity;
   const PairSamplerOptions& s = o.sampler;
   j["sampler"] = {{"width", s.width}, {"height", s.height}, {"fx_min", s.fx_min}, {"fx_max", s.fx_max},
                   {"principal_jitter_px", s.principal_jitter_px}, {"object_size_min_px", s.object_size_min_px},
@@ -165,7 +172,7 @@ json ToJson(const TrainOptions& o) {
   j["queue"] = {{"num_workers", o.queue.num_workers}, {"capacity", o.queue.capacity}};
   j["loss"] = {{"tau", o.loss.tau}, {"scale_clamp_min", o.loss.scale_clamp_min},
                {"inplane_eps", o.loss.inplane_eps}, {"warmup_steps", o.loss.warmup_steps}};
-  j["validation"] = {{"models_dir", o.validation.models_dir}, {"max_objects", o.validation.max_objects},
+  j["validation"] = {{"source", o.validation.source}, {"models_dir", o.validation.models_dir}, {"max_objects", o.validation.max_objects},
                      {"queries_per_object", o.validation.queries_per_object}, {"every", o.validation.every},
                      {"seed", o.validation.seed}, {"max_texture_size", o.validation.max_texture_size}};
   return j;
@@ -193,6 +200,8 @@ TrainOptions TrainOptionsFromJson(const json& j) {
   f.Get("log_every", &o.log_every);
   f.Get("progress_bar", &o.progress_bar);
   f.Get("mesh_source", &o.mesh_source);
+  f.Get("corpus_holdout", &o.corpus_holdout);
+  f.Get("mesh_cache_capacity", &o.mesh_cache_capacity);
   if (const json* c = f.Sub("corpus")) {
     JsonFields g(*c, "train.corpus");
     g.Get("furniture_dir", &o.corpus.furniture_dir);
@@ -243,6 +252,7 @@ TrainOptions TrainOptionsFromJson(const json& j) {
   }
   if (const json* c = f.Sub("validation")) {
     JsonFields g(*c, "train.validation");
+    g.Get("source", &o.validation.source);
     g.Get("models_dir", &o.validation.models_dir);
     g.Get("max_objects", &o.validation.max_objects);
     g.Get("queries_per_object", &o.validation.queries_per_object);
@@ -308,7 +318,38 @@ std::shared_ptr<const MeshSource> MakeMeshSource(const TrainOptions& options) {
   }
   const MeshCorpusReport corpus = BuildMeshCorpus(options.corpus);
   GP_LOG(INFO) << corpus.BriefReport();
-  return std::make_shared<CorpusMeshSource>(corpus.meshes);
+  CorpusSplit split = SplitCorpus(corpus.meshes, options.corpus_holdout);
+  if (options.corpus_holdout > 0) {
+    GP_LOG(INFO) << "training on " << split.train.size() << " corpus meshes, " << split.holdout.size() << " held out";
+  }
+  return std::make_shared<CorpusMeshSource>(std::move(split.train), options.mesh_cache_capacity);
+}
+
+CorpusSplit SplitCorpus(const std::vector<CorpusEntry>& entries, int holdout) {
+  GP_CHECK(holdout >= 0 && holdout < static_cast<int>(entries.size()))
+      << "corpus_holdout " << holdout << " must leave training meshes (the corpus has " << entries.size() << ")";
+  std::vector<int> order(entries.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::mt19937_64 rng(2024);
+  for (size_t i = order.size(); i > 1; --i) {  // Fisher-Yates with an explicit draw (portable across libstdc++)
+    std::swap(order[i - 1], order[rng() % i]);
+  }
+  CorpusSplit split;
+  const size_t num_train = entries.size() - static_cast<size_t>(holdout);
+  for (size_t i = 0; i < order.size(); ++i) (i < num_train ? split.train : split.holdout).push_back(entries[order[i]]);
+  return split;
+}
+
+std::vector<TriangleMesh> LoadHoldoutMeshes(const TrainOptions& options, int max_meshes) {
+  GP_CHECK(options.mesh_source == "corpus" && options.corpus_holdout > 0)
+      << "held-out meshes need mesh_source \"corpus\" and corpus_holdout > 0";
+  const CorpusSplit split = SplitCorpus(BuildMeshCorpus(options.corpus).meshes, options.corpus_holdout);
+  std::vector<TriangleMesh> meshes;
+  for (const CorpusEntry& entry : split.holdout) {
+    if (static_cast<int>(meshes.size()) >= max_meshes) break;
+    meshes.push_back(LoadCorpusMesh(entry.dir));
+  }
+  return meshes;
 }
 
 Trainer::Trainer(const TrainOptions& options, const std::string& run_dir, bool resume)
@@ -537,9 +578,13 @@ void Trainer::SaveWeights(const std::string& path) {
 }
 
 ValidationReport Trainer::RunValidation() {
-  GP_CHECK(!options_.validation.models_dir.empty()) << "validation.models_dir is empty";
+  GP_CHECK(options_.validation.enabled()) << "validation is off (validation.models_dir is empty)";
   GP_CHECK(ae_ && ist_) << "validation needs both F_ae and F_ist";
-  if (validation_meshes_.empty()) validation_meshes_ = LoadValidationMeshes(options_.validation);
+  if (validation_meshes_.empty()) {
+    validation_meshes_ = options_.validation.source == "corpus_holdout"
+                             ? LoadHoldoutMeshes(options_, options_.validation.max_objects)
+                             : LoadValidationMeshes(options_.validation);
+  }
   const ValidationReport r = Validate(ae_, ist_, validation_meshes_, options_.sampler, options_.validation);
   const std::string path = JoinPaths(run_dir_, "val.csv");
   const bool fresh = !FileExists(path);
@@ -548,7 +593,9 @@ ValidationReport Trainer::RunValidation() {
   if (fresh) csv << "step,num_queries,acc_20deg,acc_40deg,median_viewpoint_error_deg,median_inplane_error_deg,median_scale_error\n";
   csv << step_ << "," << r.num_queries << "," << r.accuracy_20deg << "," << r.accuracy_40deg << ","
       << r.median_viewpoint_error_deg << "," << r.median_inplane_error_deg << "," << r.median_scale_error << "\n";
+  csv.close();
   GP_LOG(INFO) << "step " << step_ << ": " << r.BriefReport();
+  WriteTrainingPlot(run_dir_);
   return r;
 }
 
@@ -582,7 +629,7 @@ int64_t Trainer::Run() {
            << ", inplane " << s.inplane << ") " << std::setprecision(3) << rate << " pairs/s";
     bar.Tick(1, suffix.str());
     if (step_ % options_.checkpoint_every == 0) SaveCheckpoint();
-    if (!options_.validation.models_dir.empty() && options_.validation.every > 0 &&
+    if (options_.validation.enabled() && options_.validation.every > 0 &&
         step_ % options_.validation.every == 0 && step_ < options_.steps) {
       RunValidation();
     }
@@ -591,8 +638,10 @@ int64_t Trainer::Run() {
   SaveCheckpoint();
   if (step_ >= options_.steps) {
     SaveWeights(JoinPaths(run_dir_, "weights.gpw"));
-    if (!options_.validation.models_dir.empty() && step_ > start) RunValidation();
+    if (options_.validation.enabled() && step_ > start) RunValidation();
   }
+  csv.close();
+  if (step_ > start) WriteTrainingPlot(run_dir_);
   if (queue_) GP_LOG(INFO) << "data generation: " << queue_->SamplesPerSecond() << " pairs/s";
   return step_ - start;
 }

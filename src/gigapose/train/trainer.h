@@ -64,6 +64,9 @@ struct TrainOptions {
   // Data.
   std::string mesh_source = "corpus";  // "corpus" (Sweet Home 3D, training_data.h) or "boxes" (procedural, tests)
   MeshCorpusOptions corpus;            // cache_dir, diameter_mm, max_meshes, ...
+  int corpus_holdout = 0;              // corpus meshes never trained on (SplitCorpus); validation source
+                                       // "corpus_holdout" renders its queries from them
+  int mesh_cache_capacity = 128;       // corpus meshes kept loaded in memory (LRU); >= corpus size = no reloads
   PairSamplerOptions sampler;          // rendering and augmentation of pairs
   PairQueueOptions queue;              // background generator threads
   LossOptions loss;                    // tau, clamps, the 200-step MSE warm-up
@@ -138,8 +141,18 @@ class Trainer {
   uint64_t next_sample_ = 0;
 };
 
-// Builds the mesh source named by options.mesh_source.
+// Splits the corpus into training meshes and `holdout` held-out meshes: a fixed shuffle (seed 2024, the
+// same for every run and training seed) of the corpus order, the last `holdout` entries held out.
+// Throws if holdout leaves no training mesh.
+struct CorpusSplit {
+  std::vector<CorpusEntry> train, holdout;
+};
+CorpusSplit SplitCorpus(const std::vector<CorpusEntry>& entries, int holdout);
+
+// Builds the mesh source named by options.mesh_source (for "corpus": the training part of SplitCorpus).
 std::shared_ptr<const MeshSource> MakeMeshSource(const TrainOptions& options);
+// The held-out corpus meshes (options.corpus_holdout of them), loaded, at most `max_meshes`.
+std::vector<TriangleMesh> LoadHoldoutMeshes(const TrainOptions& options, int max_meshes);
 
 // Installs SIGINT/SIGTERM handlers that make Trainer::Run checkpoint and return; returns whether one arrived.
 void InstallTrainingSignalHandlers();

@@ -1,6 +1,7 @@
 #include "gigapose/train/trainer.h"
 
 #include <csignal>
+#include <set>
 
 #include <gtest/gtest.h>
 
@@ -44,6 +45,31 @@ TrainOptions TinyOptions() {
   return o;
 }
 
+TEST(Trainer, SplitCorpusIsDisjointDeterministicAndIndependentOfTheTrainingSeed) {
+  std::vector<CorpusEntry> entries(50);
+  for (int i = 0; i < 50; ++i) entries[i].id = "mesh_" + std::to_string(i);
+  const CorpusSplit a = SplitCorpus(entries, 7), b = SplitCorpus(entries, 7);
+  ASSERT_EQ(a.train.size(), 43u);
+  ASSERT_EQ(a.holdout.size(), 7u);
+  std::set<std::string> train_ids, holdout_ids;
+  for (size_t i = 0; i < a.train.size(); ++i) {
+    train_ids.insert(a.train[i].id);
+    EXPECT_EQ(a.train[i].id, b.train[i].id);
+  }
+  for (size_t i = 0; i < a.holdout.size(); ++i) {
+    holdout_ids.insert(a.holdout[i].id);
+    EXPECT_EQ(a.holdout[i].id, b.holdout[i].id);
+    EXPECT_EQ(train_ids.count(a.holdout[i].id), 0u) << a.holdout[i].id << " is in both parts";
+  }
+  EXPECT_EQ(train_ids.size() + holdout_ids.size(), 50u);
+  // Not simply the last entries of the corpus order (a fixed shuffle spreads the libraries).
+  int tail = 0;
+  for (const auto& id : holdout_ids) tail += (std::stoi(id.substr(5)) >= 43);
+  EXPECT_LT(tail, 7);
+  EXPECT_EQ(SplitCorpus(entries, 0).train.size(), 50u);
+  EXPECT_THROW(SplitCorpus(entries, 50), gigapose::Error);
+}
+
 TEST(Trainer, OptionsRejectUnknownKeysAndImpossibleValues) {
   const TrainOptions o = TinyOptions();
   const nlohmann::json j = ToJson(o);
@@ -57,6 +83,13 @@ TEST(Trainer, OptionsRejectUnknownKeysAndImpossibleValues) {
   EXPECT_THROW(TrainOptionsFromJson(with("lr_ae", -1e-5)), gigapose::Error);
   EXPECT_THROW(TrainOptionsFromJson(with("steps", -1)), gigapose::Error);
   EXPECT_THROW(TrainOptionsFromJson(with("bogus", 1)), gigapose::Error);
+  EXPECT_THROW(TrainOptionsFromJson(with("corpus_holdout", -1)), gigapose::Error);
+  EXPECT_THROW(TrainOptionsFromJson(with("mesh_cache_capacity", 0)), gigapose::Error);
+  nlohmann::json holdout_val = j;  // held-out validation without held-out meshes
+  holdout_val["validation"]["source"] = "corpus_holdout";
+  EXPECT_THROW(TrainOptionsFromJson(holdout_val), gigapose::Error);
+  holdout_val["validation"]["source"] = "elsewhere";
+  EXPECT_THROW(TrainOptionsFromJson(holdout_val), gigapose::Error);
   EXPECT_THROW(TrainOptionsFromJson(with("batch_size", "twelve")), gigapose::Error);
   EXPECT_THROW(TrainOptionsFromJson(with("mesh_source", "ycbv")), gigapose::Error);
   nlohmann::json nested = j;
@@ -119,6 +152,7 @@ TEST(Trainer, ResumeGivesBitIdenticalWeights) {
   }
   EXPECT_TRUE(FileExists(JoinPaths(root, "a/weights.gpw")));
   EXPECT_TRUE(FileExists(JoinPaths(root, "a/log.csv")));
+  EXPECT_TRUE(FileExists(JoinPaths(root, "a/plot.png")));  // drawn at the end of Run
   TrainOptions half = o;
   half.steps = 2;
   {

@@ -26,6 +26,8 @@ void ValidationOptions::Check() const {
   GP_CHECK(queries_per_object >= 1) << "ValidationOptions.queries_per_object must be >= 1, got " << queries_per_object;
   GP_CHECK(every >= 0) << "ValidationOptions.every must be >= 0, got " << every;
   GP_CHECK(max_texture_size >= 16) << "ValidationOptions.max_texture_size must be >= 16";
+  GP_CHECK(source == "models_dir" || source == "corpus_holdout")
+      << "ValidationOptions.source must be \"models_dir\" or \"corpus_holdout\", got \"" << source << "\"";
 }
 
 std::string ValidationReport::BriefReport() const {

@@ -21,6 +21,10 @@
 namespace gigapose {
 
 struct ValidationOptions {
+  // "models_dir": the YCB-V models below (the held-out evaluation objects, issue #6);
+  // "corpus_holdout": the corpus meshes the trainer holds out (TrainOptions::corpus_holdout), for choosing
+  // settings without looking at the reported YCB-V / T-LESS sets.
+  std::string source = "models_dir";
   std::string models_dir;      // YCB-V models (<dir>/<name>/textured.obj in metres); empty = no validation
   int max_objects = 5;         // first N objects (sorted by name)
   int queries_per_object = 4;  // rendered queries per object
@@ -28,6 +32,7 @@ struct ValidationOptions {
   uint64_t seed = 12345;       // query seeds (fixed: the same queries at every validation)
   int max_texture_size = 1024; // downscale the 4096^2 YCB textures
   void Check() const;
+  bool enabled() const { return source == "corpus_holdout" || !models_dir.empty(); }
 };
 
 struct ValidationReport {
