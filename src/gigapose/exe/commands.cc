@@ -18,6 +18,7 @@ int RunTrain(int, char**);
 int RunOnboard(int, char**);
 int RunEstimate(int, char**);
 int RunBopInfer(int, char**);
+int RunEvalModel(int, char**);
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
@@ -29,6 +30,7 @@ const std::vector<Command>& Commands() {
       {"bop-infer", "GigaPose over a BOP dataset + CNOS detections -> BOP results CSV (localization, resumable)", RunBopInfer},
       {"bop-eval", "BOP'19 evaluation (AR, VSD/MSSD/MSPD) of a results CSV on a BOP dataset", RunBopEval},
       {"bench-nets", "benchmark F_ae (DINOv2 ViT) and F_ist: ms/image, GFLOP/s, peak RSS, fp32 vs bf16", RunBenchNets},
+      {"eval-model", "held-out metrics of a model: retrieval, in-plane, scale, MSSD/MSPD AR vs mask IoU, LM-O, speed", RunEvalModel},
       {"train", "train F_ae and F_ist on rendered pairs of the mesh corpus (JSON options, checkpoints, resume)", RunTrain},
   };
   return commands;

@@ -148,75 +148,94 @@ void PairSampler::Upload(int index) {
   }
 }
 
-TrainingPair PairSampler::Sample(uint64_t seed) {
-  std::mt19937_64 rng(seed);
+bool PairSampler::RenderQueryScene(int object_index, std::mt19937_64& rng, QueryScene* scene) {
+  GP_CHECK(object_index >= 0 && object_index < meshes_->size())
+      << "PairSampler: object index " << object_index << " out of range [0, " << meshes_->size() << ")";
   std::uniform_real_distribution<double> u(0, 1);
   auto uniform = [&](double lo, double hi) { return lo + (hi - lo) * u(rng); };
+  const int n = meshes_->size();
+  const std::shared_ptr<const TriangleMesh> mesh = meshes_->Get(object_index);
+  const double diameter = Diagonal(*mesh);
+
+  // Camera and object pose.
+  const double fx = uniform(options_.fx_min, options_.fx_max);
+  const double fy = fx * uniform(0.99, 1.01);
+  const double cx = 0.5 * options_.width + uniform(-1, 1) * options_.principal_jitter_px;
+  const double cy = 0.5 * options_.height + uniform(-1, 1) * options_.principal_jitter_px;
+  const CameraIntrinsics camera(fx, fy, cx, cy, options_.width, options_.height);
+  const double size_px = uniform(options_.object_size_min_px, options_.object_size_max_px);
+  const double z = fx * diameter / size_px;
+  const double u0 = 0.5 * options_.width + uniform(-1, 1) * options_.max_offset_px;
+  const double v0 = 0.5 * options_.height + uniform(-1, 1) * options_.max_offset_px;
+  const Rigid3d query_pose(DrawRotation(rng), Eigen::Vector3d((u0 - cx) * z / fx, (v0 - cy) * z / fy, z));
+  std::vector<RenderInstance> instances = {{object_index, query_pose}};
+
+  // Occluders between the camera and the object, overlapping its silhouette.
+  if (n > 1 && u(rng) < options_.occluder_probability) {
+    const int count = std::uniform_int_distribution<int>(1, std::max(1, options_.max_occluders))(rng);
+    for (int k = 0; k < count && options_.max_occluders > 0; ++k) {
+      int other = std::uniform_int_distribution<int>(0, n - 2)(rng);
+      if (other >= object_index) ++other;
+      const double zo = z * uniform(0.45, 0.85);
+      const double angle = uniform(0, 2 * M_PI);
+      const double shift_px = uniform(0.45, 1.1) * size_px;  // centre distance, object-size units
+      const double uo = u0 + shift_px * std::cos(angle), vo = v0 + shift_px * std::sin(angle);
+      instances.push_back({other, Rigid3d(DrawRotation(rng), Eigen::Vector3d((uo - cx) * zo / fx,
+                                                                              (vo - cy) * zo / fy, zo))});
+    }
+  }
+  const cv::Mat background = RandomBackground(options_.width, options_.height, rng);
+  ColorAugmentationReport augmentation;
+  std::mt19937_64 augmentation_rng(rng());
+
+  for (const RenderInstance& instance : instances) Upload(instance.mesh_id);
+  RenderRequest request;
+  request.full_masks = true;
+  renderer_->set_lighting(Lighting::kShaded);
+  const RenderResult query = renderer_->Render(instances, camera, request);
+  const int visible = cv::countNonZero(query.visible_masks[0]);
+  const int full = cv::countNonZero(query.full_masks[0]);
+  scene->visible_fraction = full > 0 ? static_cast<double>(visible) / full : 0.0;
+  scene->num_occluders = static_cast<int>(instances.size()) - 1;
+  if (visible < options_.min_visible_pixels || scene->visible_fraction <= options_.min_visible_fraction) {
+    return false;
+  }
+
+  cv::Mat rgb = query.rgb.clone();
+  background.copyTo(rgb, query.instance_ids < 0);
+  if (options_.color_augmentation) rgb = AugmentColor(rgb, options_.augmentation, augmentation_rng, &augmentation);
+  scene->rgb = rgb;
+  scene->mask = query.visible_masks[0];
+  scene->depth = query.depth;
+  scene->camera = camera;
+  scene->cam_from_obj = query_pose;
+  return true;
+}
+
+TrainingPair PairSampler::Sample(uint64_t seed) {
+  std::mt19937_64 rng(seed);
   const int n = meshes_->size();
   for (int attempt = 1; attempt <= options_.max_attempts; ++attempt) {
     TrainingPair pair;
     pair.seed = seed;
     pair.attempts = attempt;
     pair.object_index = std::uniform_int_distribution<int>(0, n - 1)(rng);
-    const std::shared_ptr<const TriangleMesh> mesh = meshes_->Get(pair.object_index);
-    const double diameter = Diagonal(*mesh);
-
-    // Camera and object pose.
-    const double fx = uniform(options_.fx_min, options_.fx_max);
-    const double fy = fx * uniform(0.99, 1.01);
-    const double cx = 0.5 * options_.width + uniform(-1, 1) * options_.principal_jitter_px;
-    const double cy = 0.5 * options_.height + uniform(-1, 1) * options_.principal_jitter_px;
-    const CameraIntrinsics camera(fx, fy, cx, cy, options_.width, options_.height);
-    const double size_px = uniform(options_.object_size_min_px, options_.object_size_max_px);
-    const double z = fx * diameter / size_px;
-    const double u0 = 0.5 * options_.width + uniform(-1, 1) * options_.max_offset_px;
-    const double v0 = 0.5 * options_.height + uniform(-1, 1) * options_.max_offset_px;
-    const Rigid3d query_pose(DrawRotation(rng), Eigen::Vector3d((u0 - cx) * z / fx, (v0 - cy) * z / fy, z));
-    std::vector<RenderInstance> instances = {{pair.object_index, query_pose}};
-
-    // Occluders between the camera and the object, overlapping its silhouette.
-    if (n > 1 && u(rng) < options_.occluder_probability) {
-      const int count = std::uniform_int_distribution<int>(1, std::max(1, options_.max_occluders))(rng);
-      for (int k = 0; k < count && options_.max_occluders > 0; ++k) {
-        int other = std::uniform_int_distribution<int>(0, n - 2)(rng);
-        if (other >= pair.object_index) ++other;
-        const double zo = z * uniform(0.45, 0.85);
-        const double angle = uniform(0, 2 * M_PI);
-        const double shift_px = uniform(0.45, 1.1) * size_px;  // centre distance, object-size units
-        const double uo = u0 + shift_px * std::cos(angle), vo = v0 + shift_px * std::sin(angle);
-        instances.push_back({other, Rigid3d(DrawRotation(rng), Eigen::Vector3d((uo - cx) * zo / fx,
-                                                                                (vo - cy) * zo / fy, zo))});
-      }
-    }
-    const cv::Mat background = RandomBackground(options_.width, options_.height, rng);
-    ColorAugmentationReport augmentation;
-    std::mt19937_64 augmentation_rng(rng());
-
-    for (const RenderInstance& instance : instances) Upload(instance.mesh_id);
-    RenderRequest request;
-    request.full_masks = true;
-    renderer_->set_lighting(Lighting::kShaded);
-    const RenderResult query = renderer_->Render(instances, camera, request);
-    const int visible = cv::countNonZero(query.visible_masks[0]);
-    const int full = cv::countNonZero(query.full_masks[0]);
-    pair.visible_fraction = full > 0 ? static_cast<double>(visible) / full : 0.0;
-    pair.num_occluders = static_cast<int>(instances.size()) - 1;
-    if (visible < options_.min_visible_pixels || pair.visible_fraction <= options_.min_visible_fraction) continue;
-
-    cv::Mat rgb = query.rgb.clone();
-    background.copyTo(rgb, query.instance_ids < 0);
-    if (options_.color_augmentation) rgb = AugmentColor(rgb, options_.augmentation, augmentation_rng, &augmentation);
-    const cv::Mat& mask = query.visible_masks[0];
-    cv::Mat masked = cv::Mat::zeros(rgb.size(), CV_8UC3);
-    rgb.copyTo(masked, mask);
+    QueryScene scene;
+    if (!RenderQueryScene(pair.object_index, rng, &scene)) continue;
+    pair.visible_fraction = scene.visible_fraction;
+    pair.num_occluders = scene.num_occluders;
+    const cv::Mat& mask = scene.mask;
+    cv::Mat masked = cv::Mat::zeros(scene.rgb.size(), CV_8UC3);
+    scene.rgb.copyTo(masked, mask);
     const int size = options_.keypoints.image_size;
     const CropTransform q_crop = ComputeCropResizePad(TightBox(mask), size);
     pair.query_rgb = ApplyCropResizePad(masked, q_crop);
     pair.query_mask = ApplyCropResizePad(mask, q_crop);
     pair.query.crop_mask = pair.query_mask;
     pair.query.crop_from_image = q_crop.crop_from_image;
-    pair.query.camera = camera;
-    pair.query.cam_from_obj = query_pose;
+    pair.query.camera = scene.camera;
+    pair.query.cam_from_obj = scene.cam_from_obj;
+    const Rigid3d& query_pose = scene.cam_from_obj;
 
     // The nearest template, rendered as onboarding does.
     pair.template_index = NearestTemplateIndex(templates_, query_pose.rotation);
@@ -237,7 +256,7 @@ TrainingPair PairSampler::Sample(uint64_t seed) {
     pair.templ.camera = template_camera;
     pair.templ.cam_from_obj = template_pose;
 
-    pair.correspondences = SamplePatchCorrespondences(pair.query, query.depth, pair.templ, options_.keypoints);
+    pair.correspondences = SamplePatchCorrespondences(pair.query, scene.depth, pair.templ, options_.keypoints);
     if (pair.correspondences.num_valid < options_.min_correspondences) continue;
     pair.relative_scale = RelativeScale(pair.query, pair.templ);
     pair.inplane_angle = RelativeInplane(pair.query, pair.templ);

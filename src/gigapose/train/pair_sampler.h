@@ -25,6 +25,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <random>
 #include <string>
 #include <thread>
 #include <vector>
@@ -118,12 +119,27 @@ struct TrainingPair {
   int attempts = 1;
 };
 
+// A full query image (the first half of a training pair, also the evaluation queries of model_evaluation.h).
+struct QueryScene {
+  cv::Mat rgb;              // H x W CV_8UC3 RGB: shaded render over a random background, colour-augmented if enabled
+  cv::Mat mask;             // H x W CV_8U {0, 255}: visible mask of the object (occluders cut it)
+  cv::Mat depth;            // H x W CV_32F, mm (camera z), every instance
+  CameraIntrinsics camera;  // random intrinsics
+  Rigid3d cam_from_obj;     // ground truth, mm
+  double visible_fraction = 1;
+  int num_occluders = 0;
+};
+
 // Draws pairs with its own renderer (create and use it on one thread: the EGL context is per thread).
 class PairSampler {
  public:
   PairSampler(std::shared_ptr<const MeshSource> meshes, const PairSamplerOptions& options);
   ~PairSampler();
   TrainingPair Sample(uint64_t seed);
+  // One query of mesh `object_index` (camera, pose, occluders drawn from the other meshes, background and
+  // augmentation all from `rng`). Returns false, leaving *scene unspecified, when too little is visible
+  // (min_visible_pixels, min_visible_fraction): the caller redraws.
+  bool RenderQueryScene(int object_index, std::mt19937_64& rng, QueryScene* scene);
   const PairSamplerOptions& options() const { return options_; }
 
  private:

@@ -113,7 +113,9 @@ void TrainOptions::Check() const {
       << "validation source \"corpus_holdout\" needs mesh_source \"corpus\" and corpus_holdout > 0";
   GP_CHECK(mesh_source == "corpus" || mesh_source == "boxes")
       << "train option mesh_source must be \"corpus\" or \"boxes\", got \"" << mesh_source << "\"";
-  if (!init_weights.empty()) GP_CHECK(FileExists(init_weights)) << "init_weights '" << init_weights << "' does not exist";
+  if (!init_weights.empty()) {
+    GP_CHECK(FileExists(init_weights)) << "init_weights '" << init_weights << "' does not exist";
+  }
   const NetworkArchitecture arch = Architecture();
   GP_CHECK(!train_ae || arch.has_ae) << "train_ae is set but the architecture has no F_ae";
   GP_CHECK(!train_ist || arch.has_ist) << "train_ist is set but the architecture has no F_ist";
@@ -391,10 +393,13 @@ Trainer::Trainer(const TrainOptions& options, const std::string& run_dir, bool r
   if (resume) {
     GP_CHECK(FileExists(latest)) << "--resume: '" << run_dir_ << "' has no checkpoint (" << latest << ")";
     json saved = ReadJsonFile(options_path), now = ToJson(options_);
-    saved.erase("steps");
-    now.erase("steps");
+    // What may change on resume: the length, and how the work is spread over the machine (threads, data
+    // workers, queue depth, progress bar), none of which changes the data stream or the update rule.
+    for (json* j : {&saved, &now}) {
+      for (const char* key : {"steps", "num_threads", "queue", "progress_bar"}) j->erase(key);
+    }
     GP_CHECK(saved == now) << "--resume: the options differ from the run's " << options_path
-                           << " (only 'steps' may change)";
+                           << " (only steps, num_threads, queue and progress_bar may change)";
     std::string name = ReadTextFile(latest);
     while (!name.empty() && (name.back() == '\n' || name.back() == ' ')) name.pop_back();
     LoadCheckpoint(JoinPaths(JoinPaths(run_dir_, "checkpoints"), name));

@@ -163,7 +163,9 @@ TEST(Trainer, ResumeGivesBitIdenticalWeights) {
   TrainOptions changed = o;
   changed.lr_ist = 5e-4;
   EXPECT_THROW(Trainer(changed, JoinPaths(root, "b"), true), gigapose::Error);
-  Trainer resumed(o, JoinPaths(root, "b"), /*resume=*/true);
+  TrainOptions spread = o;  // the machine layout may change on resume (queue depth here)
+  spread.queue.capacity = 7;
+  Trainer resumed(spread, JoinPaths(root, "b"), /*resume=*/true);
   EXPECT_EQ(resumed.step(), 2);
   EXPECT_EQ(resumed.Run(), 2);
   EXPECT_TRUE(torch::equal(straight, resumed.FlatParameters()));

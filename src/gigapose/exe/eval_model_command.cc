@@ -1,0 +1,74 @@
+// gigapose eval-model: the held-out metrics of a trained model (train/model_evaluation.h; docs/MODEL.md).
+
+#include <cstdio>
+#include <sstream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "gigapose/exe/model_defaults.h"
+#include "gigapose/train/model_evaluation.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+
+namespace gigapose {
+
+int RunEvalModel(int argc, char** argv) {
+  CLI::App app{
+      "Evaluate a model on held-out objects (YCB-V and T-LESS models of ../shared/data/models, never trained on): "
+      "synthetic queries (random pose, intrinsics, shaded light, random background, occluders) with the GT mask and "
+      "with degraded masks (eroded / dilated / cut) at the given IoUs -> top-1 / top-5 retrieval accuracy (< 20 deg), "
+      "median in-plane and scale errors, MSSD / MSPD recall and AR; the real LM-O example image; onboarding and "
+      "per-detection times. Writes <out>/report.md, report.json, queries.csv and mask_iou.png (accuracy vs IoU)."};
+  ModelEvaluationOptions options;
+  std::string sets = "ycbv,tless", ious = "0.9,0.7,0.5";
+  app.add_option("--weights", options.weights, "weight file (default: " + DefaultWeightsDescription() + ")");
+  app.add_option("--models", options.models_root,
+                 "folder with ycbv/<name>/textured.obj and tless/obj_*.stl (default: ../shared/data/models of the repo)");
+  app.add_option("--sets", sets, "object sets, comma-separated (ycbv, tless)")->capture_default_str();
+  app.add_option("--max-objects", options.max_objects_per_set, "objects per set (0 = all)")->capture_default_str();
+  app.add_option("--queries", options.queries_per_object, "synthetic queries per object")->capture_default_str();
+  app.add_option("--mask-ious", ious, "degraded-mask IoUs, comma-separated (the GT mask is always run)")
+      ->capture_default_str();
+  app.add_option("--seed", options.seed, "seed of the scenes and mask degradations")->capture_default_str();
+  app.add_option("--example", options.example_dir,
+                 "real-image example folder (example.json + image, mask, mesh; default: examples/lmo_obj5); 'none' skips");
+  app.add_option("--speed-detections", options.speed_detections, "GT-mask detections timed")->capture_default_str();
+  app.add_flag("--bf16", options.network.bf16, "run the networks in bfloat16");
+  app.add_option("--threads", options.network.num_threads, "torch threads (0 = all cores)")->capture_default_str();
+  app.add_option("--out", options.out_dir, "output folder (report.md, report.json, queries.csv, mask_iou.png)")
+      ->required();
+  bool no_progress = false;
+  app.add_flag("--no-progress", no_progress, "no progress bar");
+  CLI11_PARSE(app, argc, argv);
+
+  if (options.weights.empty()) options.weights = DefaultWeightsPath();
+  if (options.models_root.empty()) {
+    options.models_root = FindInRepository("../shared/data/models");
+    GP_CHECK(!options.models_root.empty()) << "no ../shared/data/models beside the repository: pass --models DIR";
+  }
+  if (options.example_dir.empty()) options.example_dir = FindInRepository("examples/lmo_obj5");
+  if (options.example_dir == "none") options.example_dir.clear();
+  options.progress_bar = !no_progress;
+  options.object_sets.clear();
+  std::stringstream set_list(sets);
+  for (std::string s; std::getline(set_list, s, ',');) {
+    if (!s.empty()) options.object_sets.push_back(s);
+  }
+  options.mask_ious.clear();
+  std::stringstream iou_list(ious);
+  for (std::string s; std::getline(iou_list, s, ',');) {
+    if (s.empty()) continue;
+    try {
+      options.mask_ious.push_back(std::stod(s));
+    } catch (const std::exception&) {
+      GP_THROW() << "--mask-ious: '" << s << "' is not a number";
+    }
+  }
+  const ModelEvaluationReport report = EvaluateModel(options);
+  std::printf("%s\n", report.Markdown().c_str());
+  std::printf("wrote %s/{report.md, report.json, queries.csv, mask_iou.png}\n", options.out_dir.c_str());
+  return 0;
+}
+
+}  // namespace gigapose

@@ -1,0 +1,109 @@
+#pragma once
+
+// Held-out evaluation of a trained model (the metrics of docs/MODEL.md; train layer, uses pipeline/ and the
+// training query renderer). Objects: the YCB-V models (textured, metres) and the 13 true-size T-LESS CAD
+// models (untextured, mm) of ../shared/data/models, never used for training.
+//
+// Queries: per object, `queries_per_object` scenes rendered as training queries are (pair_sampler.h
+// RenderQueryScene: random pose, distance, off-centre position and intrinsics, SHADED light, random
+// background, 0-2 other objects of the same set as occluders), without colour augmentation. Each query is
+// estimated with the GT visible mask and with degraded masks at each target IoU (DegradeMask: eroded,
+// dilated, or cut by a random half-plane, one kind drawn per query and IoU).
+//
+// Per (object set, mask condition):
+//   - retrieval: top-1 accuracy = the first retrieved template (retrieval rank 0) within 20 degrees of the
+//     query's viewing direction; top-5 = any of the K = 5 retrieved templates within 20 degrees;
+//   - in-plane error (deg) and scale error |s / s_gt - 1| of the final hypothesis against the GT relative
+//     in-plane angle and scale to *its* template (keypoint_sampler.h formulas), median over the queries whose
+//     final template is within 20 degrees (elsewhere the GT in-plane angle is not meaningful);
+//   - pose: MSSD and MSPD (eval/pose_error.h) of the top hypothesis, without symmetries (../shared's
+//     models_info has none; pessimistic for symmetric objects), recall at the BOP19 thresholds
+//     (0.05..0.5 x diameter, 5..50 px x 640 / width), AR_MSSD, AR_MSPD; a failed estimate counts as a miss.
+// Also: the real LM-O image of an example folder (examples/lmo_obj5: image, GT mask, camera, GT pose, mesh):
+// MSSD / MSPD / rotation / translation errors of the top-1 pose; speed: onboarding seconds per object
+// (median, with stages) and coarse-pose milliseconds per detection (median over the first
+// `speed_detections` GT-mask detections, per stage).
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/pipeline/onboarding.h"
+#include "gigapose/train/pair_sampler.h"
+
+namespace gigapose {
+
+struct ModelEvaluationOptions {
+  std::string weights;                                // weight file (required)
+  std::string models_root;                            // holds ycbv/<name>/textured.obj and tless/obj_*.stl
+  std::vector<std::string> object_sets = {"ycbv", "tless"};
+  int max_objects_per_set = 0;                        // 0 = all
+  int queries_per_object = 10;
+  std::vector<double> mask_ious = {0.9, 0.7, 0.5};    // degraded-mask conditions (the GT mask is always run)
+  uint64_t seed = 20261214;                           // scenes and mask degradations
+  PairSamplerOptions scene;                           // query rendering (constructor: BOP-like 640x480, no colour aug.)
+  NetworkOptions network;                             // device, bf16, threads
+  OnboardingOptions onboarding;                       // templates (reference: level 1, 162 views)
+  int speed_detections = 50;                          // detections timed for the speed figures
+  std::string example_dir;                            // real-image example (example.json, ...); empty = skip
+  std::string out_dir;                                // queries.csv, report.json, mask_iou.png; empty = none
+  bool progress_bar = true;
+  ModelEvaluationOptions();
+  void Check() const;
+};
+
+struct ConditionMetrics {
+  std::string condition;        // "gt" or "iou_0.70"
+  double target_iou = 1, mean_iou = 1;
+  int num_queries = 0, num_success = 0;
+  double top1_accuracy = 0, top5_accuracy = 0;      // < 20 deg
+  double median_viewpoint_error_deg = 0;            // top-1 retrieved template
+  double median_inplane_error_deg = 0;              // final hypothesis, template within 20 deg
+  double median_scale_error = 0;                    // |s / s_gt - 1|, same queries
+  std::vector<double> mssd_recall, mspd_recall;     // per BOP threshold
+  double ar_mssd = 0, ar_mspd = 0;
+  double median_mssd_rel = 0;                       // MSSD / diameter
+  double median_mspd_px = 0;
+};
+
+struct RealImageResult {
+  std::string name;
+  bool success = false;
+  double mssd_mm = 0, mssd_rel = 0, mspd_px = 0, rotation_error_deg = 0, translation_error_mm = 0;
+  double score = 0;
+  nlohmann::json pose;          // R (row-major), t (mm)
+};
+
+struct SpeedResult {
+  int num_objects = 0, num_detections = 0;
+  double onboarding_s = 0, onboarding_render_s = 0, onboarding_ae_s = 0, onboarding_ist_s = 0;  // medians
+  double estimate_ms = 0, preprocess_ms = 0, ae_ms = 0, retrieval_ms = 0, ist_ms = 0, ransac_ms = 0;  // medians
+};
+
+struct ModelEvaluationReport {
+  std::map<std::string, std::vector<ConditionMetrics>> sets;  // object set -> conditions (gt first)
+  std::vector<RealImageResult> real_images;
+  SpeedResult speed;
+  nlohmann::json weights_info;                                // architecture, parameter count, provenance
+  nlohmann::json ToJson() const;
+  std::string Markdown() const;                               // the tables of docs/MODEL.md
+};
+
+// Runs everything; writes the files of options.out_dir if set. Throws naming the file on missing models.
+ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options);
+
+enum class MaskDegradation { kErode, kDilate, kCut };
+const char* MaskDegradationName(MaskDegradation kind);
+
+// A mask whose IoU with `mask` (CV_8U, non-zero = object) is as close to `target_iou` as the kind allows:
+// erosion / dilation with an elliptic kernel of the best radius, or the mask minus the part beyond a random
+// line (direction from `rng`) placed by bisection. Returns the mask (0/255) and sets *iou.
+cv::Mat DegradeMask(const cv::Mat& mask, double target_iou, MaskDegradation kind, std::mt19937_64& rng, double* iou);
+
+double MaskIou(const cv::Mat& a, const cv::Mat& b);
+
+}  // namespace gigapose

@@ -1,0 +1,109 @@
+#include "gigapose/train/model_evaluation.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+cv::Mat Disk(int radius) {
+  cv::Mat mask = cv::Mat::zeros(480, 640, CV_8U);
+  cv::circle(mask, {320, 240}, radius, 255, cv::FILLED);
+  return mask;
+}
+
+TEST(DegradeMask, ReachesTheTargetIouForEveryKind) {
+  const cv::Mat mask = Disk(80);
+  std::mt19937_64 rng(5);
+  for (MaskDegradation kind : {MaskDegradation::kErode, MaskDegradation::kDilate, MaskDegradation::kCut}) {
+    for (double target : {0.9, 0.7, 0.5}) {
+      double iou = 0;
+      const cv::Mat out = DegradeMask(mask, target, kind, rng, &iou);
+      EXPECT_NEAR(iou, target, 0.02) << MaskDegradationName(kind) << " at " << target;
+      EXPECT_NEAR(MaskIou(out, mask), iou, 1e-12);
+      const int inside = cv::countNonZero(out & mask), area = cv::countNonZero(out);
+      if (kind == MaskDegradation::kDilate) {
+        EXPECT_EQ(inside, cv::countNonZero(mask)) << "a dilation keeps the whole mask";
+      } else {
+        EXPECT_EQ(inside, area) << MaskDegradationName(kind) << " only removes pixels";
+      }
+    }
+  }
+  EXPECT_THROW(DegradeMask(cv::Mat::zeros(10, 10, CV_8U), 0.5, MaskDegradation::kErode, rng, nullptr), gigapose::Error);
+  EXPECT_THROW(DegradeMask(mask, 0.0, MaskDegradation::kCut, rng, nullptr), gigapose::Error);
+}
+
+TEST(MaskIou, CountsIntersectionOverUnion) {
+  cv::Mat a = cv::Mat::zeros(10, 10, CV_8U), b = a.clone();
+  a(cv::Rect(0, 0, 4, 10)) = 255;  // 40 px
+  b(cv::Rect(2, 0, 4, 10)) = 255;  // 40 px, 20 shared
+  EXPECT_DOUBLE_EQ(MaskIou(a, b), 20.0 / 60.0);
+  EXPECT_THROW(MaskIou(a, cv::Mat::zeros(5, 5, CV_8U)), gigapose::Error);
+}
+
+// End to end on random tiny networks (the numbers are meaningless; the structure and bounds are checked).
+TEST(EvaluateModel, ReportsEveryConditionAndWritesItsFiles) {
+  const std::string dir = testing::CreateTestDir();
+  NetworkArchitecture arch;
+  arch.ae = AeNetArchitecture::Preset("vit_tiny");
+  arch.ist.initial_dim = 16;
+  arch.ist.block_dims = {16, 24, 32, 48};
+  arch.ist.descriptor_size = 32;
+  arch.ist.hidden_dim = 32;
+  ModelEvaluationOptions options;
+  options.weights = JoinPaths(dir, "tiny.gpw");
+  GigaPoseNetworks::CreateRandom(arch, NetworkOptions(), 3)->Save(options.weights, nlohmann::json{{"step", 0}});
+  options.models_root = JoinPaths(testing::SharedDir(), "data/models");
+  options.object_sets = {"ycbv", "tless"};
+  options.max_objects_per_set = 1;
+  options.queries_per_object = 1;
+  options.mask_ious = {0.7};
+  options.onboarding.render.level = 0;
+  options.example_dir = JoinPaths(testing::SourceDir(), "examples/lmo_obj5");
+  options.out_dir = JoinPaths(dir, "eval");
+  options.progress_bar = false;
+  const ModelEvaluationReport report = EvaluateModel(options);
+  ASSERT_EQ(report.sets.size(), 2u);
+  for (const auto& [set, conditions] : report.sets) {
+    ASSERT_EQ(conditions.size(), 2u) << set;
+    EXPECT_EQ(conditions[0].condition, "gt");
+    EXPECT_EQ(conditions[1].condition, "iou_0.70");
+    EXPECT_DOUBLE_EQ(conditions[0].mean_iou, 1.0);
+    EXPECT_NEAR(conditions[1].mean_iou, 0.7, 0.05);
+    for (const ConditionMetrics& m : conditions) {
+      EXPECT_EQ(m.num_queries, 1);
+      EXPECT_GE(m.top5_accuracy, m.top1_accuracy);
+      EXPECT_EQ(m.mssd_recall.size(), 10u);
+      EXPECT_GE(m.ar_mssd, 0);
+      EXPECT_LE(m.ar_mssd, 1);
+      for (size_t k = 1; k < m.mssd_recall.size(); ++k) EXPECT_GE(m.mssd_recall[k], m.mssd_recall[k - 1]);
+    }
+  }
+  ASSERT_EQ(report.real_images.size(), 1u);
+  EXPECT_EQ(report.speed.num_objects, 2);  // one per set (the example is not timed)
+  EXPECT_EQ(report.speed.num_detections, 2);
+  EXPECT_GT(report.speed.estimate_ms, 0);
+  for (const char* file : {"queries.csv", "report.json", "report.md", "mask_iou.png"}) {
+    EXPECT_TRUE(FileExists(JoinPaths(options.out_dir, file))) << file;
+  }
+  EXPECT_EQ(ReadJsonFile(JoinPaths(options.out_dir, "report.json"))["sets"]["ycbv"].size(), 2u);
+}
+
+TEST(EvaluateModel, RejectsMissingInputsBeforeAnyWork) {
+  ModelEvaluationOptions options;
+  options.weights = "/nonexistent.gpw";
+  options.models_root = "/tmp";
+  EXPECT_THROW(EvaluateModel(options), gigapose::Error);
+  options.weights = "";
+  EXPECT_THROW(options.Check(), gigapose::Error);
+}
+
+}  // namespace
+}  // namespace gigapose
