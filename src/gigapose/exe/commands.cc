@@ -19,10 +19,12 @@ int RunOnboard(int, char**);
 int RunEstimate(int, char**);
 int RunBopInfer(int, char**);
 int RunEvalModel(int, char**);
+int RunDemo(int, char**);
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"version", "print the version", RunVersion},
+      {"demo", "the main job: onboard the shipped example, estimate its pose in the real LM-O image + a synthetic scene", RunDemo},
       {"mesh-info", "load a mesh and print counts, bbox, diameter, appearance as JSON", RunMeshInfo},
       {"onboard", "onboard an object: render + encode its templates into a template bank file", RunOnboard},
       {"estimate", "6D pose of an onboarded object in an RGB image from a mask/box and intrinsics", RunEstimate},

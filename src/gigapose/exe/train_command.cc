@@ -31,6 +31,10 @@ int RunTrain(int argc, char** argv) {
   app.add_flag("--print-default-config", print_defaults, "print the default options as JSON to stdout and exit");
   app.add_flag("--build-corpus-only", corpus_only,
                "only build (or check) the cached mesh corpus of the options' 'corpus' section and print its report");
+  std::string export_path;
+  app.add_option("--export-weights", export_path,
+                 "write the weights of the run's latest checkpoint (in --out) to this weight file and exit "
+                 "(for evaluating a run that is still going or was stopped)");
   app.add_flag("--plot-only", plot_only,
                "only (re)draw <out>/plot.png from <out>/log.csv and val.csv (losses, validation accuracy, errors)");
   CLI11_PARSE(app, argc, argv);
@@ -44,6 +48,14 @@ int RunTrain(int argc, char** argv) {
 
   if (print_defaults) {
     std::printf("%s\n", ToJson(TrainOptions()).dump(2).c_str());
+    return 0;
+  }
+  if (!export_path.empty()) {
+    GP_CHECK(!out.empty()) << "--export-weights needs --out RUN_DIR";
+    TrainOptions run_options = ReadTrainOptions(config.empty() ? JoinPaths(out, "options.json") : config);
+    Trainer trainer(run_options, out, /*resume=*/true);
+    trainer.SaveWeights(export_path);
+    std::printf("%s (step %lld)\n", export_path.c_str(), static_cast<long long>(trainer.step()));
     return 0;
   }
   if (config.empty() && resume && !out.empty()) config = JoinPaths(out, "options.json");

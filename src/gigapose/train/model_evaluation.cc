@@ -165,12 +165,10 @@ QueryResult Score(const EstimateReport& report, const TemplateBank& bank, const 
     predicted.cam_from_obj.rotation = top.cam_from_obj.rotation;
     r.inplane_err = WrappedAngleDeg(RelativeInplane(predicted, templ), RelativeInplane(query, templ));
   }
-  const Eigen::Matrix3d& R = top.cam_from_obj.rotation;
-  const Eigen::Vector3d& t = top.cam_from_obj.translation;
-  const std::vector<SymmetryTransform> identity = {SymmetryTransform()};
-  r.mssd_rel = Mssd(R, t, R_gt, scene.cam_from_obj.translation, object.points, identity) / object.diameter_mm;
-  r.mspd_px = Mspd(R, t, R_gt, scene.cam_from_obj.translation, scene.camera.K(), object.points, identity) *
-              (640.0 / scene.camera.width);
+  const PoseErrors errors =
+      ComputePoseErrors(top.cam_from_obj, scene.cam_from_obj, object.points, object.diameter_mm, scene.camera);
+  r.mssd_rel = errors.mssd_rel;
+  r.mspd_px = errors.mspd_px * (640.0 / scene.camera.width);  // BOP19 scales MSPD to a 640-px-wide image
   return r;
 }
 
@@ -214,51 +212,26 @@ ConditionMetrics Aggregate(const std::string& condition, double target_iou, cons
 }
 
 RealImageResult EvaluateExample(PoseEstimator& estimator, const std::string& dir) {
-  const nlohmann::json example = ReadJsonFile(JoinPaths(dir, "example.json"));
+  const ExampleImage example = LoadExampleImage(dir);
   RealImageResult result;
-  char stem[64];
-  std::snprintf(stem, sizeof(stem), "obj_%06d", example.at("obj_id").get<int>());
-  result.name = std::string("LM-O scene ") + std::to_string(example.at("scene_id").get<int>()) + " image " +
-                std::to_string(example.at("im_id").get<int>()) + " " + stem;
-  const std::string mesh_path = JoinPaths(dir, std::string(stem) + ".ply");
-  char image_name[64], mask_name[64];
-  std::snprintf(image_name, sizeof(image_name), "rgb_%06d.png", example.at("im_id").get<int>());
-  std::snprintf(mask_name, sizeof(mask_name), "mask_visib_%06d_%06d.png", example.at("im_id").get<int>(),
-                example.at("gt_id").get<int>());
-  cv::Mat bgr = cv::imread(JoinPaths(dir, image_name), cv::IMREAD_COLOR);
-  GP_CHECK(!bgr.empty()) << "cannot read '" << JoinPaths(dir, image_name) << "'";
-  cv::Mat rgb;
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  const cv::Mat mask = cv::imread(JoinPaths(dir, mask_name), cv::IMREAD_GRAYSCALE);
-  GP_CHECK(!mask.empty()) << "cannot read '" << JoinPaths(dir, mask_name) << "'";
-  const std::vector<double> K = example.at("cam_K").get<std::vector<double>>();
-  const CameraIntrinsics camera(K[0], K[4], K[2], K[5], rgb.cols, rgb.rows);
-  const std::vector<double> Rv = example.at("cam_R_m2c").get<std::vector<double>>();
-  const std::vector<double> tv = example.at("cam_t_m2c").get<std::vector<double>>();
-  Eigen::Matrix3d R_gt;
-  R_gt << Rv[0], Rv[1], Rv[2], Rv[3], Rv[4], Rv[5], Rv[6], Rv[7], Rv[8];
-  const Eigen::Vector3d t_gt(tv[0], tv[1], tv[2]);
-  MeshLoadOptions load;
-  load.units = MeshUnits::kMillimetres;
-  const TriangleMesh mesh = LoadMesh(mesh_path, load);
-  const double diameter = example.at("model_info").at("diameter").get<double>();
-  const TemplateBank bank = estimator.Onboard(mesh, mesh_path);
+  result.name = example.name;
+  const TemplateBank bank = estimator.Onboard(example.mesh, example.mesh_path);
   Detection detection;
-  detection.mask = mask;
-  const EstimateReport report = estimator.Estimate(rgb, detection, camera, bank);
+  detection.mask = example.mask;
+  const EstimateReport report = estimator.Estimate(example.rgb, detection, example.camera, bank);
   result.success = report.success;
   if (!report.success) return result;
   const PoseHypothesis& top = report.hypotheses[0];
-  const Eigen::Matrix3Xd points = VerticesAsMatrix(mesh);
-  const std::vector<SymmetryTransform> identity = {SymmetryTransform()};
+  const PoseErrors errors = ComputePoseErrors(top.cam_from_obj, example.cam_from_obj, VerticesAsMatrix(example.mesh),
+                                              example.diameter_mm, example.camera);
+  result.mssd_mm = errors.mssd_mm;
+  result.mssd_rel = errors.mssd_rel;
+  result.mspd_px = errors.mspd_px;
+  result.rotation_error_deg = errors.rotation_error_deg;
+  result.translation_error_mm = errors.translation_error_mm;
+  result.score = top.score;
   const Eigen::Matrix3d& R = top.cam_from_obj.rotation;
   const Eigen::Vector3d& t = top.cam_from_obj.translation;
-  result.mssd_mm = Mssd(R, t, R_gt, t_gt, points, identity);
-  result.mssd_rel = result.mssd_mm / diameter;
-  result.mspd_px = Mspd(R, t, R_gt, t_gt, camera.K(), points, identity);
-  result.rotation_error_deg = RotationErrorDeg(R, R_gt);
-  result.translation_error_mm = TranslationError(t, t_gt);
-  result.score = top.score;
   result.pose = {{"R", {R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2)}},
                  {"t_mm", {t.x(), t.y(), t.z()}}};
   return result;
@@ -352,6 +325,59 @@ void ModelEvaluationOptions::Check() const {
   }
   scene.Check();
   network.Check();
+}
+
+ExampleImage LoadExampleImage(const std::string& dir) {
+  const std::string json_path = JoinPaths(dir, "example.json");
+  const nlohmann::json example = ReadJsonFile(json_path);
+  ExampleImage out;
+  try {
+    const int obj_id = example.at("obj_id").get<int>(), im_id = example.at("im_id").get<int>();
+    const int gt_id = example.at("gt_id").get<int>();
+    char stem[64], image_name[64], mask_name[64];
+    std::snprintf(stem, sizeof(stem), "obj_%06d", obj_id);
+    std::snprintf(image_name, sizeof(image_name), "rgb_%06d.png", im_id);
+    std::snprintf(mask_name, sizeof(mask_name), "mask_visib_%06d_%06d.png", im_id, gt_id);
+    out.name = "LM-O scene " + std::to_string(example.at("scene_id").get<int>()) + " image " + std::to_string(im_id) +
+               " " + stem;
+    out.mesh_path = JoinPaths(dir, std::string(stem) + ".ply");
+    const std::vector<double> K = example.at("cam_K").get<std::vector<double>>();
+    const std::vector<double> Rv = example.at("cam_R_m2c").get<std::vector<double>>();
+    const std::vector<double> tv = example.at("cam_t_m2c").get<std::vector<double>>();
+    GP_CHECK(K.size() == 9 && Rv.size() == 9 && tv.size() == 3) << "cam_K / cam_R_m2c / cam_t_m2c have wrong sizes";
+    out.cam_from_obj.rotation << Rv[0], Rv[1], Rv[2], Rv[3], Rv[4], Rv[5], Rv[6], Rv[7], Rv[8];
+    out.cam_from_obj.translation = Eigen::Vector3d(tv[0], tv[1], tv[2]);
+    out.diameter_mm = example.at("model_info").at("diameter").get<double>();
+    const std::string image_path = JoinPaths(dir, image_name), mask_path = JoinPaths(dir, mask_name);
+    const cv::Mat bgr = cv::imread(image_path, cv::IMREAD_COLOR);
+    GP_CHECK(!bgr.empty()) << "cannot read the example image '" << image_path << "'";
+    cv::cvtColor(bgr, out.rgb, cv::COLOR_BGR2RGB);
+    out.mask = cv::imread(mask_path, cv::IMREAD_GRAYSCALE);
+    GP_CHECK(!out.mask.empty()) << "cannot read the example mask '" << mask_path << "'";
+    GP_CHECK(out.mask.size() == out.rgb.size()) << "'" << mask_path << "' and '" << image_path << "' differ in size";
+    out.camera = CameraIntrinsics(K[0], K[4], K[2], K[5], out.rgb.cols, out.rgb.rows);
+  } catch (const nlohmann::json::exception& e) {
+    GP_THROW() << "'" << json_path << "': " << e.what();
+  }
+  MeshLoadOptions load;
+  load.units = MeshUnits::kMillimetres;  // BOP models are in mm
+  out.mesh = LoadMesh(out.mesh_path, load);
+  return out;
+}
+
+PoseErrors ComputePoseErrors(const Rigid3d& estimate, const Rigid3d& ground_truth, const Eigen::Matrix3Xd& points,
+                             double diameter_mm, const CameraIntrinsics& camera) {
+  GP_CHECK(diameter_mm > 0) << "ComputePoseErrors: diameter must be > 0, got " << diameter_mm;
+  const std::vector<SymmetryTransform> identity = {SymmetryTransform()};
+  PoseErrors e;
+  e.mssd_mm = Mssd(estimate.rotation, estimate.translation, ground_truth.rotation, ground_truth.translation, points,
+                   identity);
+  e.mssd_rel = e.mssd_mm / diameter_mm;
+  e.mspd_px = Mspd(estimate.rotation, estimate.translation, ground_truth.rotation, ground_truth.translation,
+                   camera.K(), points, identity);
+  e.rotation_error_deg = RotationErrorDeg(estimate.rotation, ground_truth.rotation);
+  e.translation_error_mm = TranslationError(estimate.translation, ground_truth.translation);
+  return e;
 }
 
 const char* MaskDegradationName(MaskDegradation kind) {

@@ -1,0 +1,47 @@
+// The README's main command (gigapose demo) on random tiny weights: it runs end to end, prints, and writes its
+// pictures and summary; bad input is a clear error.
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "gigapose/exe/cli_test_util.h"
+#include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+using testing::RunCli;
+
+TEST(DemoCommand, EstimatesTheRealAndTheSyntheticCaseAndWritesThePictures) {
+  const std::string dir = testing::CreateTestDir();
+  NetworkArchitecture arch;
+  arch.ae = AeNetArchitecture::Preset("vit_tiny");
+  arch.ist.initial_dim = 16;
+  arch.ist.block_dims = {16, 24, 32, 48};
+  arch.ist.descriptor_size = 32;
+  arch.ist.hidden_dim = 32;
+  const std::string weights = JoinPaths(dir, "tiny.gpw");
+  GigaPoseNetworks::CreateRandom(arch, NetworkOptions(), 3)->Save(weights, nlohmann::json{{"source", "test"}});
+  const std::string example = JoinPaths(testing::SourceDir(), "examples/lmo_obj5");
+  const std::string out = JoinPaths(dir, "demo");
+  ASSERT_EQ(RunCli({"gigapose", "demo", "--weights", weights, "--example", example, "--out", out, "--level", "0"}), 0);
+  for (const char* file : {"lmo_estimate.png", "synthetic_estimate.png", "templates.png", "demo.json"}) {
+    EXPECT_TRUE(FileExists(JoinPaths(out, file))) << file;
+  }
+  const nlohmann::json summary = ReadJsonFile(JoinPaths(out, "demo.json"));
+  ASSERT_EQ(summary["cases"].size(), 2u);
+  for (const nlohmann::json& c : summary["cases"]) {
+    // Random weights: a pose with its errors, or a failure with its reason; never nothing.
+    EXPECT_TRUE(c["success"].get<bool>() ? c.contains("errors") : c.contains("failure_reason")) << c.dump();
+    EXPECT_GT(c["timings_ms"]["total"].get<double>(), 0);
+  }
+  EXPECT_EQ(RunCli({"gigapose", "demo", "--weights", weights, "--example", JoinPaths(dir, "missing"), "--out", out}), 1);
+  EXPECT_EQ(RunCli({"gigapose", "demo", "--weights", JoinPaths(dir, "missing.gpw"), "--example", example, "--out",
+                    out}),
+            1);
+}
+
+}  // namespace
+}  // namespace gigapose
