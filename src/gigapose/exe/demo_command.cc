@@ -95,6 +95,7 @@ int RunDemo(int argc, char** argv) {
       "estimate, blue = GT) into --out."};
   std::string weights, example_dir, out = "demo_output";
   bool bf16 = false;
+  bool force_fp32 = false;
   int threads = 0;
   unsigned seed = 7;
   int level = 1;
@@ -105,6 +106,8 @@ int RunDemo(int argc, char** argv) {
   app.add_option("--level", level, "template icosphere level (1 = the reference's 162 views; 0 = 42, for quick checks)")
       ->capture_default_str();
   app.add_flag("--bf16", bf16, "run the networks in bfloat16");
+  app.add_flag("--force-fp32", force_fp32,
+               "run the networks in float32 even if the weight file recommends bf16 (the shipped model does)");
   app.add_option("--threads", threads, "torch threads (0 = all cores)")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
@@ -117,6 +120,7 @@ int RunDemo(int argc, char** argv) {
   PoseEstimatorOptions options;
   options.weights = weights.empty() ? DefaultWeightsPath() : weights;
   options.network.bf16 = bf16;
+  options.network.force_fp32 = force_fp32;
   options.network.num_threads = threads;
   options.onboarding.render.level = level;
   auto estimator = PoseEstimator::Create(options);

@@ -35,6 +35,8 @@ int RunEvalModel(int argc, char** argv) {
                  "real-image example folder (example.json + image, mask, mesh; default: examples/lmo_obj5); 'none' skips");
   app.add_option("--speed-detections", options.speed_detections, "GT-mask detections timed")->capture_default_str();
   app.add_flag("--bf16", options.network.bf16, "run the networks in bfloat16");
+  app.add_flag("--force-fp32", options.network.force_fp32,
+               "run the networks in float32 even if the weight file recommends bf16 (the shipped model does)");
   app.add_option("--threads", options.network.num_threads, "torch threads (0 = all cores)")->capture_default_str();
   app.add_option("--out", options.out_dir, "output folder (report.md, report.json, queries.csv, mask_iou.png)")
       ->required();

@@ -35,6 +35,10 @@ int RunTrain(int argc, char** argv) {
   app.add_option("--export-weights", export_path,
                  "write the weights of the run's latest checkpoint (in --out) to this weight file and exit "
                  "(for evaluating a run that is still going or was stopped)");
+  std::string inference_dtype;
+  app.add_option("--inference-dtype", inference_dtype,
+                 "with --export-weights: record the measured inference precision recommendation (bf16 or fp32) in "
+                 "the weight file; the commands then run it so unless --force-fp32");
   app.add_flag("--plot-only", plot_only,
                "only (re)draw <out>/plot.png from <out>/log.csv and val.csv (losses, validation accuracy, errors)");
   CLI11_PARSE(app, argc, argv);
@@ -54,7 +58,9 @@ int RunTrain(int argc, char** argv) {
     GP_CHECK(!out.empty()) << "--export-weights needs --out RUN_DIR";
     TrainOptions run_options = ReadTrainOptions(config.empty() ? JoinPaths(out, "options.json") : config);
     Trainer trainer(run_options, out, /*resume=*/true);
-    trainer.SaveWeights(export_path);
+    GP_CHECK(inference_dtype.empty() || inference_dtype == "bf16" || inference_dtype == "fp32")
+        << "--inference-dtype must be bf16 or fp32, got '" << inference_dtype << "'";
+    trainer.SaveWeights(export_path, inference_dtype);
     std::printf("%s (step %lld)\n", export_path.c_str(), static_cast<long long>(trainer.step()));
     return 0;
   }

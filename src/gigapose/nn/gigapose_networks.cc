@@ -21,6 +21,7 @@ void NetworkOptions::Check() const {
   GP_CHECK(device == "cpu" || device == "cuda") << "network device '" << device << "' is not one of cpu, cuda";
   GP_CHECK(batch_size > 0) << "network batch size " << batch_size << " must be > 0";
   GP_CHECK(num_threads >= 0) << "network num_threads " << num_threads << " must be >= 0 (0 = all cores)";
+  GP_CHECK(!(bf16 && force_fp32)) << "network options bf16 and force_fp32 are both set";
 }
 
 struct GigaPoseNetworks::Impl {
@@ -121,6 +122,10 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::Load(const std::string& weig
   auto impl = std::make_unique<Impl>();
   impl->architecture = weights.architecture;
   impl->options = options;
+  if (!options.force_fp32 && weights.provenance.is_object() &&
+      weights.provenance.value("inference_dtype", std::string()) == "bf16") {
+    impl->options.bf16 = true;  // the file's measured recommendation
+  }
   impl->hash = weights.hash;
   impl->Build();
   std::set<std::string> consumed;

@@ -37,6 +37,10 @@ inline constexpr int kFeatureGridSize = 16;    // 224 / patch 14 (and ISTNet str
 struct NetworkOptions {
   std::string device = "cpu";  // "cpu" or "cuda" (needs a CUDA build of LibTorch)
   bool bf16 = false;           // run in bfloat16 (c10::InferenceMode + module.to(kBFloat16)); outputs stay float32
+  // A weight file may recommend its inference precision (provenance "inference_dtype": "bf16", set for the
+  // shipped model after measuring that bf16 holds its accuracy; converted official checkpoints have none and
+  // run fp32 as the reference does). Load() follows it unless force_fp32 is set.
+  bool force_fp32 = false;
   int batch_size = 8;          // images per forward pass (the reference uses chunks of 64)
   int num_threads = 0;         // intra-op threads (at::set_num_threads); 0 = all cores (torch starts with 1 here)
   void Check() const;

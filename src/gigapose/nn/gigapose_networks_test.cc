@@ -209,5 +209,26 @@ TEST(GigaPoseNetworks, CreateRandomIsDeterministicPerSeed) {
   EXPECT_NE(x->Description().find("D=96"), std::string::npos) << x->Description();
 }
 
+TEST(GigaPoseNetworks, LoadFollowsTheFilesPrecisionRecommendationUnlessForcedToFp32) {
+  NetworkArchitecture a;
+  a.ae = AeNetArchitecture::Preset("vit_tiny");
+  a.ist.initial_dim = 8, a.ist.block_dims = {8, 8, 16, 16}, a.ist.descriptor_size = 8, a.ist.hidden_dim = 8;
+  const std::string dir = testing::CreateTestDir();
+  const std::string plain = dir + "/plain.gpw", recommended = dir + "/bf16.gpw";
+  const auto nets = GigaPoseNetworks::CreateRandom(a, NetworkOptions{}, 1);
+  nets->Save(plain, nlohmann::json{{"source", "test"}});
+  nets->Save(recommended, nlohmann::json{{"source", "test"}, {"inference_dtype", "bf16"}});
+  auto ends_with = [](const std::string& text, const std::string& dtype) {
+    return text.find(" " + dtype + ",") != std::string::npos;
+  };
+  EXPECT_TRUE(ends_with(GigaPoseNetworks::Load(plain, NetworkOptions{})->Description(), "fp32"));
+  EXPECT_TRUE(ends_with(GigaPoseNetworks::Load(recommended, NetworkOptions{})->Description(), "bf16"));
+  NetworkOptions forced;
+  forced.force_fp32 = true;
+  EXPECT_TRUE(ends_with(GigaPoseNetworks::Load(recommended, forced)->Description(), "fp32"));
+  forced.bf16 = true;  // contradictory
+  EXPECT_THROW(forced.Check(), gigapose::Error);
+}
+
 }  // namespace
 }  // namespace gigapose

@@ -573,10 +573,11 @@ void Trainer::LoadCheckpoint(const std::string& dir) {
   generator.set_state(rng_state);
 }
 
-void Trainer::SaveWeights(const std::string& path) {
+void Trainer::SaveWeights(const std::string& path, const std::string& inference_dtype) {
   WeightFile weights;
   weights.architecture = architecture_;
   weights.provenance = {{"trainer", "gigapose train"}, {"step", step_}, {"options", ToJson(options_)}};
+  if (!inference_dtype.empty()) weights.provenance["inference_dtype"] = inference_dtype;
   if (ae_) for (auto& item : ModuleTensors(*ae_, "ae.")) weights.tensors.insert(item);
   if (ist_) for (auto& item : ModuleTensors(*ist_, "ist.")) weights.tensors.insert(item);
   WriteWeightFile(path, weights);

@@ -112,7 +112,9 @@ class Trainer {
   // Loss on a batch without updating anything (eval mode off: same BN mode as training).
   StepStats Evaluate(const TrainingBatch& batch);
   void SaveCheckpoint();
-  void SaveWeights(const std::string& path);
+  // `inference_dtype` ("bf16" / "fp32", empty = none) is stored as the file's precision recommendation
+  // (nn/gigapose_networks.h NetworkOptions::force_fp32).
+  void SaveWeights(const std::string& path, const std::string& inference_dtype = "");
   // Validation on options.validation (appends to <run>/val.csv); throws if models_dir is empty.
   ValidationReport RunValidation();
 
