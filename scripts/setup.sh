@@ -8,6 +8,7 @@ PACKAGES=(
   libtorch-dev                      # LibTorch 1.13 (nn layer only)
   python3-torch                     # Debian's python3 torch: the checkpoint converter (python/)
   libopenblas0-pthread libopenblas-pthread-dev   # fast BLAS (Debian's default libblas is the slow reference one)
+  libdnnl-dev                                    # oneDNN sgemm for the retrieval (CPU dispatch at run time)
   libopencv-dev                     # image I/O, drawing, solvePnPRansac
   libeigen3-dev nlohmann-json3-dev libcli11-dev
   libassimp-dev                     # OBJ/STL/... mesh import (PLY has its own reader)

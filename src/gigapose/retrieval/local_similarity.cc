@@ -1,6 +1,7 @@
 #include "gigapose/retrieval/local_similarity.h"
 
 #include <cblas.h>
+#include <oneapi/dnnl/dnnl.h>
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -106,6 +107,13 @@ void ColumnUpdate(const float* row, int64_t n, float thr, int t, float* best, in
   }
 }
 
+// C[M x N] = A[M x K] * B[N x K]^T, all row-major (oneDNN sgemm; its kernels are chosen from CPUID).
+void SgemmNT(int64_t M, int64_t N, int64_t K, const float* A, const float* B, float* C, int64_t ldc) {
+  const dnnl_status_t status = dnnl_sgemm('N', 'T', M, N, K, 1.f, A, K, B, K, 0.f, C, ldc);
+  GP_CHECK(status == dnnl_success) << "dnnl_sgemm(" << M << " x " << N << " x " << K << ") failed with status "
+                                   << static_cast<int>(status);
+}
+
 }  // namespace
 
 std::string BlasCoreName() {
@@ -116,8 +124,9 @@ std::string BlasCoreName() {
 void LogBlasCore() {
   const std::string core = BlasCoreName();
   if (core == "Prescott" || core == "Core2" || core == "Penryn" || core == "Nehalem" || core == "Sandybridge") {
-    GP_LOG(WARNING) << "OpenBLAS uses the '" << core << "' kernels (CPU not recognised): the retrieval GEMM is ~10x "
-                    << "slower; run with OPENBLAS_CORETYPE=SkylakeX (or Haswell) in the environment";
+    GP_LOG(WARNING) << "OpenBLAS uses the '" << core << "' kernels (CPU not recognised): fp32 network layers are "
+                    << "several times slower; run the networks in bf16 (oneDNN), or set OPENBLAS_CORETYPE=SkylakeX "
+                    << "(or Haswell) in the environment";
   } else {
     GP_LOG(INFO) << "OpenBLAS kernels: " << core;
   }
@@ -243,7 +252,7 @@ LocalSimilarityReport LocalSimilarityNaive(const FeatureMapsView& templates, con
     const float* map = templates.data + n * templates.map_stride();
     TransposeMap(map, D, P, tr.data());
     for (int p = 0; p < P; ++p) NormaliseVector(&tr[static_cast<size_t>(p) * D], D, &s[static_cast<size_t>(p) * D]);
-    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, P, P, D, 1.f, q.data(), D, s.data(), D, 0.f, sim.data(), P);
+    SgemmNT(P, P, D, q.data(), s.data(), sim.data(), P);
     const uint8_t* mt = &template_masks[static_cast<size_t>(n) * P];
     for (int t = 0; t < P; ++t) {
       for (int j = 0; j < P; ++j) {
@@ -352,8 +361,7 @@ std::vector<LocalSimilarityReport> TemplateIndex::SearchBatch(
       const int64_t c0 = offsets_[n0], cols = offsets_[n1] - c0;
       if (cols > 0) {
         sim.resize(static_cast<size_t>(rows) * cols);
-        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, rows, static_cast<int>(cols), D, 1.f, q.data(), D,
-                    &features_[static_cast<size_t>(c0) * D], D, 0.f, sim.data(), static_cast<int>(cols));
+        SgemmNT(rows, cols, D, q.data(), &features_[static_cast<size_t>(c0) * D], sim.data(), cols);
         for (int b = 0; b < B; ++b) {
           SimilarityReductions& rb = red[b];
           // Query -> template, per row and template block. Thresholded values are 0 or >= thr > 0, so the

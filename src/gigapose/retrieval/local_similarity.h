@@ -11,10 +11,11 @@
 // Two implementations of the same algorithm:
 //   * LocalSimilarityNaive: the dense form of the reference (all G^2 x G^2 similarities per template);
 //   * TemplateIndex::Search / SearchBatch (the fast form, for production): computes only the similarities between
-//     valid (mask = 1) query patches and valid template patches with one cblas_sgemm over all templates,
+//     valid (mask = 1) query patches and valid template patches with one sgemm (oneDNN) over all templates,
 //     then the same reductions. Masked-out similarities are exactly 0 in the reference, so the outputs are
 //     the same: identical ids and points; scores equal up to the float rounding of the dot products.
-// The fast form's cost is dominated by the sgemm: set OPENBLAS_CORETYPE=SkylakeX on this VM (see BlasCoreName).
+// The fast form's cost is dominated by the sgemm, done by oneDNN (dnnl_sgemm), which dispatches on CPUID: Debian's
+// OpenBLAS 0.3.21 picks its SSE3 kernels on this VM unless OPENBLAS_CORETYPE is set (see BlasCoreName).
 // Torch-free.
 
 #include <cstdint>
@@ -120,7 +121,8 @@ class TemplateIndex {
   std::vector<int64_t> offsets_;        // [N + 1] first row of each template
 };
 
-// The OpenBLAS kernel in use (openblas_get_corename()). On this VM OpenBLAS 0.3.21 DYNAMIC_ARCH does not
+// The OpenBLAS kernel in use (openblas_get_corename()): the BLAS of LibTorch's fp32 layers (the retrieval itself
+// uses oneDNN). On this VM OpenBLAS 0.3.21 DYNAMIC_ARCH does not
 // recognise the CPU and falls back to "Prescott" (SSE3): sgemm runs ~10x slower (27 vs 250 GFLOP/s on 2
 // cores) than with the environment variable OPENBLAS_CORETYPE=SkylakeX, which is read when the library is
 // loaded (setenv() inside main() is too late; set it outside or re-exec).
