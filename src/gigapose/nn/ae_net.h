@@ -18,6 +18,7 @@
 
 #include <torch/torch.h>
 
+#include "gigapose/nn/ae_network.h"
 #include "gigapose/nn/network_architecture.h"
 
 namespace gigapose {
@@ -76,7 +77,7 @@ struct VitFeatures {
   torch::Tensor x_norm;                      // final LayerNorm of x_prenorm (only when requested)
 };
 
-class DinoVisionTransformerImpl : public torch::nn::Module {
+class DinoVisionTransformerImpl : public AeNetworkImpl {
  public:
   explicit DinoVisionTransformerImpl(const AeNetArchitecture& arch);
 
@@ -90,11 +91,11 @@ class DinoVisionTransformerImpl : public torch::nn::Module {
   VitFeatures ForwardFeatures(const torch::Tensor& images, bool with_norm = false, bool with_blocks = false);
   // GigaPose AENet output: x_prenorm patch tokens -> B x D x h x w, L2-normalised over D (computed in
   // float32 whatever the module dtype; F.normalize eps 1e-12). Output float32.
-  torch::Tensor AeFeatures(const torch::Tensor& images);
+  torch::Tensor AeFeatures(const torch::Tensor& images) override;
   // DINOv2-style initialisation (Linear trunc-normal std 0.02 via clamping at 2 sigma, zero biases,
   // pos_embed trunc-normal 0.02, cls_token N(0, 1e-6^2), LayerScale = 1) from the global torch seed.
-  void InitRandom();
-  void ClearCache();
+  void InitRandom() override;
+  void ClearCache() override;
 
   const AeNetArchitecture& arch() const { return arch_; }
 

@@ -30,12 +30,12 @@ struct GigaPoseNetworks::Impl {
   std::string hash;
   torch::Device device = torch::kCPU;
   torch::ScalarType dtype = torch::kFloat32;
-  DinoVisionTransformer ae{nullptr};
+  std::shared_ptr<AeNetworkImpl> ae;  // DINOv2 ViT or ResNet (ae_network.h)
   IstNet ist{nullptr};
   std::mutex mutex;
 
   void Build() {
-    if (architecture.has_ae) ae = DinoVisionTransformer(architecture.ae);
+    if (architecture.has_ae) ae = MakeAeNetwork(architecture.ae);
     if (architecture.has_ist) ist = IstNet(architecture.ist);
   }
 
@@ -160,10 +160,10 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::CreateRandom(const NetworkAr
 }
 
 Features GigaPoseNetworks::AeFeatures(const float* chw, int n) const {
-  GP_CHECK(impl_->ae) << "these weights have no F_ae (DINOv2) network";
-  DinoVisionTransformer& ae = impl_->ae;
+  GP_CHECK(impl_->ae) << "these weights have no F_ae network";
+  AeNetworkImpl& ae = *impl_->ae;
   return impl_->Run(chw, n, impl_->architecture.ae.embed_dim, "F_ae",
-                    [&](const torch::Tensor& x) { return ae->AeFeatures(x); });
+                    [&](const torch::Tensor& x) { return ae.AeFeatures(x); });
 }
 
 Features GigaPoseNetworks::AeFeatures(const std::vector<cv::Mat>& images) const {
@@ -253,7 +253,10 @@ std::string GigaPoseNetworks::Description() const {
   std::ostringstream s;
   s.precision(4);
   const NetworkArchitecture& a = impl_->architecture;
-  if (a.has_ae) {
+  if (a.has_ae && !a.ae.is_vit()) {
+    s << "F_ae ResNet dims=[" << a.ae.block_dims[0] << "," << a.ae.block_dims[1] << "," << a.ae.block_dims[2] << ","
+      << a.ae.block_dims[3] << "] D=" << a.ae.embed_dim << " (" << NumParameters(a.ae) / 1e6 << "M params)";
+  } else if (a.has_ae) {
     s << "F_ae DINOv2 ViT D=" << a.ae.embed_dim << " depth=" << a.ae.depth << " heads=" << a.ae.num_heads
       << " patch=" << a.ae.patch_size << " ffn=" << a.ae.ffn_layer << ":" << a.ae.ffn_hidden << " ("
       << NumParameters(a.ae) / 1e6 << "M params)";

@@ -9,6 +9,13 @@ namespace gigapose {
 using nlohmann::json;
 
 void AeNetArchitecture::Check() const {
+  GP_CHECK(type == "dinov2_vit" || type == "resnet")
+      << "F_ae architecture type '" << type << "' is not one of dinov2_vit, resnet";
+  if (type == "resnet") {
+    GP_CHECK(embed_dim > 0) << "resnet F_ae: embed_dim " << embed_dim << " must be > 0";
+    BackboneArchitecture().Check();
+    return;
+  }
   GP_CHECK(embed_dim > 0 && depth > 0 && num_heads > 0) << "ViT architecture: embed_dim " << embed_dim << ", depth "
                                                         << depth << ", num_heads " << num_heads << " must be > 0";
   GP_CHECK(embed_dim % num_heads == 0) << "ViT architecture: embed_dim " << embed_dim
@@ -24,9 +31,24 @@ void AeNetArchitecture::Check() const {
                                      << " is not supported (GigaPose uses DINOv2 without registers)";
 }
 
+IstNetArchitecture AeNetArchitecture::BackboneArchitecture() const {
+  IstNetArchitecture b;
+  b.input_size = input_size;
+  b.initial_dim = initial_dim;
+  b.block_dims = block_dims;
+  b.descriptor_size = embed_dim;
+  b.bn_eps = bn_eps;
+  return b;
+}
+
 AeNetArchitecture AeNetArchitecture::Preset(const std::string& name) {
   AeNetArchitecture a;  // ViT-L/14 defaults
   if (name == "vit_l") return a;
+  if (name == "resnet_s") {
+    a.type = "resnet";
+    a.embed_dim = 192;
+    return a;  // input_size 256, block_dims 32-64-96-192 (the struct defaults)
+  }
   if (name == "vit_s") {
     a.embed_dim = 384, a.depth = 12, a.num_heads = 6, a.ffn_hidden = 1536;
   } else if (name == "vit_b") {
@@ -37,12 +59,14 @@ AeNetArchitecture AeNetArchitecture::Preset(const std::string& name) {
   } else if (name == "vit_tiny") {
     a.embed_dim = 96, a.depth = 3, a.num_heads = 3, a.ffn_hidden = 384;
   } else {
-    GP_THROW() << "unknown ViT preset '" << name << "' (known: vit_s, vit_b, vit_l, vit_g, vit_tiny)";
+    GP_THROW() << "unknown F_ae preset '" << name << "' (known: vit_s, vit_b, vit_l, vit_g, vit_tiny, resnet_s)";
   }
   return a;
 }
 
-std::vector<std::string> AeNetArchitecture::PresetNames() { return {"vit_tiny", "vit_s", "vit_b", "vit_l", "vit_g"}; }
+std::vector<std::string> AeNetArchitecture::PresetNames() {
+  return {"vit_tiny", "vit_s", "vit_b", "vit_l", "vit_g", "resnet_s"};
+}
 
 void IstNetArchitecture::Check() const {
   GP_CHECK(input_dim > 0 && input_size > 0 && initial_dim > 0)
@@ -66,6 +90,10 @@ void NetworkArchitecture::Check() const {
 }
 
 json ToJson(const AeNetArchitecture& a) {
+  if (a.type == "resnet") {
+    return json{{"type", "resnet"},           {"embed_dim", a.embed_dim},   {"input_size", a.input_size},
+                {"initial_dim", a.initial_dim}, {"block_dims", a.block_dims}, {"bn_eps", a.bn_eps}};
+  }
   return json{{"type", "dinov2_vit"},
               {"embed_dim", a.embed_dim},
               {"depth", a.depth},
@@ -124,7 +152,24 @@ AeNetArchitecture AeNetArchitectureFromJson(const json& j) {
   AeNetArchitecture a;
   std::string type;
   Read(j, "ae", "type", &type);
-  GP_CHECK(type == "dinov2_vit") << "architecture 'ae.type' is '" << type << "', expected 'dinov2_vit'";
+  GP_CHECK(type == "dinov2_vit" || type == "resnet")
+      << "architecture 'ae.type' is '" << type << "', expected 'dinov2_vit' or 'resnet'";
+  if (type == "resnet") {
+    for (const auto& item : j.items()) {
+      const std::string& k = item.key();
+      GP_CHECK(k == "type" || k == "embed_dim" || k == "input_size" || k == "initial_dim" || k == "block_dims" ||
+               k == "bn_eps")
+          << "architecture section 'ae' (type resnet) has an unknown field '" << k << "'";
+    }
+    a.type = type;
+    Read(j, "ae", "embed_dim", &a.embed_dim);
+    Read(j, "ae", "input_size", &a.input_size);
+    Read(j, "ae", "initial_dim", &a.initial_dim);
+    Read(j, "ae", "block_dims", &a.block_dims);
+    Read(j, "ae", "bn_eps", &a.bn_eps);
+    a.Check();
+    return a;
+  }
   Read(j, "ae", "embed_dim", &a.embed_dim);
   Read(j, "ae", "depth", &a.depth);
   Read(j, "ae", "num_heads", &a.num_heads);
@@ -206,6 +251,13 @@ int64_t CountFloats(const std::vector<TensorSpec>& specs) {
 
 std::vector<TensorSpec> ExpectedTensors(const AeNetArchitecture& a) {
   a.Check();
+  if (!a.is_vit()) {  // the ISTNet backbone's tensors, under the same "backbone." names
+    std::vector<TensorSpec> backbone;
+    for (const TensorSpec& spec : ExpectedTensors(a.BackboneArchitecture())) {
+      if (spec.name.rfind("backbone.", 0) == 0) backbone.push_back(spec);
+    }
+    return backbone;
+  }
   const int64_t d = a.embed_dim, grid = a.pos_grid();
   std::vector<TensorSpec> t;
   t.push_back({"cls_token", {1, 1, d}});
@@ -289,6 +341,7 @@ int64_t NumParameters(const AeNetArchitecture& a) { return CountFloats(ExpectedT
 int64_t NumParameters(const IstNetArchitecture& a) { return CountFloats(ExpectedTensors(a)); }
 
 double ForwardFlops(const AeNetArchitecture& a, int image_size) {
+  if (!a.is_vit()) return ForwardFlops(a.BackboneArchitecture());  // resized to input_size whatever image_size
   const double grid = image_size / a.patch_size;
   const double n = grid * grid + 1, d = a.embed_dim, h = a.ffn_hidden;
   double flops = 2.0 * grid * grid * d * 3.0 * a.patch_size * a.patch_size;  // patch embedding

@@ -18,9 +18,16 @@
 
 namespace gigapose {
 
-// DINOv2 ViT. Defaults = dinov2_vitl14 (dinov2/hub/backbones.py, vit_large).
+struct IstNetArchitecture;
+
+// F_ae. Two designs (type):
+//   "dinov2_vit" (the reference): DINOv2 ViT; defaults = dinov2_vitl14 (dinov2/hub/backbones.py, vit_large);
+//   "resnet" (a project option, for small CPU-trained models): the F_ist backbone design (LoFTR ResNet, 4 stages
+//     of 2 BasicBlocks, input resized to input_size, 1x1 out-conv to embed_dim), features L2-normalised like
+//     the ViT's. Uses embed_dim, input_size, initial_dim, block_dims, bn_eps; the ViT fields are ignored.
 struct AeNetArchitecture {
-  int embed_dim = 1024;           // token width D (ViT-L 1024, ViT-S 384)
+  std::string type = "dinov2_vit";  // "dinov2_vit" or "resnet"
+  int embed_dim = 1024;           // feature width D (ViT-L 1024, ViT-S 384; resnet: the out-conv channels)
   int depth = 24;                 // number of transformer blocks
   int num_heads = 16;             // attention heads (head_dim = embed_dim / num_heads)
   int patch_size = 14;            // patch_embed.proj kernel = stride
@@ -34,12 +41,22 @@ struct AeNetArchitecture {
   double layernorm_eps = 1e-6;    // LayerNorm eps (vision_transformer.py: partial(nn.LayerNorm, eps=1e-6))
   double interpolate_offset = 0.1;  // pos-embed resize by scale factor (n + offset) / M (0: by size)
   int num_register_tokens = 0;    // GigaPose uses the model without registers (only 0 supported)
+  // type "resnet" only (IstNetArchitecture's backbone fields):
+  int input_size = 256;                           // the 224 crop is resized to this (16 x 16 output at stride 16)
+  int initial_dim = 32;                           // conv1 channels = block_dims[0]
+  std::vector<int> block_dims = {32, 64, 96, 192};  // stage widths, strides [1, 2, 2, 2]
+  double bn_eps = 1e-5;
+
+  bool is_vit() const { return type == "dinov2_vit"; }
+  // The equivalent ISTNet description of a "resnet" F_ae's backbone (descriptor_size = embed_dim).
+  IstNetArchitecture BackboneArchitecture() const;
 
   int head_dim() const { return embed_dim / num_heads; }
   int pos_grid() const { return img_size / patch_size; }
   void Check() const;
-  // Named presets: "vit_s", "vit_b", "vit_l", "vit_g" (DINOv2 hub dims, patch 14, img 518) and "vit_tiny"
-  // (the 96-dim, depth-3, 3-head model of fixtures/reference/vit_small_config.pt).
+  // Named presets: "vit_s", "vit_b", "vit_l", "vit_g" (DINOv2 hub dims, patch 14, img 518), "vit_tiny"
+  // (the 96-dim, depth-3, 3-head model of fixtures/reference/vit_small_config.pt) and "resnet_s" (type resnet,
+  // block_dims 32-64-96-192, D = 192).
   static AeNetArchitecture Preset(const std::string& name);
   static std::vector<std::string> PresetNames();
 };

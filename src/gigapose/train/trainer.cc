@@ -363,7 +363,7 @@ Trainer::Trainer(const TrainOptions& options, const std::string& run_dir, bool r
   at::set_num_threads(threads);
   torch::manual_seed(options_.seed);
   if (architecture_.has_ae) {
-    ae_ = DinoVisionTransformer(architecture_.ae);
+    ae_ = MakeAeNetwork(architecture_.ae);
     ae_->InitRandom();
   }
   if (architecture_.has_ist) {
@@ -591,7 +591,7 @@ ValidationReport Trainer::RunValidation() {
                              ? LoadHoldoutMeshes(options_, options_.validation.max_objects)
                              : LoadValidationMeshes(options_.validation);
   }
-  const ValidationReport r = Validate(ae_, ist_, validation_meshes_, options_.sampler, options_.validation);
+  const ValidationReport r = Validate(*ae_, ist_, validation_meshes_, options_.sampler, options_.validation);
   const std::string path = JoinPaths(run_dir_, "val.csv");
   const bool fresh = !FileExists(path);
   std::ofstream csv(path, std::ios::app);

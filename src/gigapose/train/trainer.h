@@ -29,7 +29,7 @@
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
-#include "gigapose/nn/ae_net.h"
+#include "gigapose/nn/ae_network.h"
 #include "gigapose/nn/ist_net.h"
 #include "gigapose/nn/network_architecture.h"
 #include "gigapose/train/losses.h"
@@ -119,7 +119,7 @@ class Trainer {
   ValidationReport RunValidation();
 
   int64_t step() const { return step_; }
-  DinoVisionTransformer& ae() { return ae_; }
+  AeNetworkImpl& ae() { return *ae_; }
   IstNet& ist() { return ist_; }
   // All parameters of both networks flattened in one tensor (tests).
   torch::Tensor FlatParameters() const;
@@ -133,7 +133,7 @@ class Trainer {
   TrainOptions options_;
   std::string run_dir_;
   NetworkArchitecture architecture_;
-  DinoVisionTransformer ae_{nullptr};
+  std::shared_ptr<AeNetworkImpl> ae_;  // DINOv2 ViT or ResNet
   IstNet ist_{nullptr};
   std::unique_ptr<torch::optim::AdamW> optim_ae_, optim_ist_;
   std::shared_ptr<const MeshSource> meshes_;

@@ -104,12 +104,12 @@ std::vector<TriangleMesh> LoadValidationMeshes(const ValidationOptions& options)
   return meshes;
 }
 
-ValidationReport Validate(DinoVisionTransformer& ae, IstNet& ist, const std::vector<TriangleMesh>& meshes,
+ValidationReport Validate(AeNetworkImpl& ae, IstNet& ist, const std::vector<TriangleMesh>& meshes,
                           const PairSamplerOptions& sampler_options, const ValidationOptions& options) {
   options.Check();
   Timer timer;
-  const bool ae_training = ae->is_training(), ist_training = ist->is_training();
-  ae->eval();
+  const bool ae_training = ae.is_training(), ist_training = ist->is_training();
+  ae.eval();
   ist->eval();
   torch::NoGradGuard no_grad;
   PairSamplerOptions sampler = sampler_options;
@@ -140,7 +140,7 @@ ValidationReport Validate(DinoVisionTransformer& ae, IstNet& ist, const std::vec
     std::vector<torch::Tensor> parts;
     for (size_t start = 0; start < crops.size(); start += 32) {
       const std::vector<cv::Mat> chunk(crops.begin() + start, crops.begin() + std::min(crops.size(), start + 32));
-      parts.push_back(ae->AeFeatures(ToTensor(chunk)));
+      parts.push_back(ae.AeFeatures(ToTensor(chunk)));
     }
     const torch::Tensor template_features = torch::cat(parts).contiguous();
     FeatureMapsView templates_view{template_features.data_ptr<float>(), static_cast<int>(template_features.size(0)),
@@ -152,7 +152,7 @@ ValidationReport Validate(DinoVisionTransformer& ae, IstNet& ist, const std::vec
     for (int q = 0; q < options.queries_per_object; ++q) {
       const TrainingPair pair = pairs.Sample(SampleSeed(options.seed, object * 1000 + q));
       const torch::Tensor query_tensor = ToTensor({pair.query_rgb});
-      const torch::Tensor query_features = ae->AeFeatures(query_tensor).contiguous();
+      const torch::Tensor query_features = ae.AeFeatures(query_tensor).contiguous();
       FeatureMapsView query_view{query_features.data_ptr<float>(), 1, static_cast<int>(query_features.size(1)), 16};
       const LocalSimilarityReport retrieval = bank.Search(query_view, PatchMaskFromImageMask(pair.query_mask, 16));
       if (!retrieval.candidates.empty()) {
@@ -178,7 +178,7 @@ ValidationReport Validate(DinoVisionTransformer& ae, IstNet& ist, const std::vec
       scale_errors.push_back(std::abs(scale / pair.relative_scale - 1.0));
     }
   }
-  ae->train(ae_training);
+  ae.train(ae_training);
   ist->train(ist_training);
   ValidationReport report;
   report.num_queries = static_cast<int>(view_errors.size());

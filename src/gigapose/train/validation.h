@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "gigapose/mesh/triangle_mesh.h"
-#include "gigapose/nn/ae_net.h"
+#include "gigapose/nn/ae_network.h"
 #include "gigapose/nn/ist_net.h"
 #include "gigapose/train/pair_sampler.h"
 
@@ -49,7 +49,7 @@ struct ValidationReport {
 std::vector<TriangleMesh> LoadValidationMeshes(const ValidationOptions& options);
 
 // Runs the networks in eval mode (restores their training flags after).
-ValidationReport Validate(DinoVisionTransformer& ae, IstNet& ist, const std::vector<TriangleMesh>& meshes,
+ValidationReport Validate(AeNetworkImpl& ae, IstNet& ist, const std::vector<TriangleMesh>& meshes,
                           const PairSamplerOptions& sampler_options, const ValidationOptions& options);
 
 }  // namespace gigapose

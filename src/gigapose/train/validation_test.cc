@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "gigapose/nn/ae_net.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
@@ -38,7 +39,7 @@ TEST(Validation, RunsOnHeldOutYcbvModelsWithMetricsInRange) {
   sampler.object_size_min_px = 80;
   sampler.object_size_max_px = 150;
   sampler.max_offset_px = 40;
-  const ValidationReport report = Validate(ae, ist, meshes, sampler, options);
+  const ValidationReport report = Validate(*ae, ist, meshes, sampler, options);
   EXPECT_EQ(report.num_queries, 3);
   EXPECT_GE(report.accuracy_20deg, 0.0);
   EXPECT_LE(report.accuracy_20deg, report.accuracy_40deg);

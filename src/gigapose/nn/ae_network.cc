@@ -1,0 +1,43 @@
+#include "gigapose/nn/ae_network.h"
+
+#include "gigapose/nn/ae_net.h"
+#include "gigapose/util/check.h"
+
+namespace gigapose {
+
+namespace F = torch::nn::functional;
+
+ResNetAeImpl::ResNetAeImpl(const AeNetArchitecture& arch) : arch_(arch) {
+  arch_.Check();
+  GP_CHECK(arch_.type == "resnet") << "ResNetAeImpl needs an architecture of type resnet, got " << arch_.type;
+  backbone_ = register_module("backbone", IstBackbone(arch_.BackboneArchitecture()));
+}
+
+torch::Tensor ResNetAeImpl::AeFeatures(const torch::Tensor& images) {
+  GP_CHECK(images.dim() == 4 && images.size(1) == 3) << "F_ae input must be B x 3 x H x W, got " << images.sizes();
+  const torch::Tensor features = backbone_->forward(images).to(torch::kFloat32);
+  return F::normalize(features, F::NormalizeFuncOptions().dim(1)).contiguous();
+}
+
+void ResNetAeImpl::InitRandom() {
+  torch::NoGradGuard no_grad;
+  for (auto& item : named_modules()) {
+    if (auto* conv = item.value()->as<torch::nn::Conv2d>()) {
+      torch::nn::init::kaiming_normal_(conv->weight, 0.0, torch::kFanIn, torch::kReLU);
+      if (conv->bias.defined()) conv->bias.zero_();
+    } else if (auto* bn = item.value()->as<torch::nn::BatchNorm2d>()) {
+      bn->weight.fill_(1.0);
+      bn->bias.zero_();
+      bn->running_mean.zero_();
+      bn->running_var.fill_(1.0);
+    }
+  }
+}
+
+std::shared_ptr<AeNetworkImpl> MakeAeNetwork(const AeNetArchitecture& arch) {
+  arch.Check();
+  if (arch.type == "resnet") return std::make_shared<ResNetAeImpl>(arch);
+  return std::make_shared<DinoVisionTransformerImpl>(arch);
+}
+
+}  // namespace gigapose
