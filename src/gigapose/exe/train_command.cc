@@ -4,7 +4,10 @@
 #include <string>
 
 #include <CLI/CLI.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
+#include "gigapose/pipeline/line_plot.h"
 #include "gigapose/train/trainer.h"
 #include "gigapose/train/training_plot.h"
 #include "gigapose/util/check.h"
@@ -12,6 +15,37 @@
 #include "gigapose/util/logging.h"
 
 namespace gigapose {
+namespace {
+
+// One 448 x 224 panel per pair: query crop | template crop, every 4th GT correspondence as a line.
+void WritePairsPreview(const TrainOptions& options, int count, const std::string& path) {
+  PairSampler sampler(MakeMeshSource(options), options.sampler);
+  std::vector<cv::Mat> panels;
+  for (int i = 0; i < count; ++i) {
+    const TrainingPair pair = sampler.Sample(SampleSeed(options.seed, static_cast<uint64_t>(i)));
+    cv::Mat panel(224, 448, CV_8UC3);
+    pair.query_rgb.copyTo(panel(cv::Rect(0, 0, 224, 224)));
+    pair.template_rgb.copyTo(panel(cv::Rect(224, 0, 224, 224)));
+    const PatchCorrespondences& c = pair.correspondences;
+    for (size_t k = 0; k < c.query_patches.size(); k += 4) {
+      if (c.query_patches[k].x() < 0) continue;
+      const cv::Point q(14 * c.query_patches[k].x() + 7, 14 * c.query_patches[k].y() + 7);
+      const cv::Point t(224 + 14 * c.template_patches[k].x() + 7, 14 * c.template_patches[k].y() + 7);
+      const cv::Scalar color(60 + (k * 37) % 196, 255 - (k * 53) % 196, (k * 97) % 255);
+      cv::line(panel, q, t, color, 1, cv::LINE_AA);
+    }
+    char text[96];
+    std::snprintf(text, sizeof(text), "#%d  s %.2f  inplane %.0f deg  %d pairs  occl %d", i, pair.relative_scale,
+                  pair.inplane_angle * 180.0 / M_PI, c.num_valid, pair.num_occluders);
+    cv::putText(panel, text, {4, 216}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(255, 255, 0), 1, cv::LINE_AA);
+    panels.push_back(panel);
+  }
+  cv::Mat sheet = StackPanels(panels, 3), bgr;
+  cv::cvtColor(sheet, bgr, cv::COLOR_RGB2BGR);
+  GP_CHECK(cv::imwrite(path, bgr)) << "cannot write '" << path << "'";
+}
+
+}  // namespace
 
 int RunTrain(int argc, char** argv) {
   CLI::App app{
@@ -31,6 +65,10 @@ int RunTrain(int argc, char** argv) {
   app.add_flag("--print-default-config", print_defaults, "print the default options as JSON to stdout and exit");
   app.add_flag("--build-corpus-only", corpus_only,
                "only build (or check) the cached mesh corpus of the options' 'corpus' section and print its report");
+  int preview_pairs = 0;
+  app.add_option("--preview-pairs", preview_pairs,
+                 "write <out>/pairs_preview.png: the first N training pairs of the options' data stream (query crop | "
+                 "template crop, GT patch correspondences as lines, GT scale and in-plane angle) and exit");
   std::string export_path;
   app.add_option("--export-weights", export_path,
                  "write the weights of the run's latest checkpoint (in --out) to this weight file and exit "
@@ -52,6 +90,16 @@ int RunTrain(int argc, char** argv) {
 
   if (print_defaults) {
     std::printf("%s\n", ToJson(TrainOptions()).dump(2).c_str());
+    return 0;
+  }
+  if (preview_pairs > 0) {
+    GP_CHECK(!out.empty()) << "--preview-pairs needs --out DIR";
+    GP_CHECK(!config.empty()) << "--preview-pairs needs --config";
+    const TrainOptions preview_options = ReadTrainOptions(config);
+    CreateDirs(out);
+    const std::string path = JoinPaths(out, "pairs_preview.png");
+    WritePairsPreview(preview_options, preview_pairs, path);
+    std::printf("%s\n", path.c_str());
     return 0;
   }
   if (!export_path.empty()) {
