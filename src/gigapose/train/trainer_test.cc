@@ -1,10 +1,12 @@
 #include "gigapose/train/trainer.h"
 
 #include <csignal>
+#include <cstdio>
 #include <set>
 
 #include <gtest/gtest.h>
 
+#include "gigapose/retrieval/local_similarity.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
@@ -123,6 +125,66 @@ TEST(Trainer, OneStepChangesTheWeightsAndLowersTheLossOnAFixedBatch) {
   const StepStats s1 = trainer.Evaluate(batch);
   EXPECT_LT(s1.loss, s0.loss) << "infonce " << s0.infonce << " -> " << s1.infonce << ", scale " << s0.scale << " -> "
                               << s1.scale << ", inplane " << s0.inplane << " -> " << s1.inplane;
+}
+
+// Issue #6: a tiny model overfits a fixed set of pairs. After training on 4 fixed pairs, the reference's test-time
+// matching (TemplateIndex = LocalSimilarity) retrieves each query's own template among the 4, and the nearest
+// template patch of nearly every GT query patch is its GT patch; the regression losses fall too.
+TEST(Trainer, TinyModelOverfitsAFixedSetOfPairs) {
+  TrainOptions o = TinyOptions();
+  o.lr_ae = 1e-3;
+  o.lr_ist = 1e-3;
+  o.loss.warmup_steps = 0;
+  Trainer trainer(o, JoinPaths(testing::CreateTestDir(), "run"));
+  PairSampler sampler(MakeMeshSource(o), o.sampler);
+  std::vector<TrainingPair> pairs;
+  for (uint64_t seed : {21, 22, 23, 24}) pairs.push_back(sampler.Sample(seed));
+  const TrainingBatch batch = CollateBatch(pairs);
+  const StepStats before = trainer.Evaluate(batch);
+  for (int i = 0; i < 80; ++i) trainer.Step(batch);
+  const StepStats after = trainer.Evaluate(batch);
+  std::printf("fixed batch: infonce %.3f -> %.3f, scale %.4f -> %.4f, in-plane %.3f -> %.3f (error %.1f -> %.1f deg)\n",
+              before.infonce, after.infonce, before.scale, after.scale, before.inplane, after.inplane,
+              before.inplane_error_deg, after.inplane_error_deg);
+  EXPECT_LT(after.infonce, 0.5 * before.infonce);
+  EXPECT_LT(after.scale, before.scale);
+  EXPECT_LT(after.inplane_error_deg, before.inplane_error_deg);
+
+  torch::NoGradGuard no_grad;
+  AeNetworkImpl& ae = trainer.ae();
+  ae.eval();
+  const torch::Tensor template_features = ae.AeFeatures(batch.template_images).contiguous();  // 4 x D x 16 x 16
+  const torch::Tensor query_features = ae.AeFeatures(batch.query_images).contiguous();
+  const int num = static_cast<int>(pairs.size()), dim = static_cast<int>(template_features.size(1));
+  std::vector<uint8_t> template_masks;
+  for (const TrainingPair& p : pairs) {
+    const std::vector<uint8_t> m = PatchMaskFromImageMask(p.template_mask, 16);
+    template_masks.insert(template_masks.end(), m.begin(), m.end());
+  }
+  const TemplateIndex index(FeatureMapsView{template_features.data_ptr<float>(), num, dim, 16}, template_masks);
+  int retrieved = 0, patches = 0, patches_right = 0;
+  for (int i = 0; i < num; ++i) {
+    const torch::Tensor q = query_features[i].contiguous();
+    const LocalSimilarityReport r =
+        index.Search(FeatureMapsView{q.data_ptr<float>(), 1, dim, 16}, PatchMaskFromImageMask(pairs[i].query_mask, 16));
+    retrieved += !r.candidates.empty() && r.candidates[0].template_id == i;
+    // Patch level: the most similar patch of the pair's own template vs the GT patch (within one patch).
+    const torch::Tensor qf = query_features[i].reshape({dim, 256}).t();      // 256 x D
+    const torch::Tensor tf = template_features[i].reshape({dim, 256}).t();   // 256 x D
+    const torch::Tensor best = qf.matmul(tf.t()).argmax(1);                   // 256
+    const PatchCorrespondences& c = pairs[i].correspondences;
+    for (size_t k = 0; k < c.query_patches.size(); ++k) {
+      if (c.query_patches[k].x() < 0) continue;
+      const int slot = c.query_patches[k].y() * 16 + c.query_patches[k].x();
+      const int b = static_cast<int>(best[slot].item<int64_t>());
+      ++patches;
+      patches_right += std::abs(b % 16 - c.template_patches[k].x()) <= 1 && std::abs(b / 16 - c.template_patches[k].y()) <= 1;
+    }
+  }
+  std::printf("retrieval %d / %d, patch nearest neighbour within 1 patch %d / %d\n", retrieved, num, patches_right,
+              patches);
+  EXPECT_EQ(retrieved, num);
+  EXPECT_GT(patches_right, 0.9 * patches);
 }
 
 TEST(Trainer, Bf16AutocastStepIsFiniteAndCloseToFp32) {
