@@ -518,6 +518,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   estimator_options.weights = options.weights;
   estimator_options.network = options.network;
   estimator_options.onboarding = options.onboarding;
+  estimator_options.onboarding.show_progress = false;  // one bar for the whole evaluation
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(estimator_options);
   if (!options.out_dir.empty()) CreateDirs(options.out_dir);
 

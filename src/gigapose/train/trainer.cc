@@ -397,9 +397,10 @@ Trainer::Trainer(const TrainOptions& options, const std::string& run_dir, bool r
     // workers, queue depth, progress bar), none of which changes the data stream or the update rule.
     for (json* j : {&saved, &now}) {
       for (const char* key : {"steps", "num_threads", "queue", "progress_bar"}) j->erase(key);
+      if (j->contains("validation")) (*j)["validation"].erase("every");  // how often, not what, is validated
     }
     GP_CHECK(saved == now) << "--resume: the options differ from the run's " << options_path
-                           << " (only steps, num_threads, queue and progress_bar may change)";
+                           << " (only steps, num_threads, queue, progress_bar and validation.every may change)";
     std::string name = ReadTextFile(latest);
     while (!name.empty() && (name.back() == '\n' || name.back() == ' ')) name.pop_back();
     LoadCheckpoint(JoinPaths(JoinPaths(run_dir_, "checkpoints"), name));

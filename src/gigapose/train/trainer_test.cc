@@ -225,8 +225,9 @@ TEST(Trainer, ResumeGivesBitIdenticalWeights) {
   TrainOptions changed = o;
   changed.lr_ist = 5e-4;
   EXPECT_THROW(Trainer(changed, JoinPaths(root, "b"), true), gigapose::Error);
-  TrainOptions spread = o;  // the machine layout may change on resume (queue depth here)
+  TrainOptions spread = o;  // the machine layout and the validation interval may change on resume
   spread.queue.capacity = 7;
+  spread.validation.every = 3;
   Trainer resumed(spread, JoinPaths(root, "b"), /*resume=*/true);
   EXPECT_EQ(resumed.step(), 2);
   EXPECT_EQ(resumed.Run(), 2);
