@@ -1,6 +1,8 @@
 // The README's main command (gigapose demo) on random tiny weights: it runs end to end, prints, and writes its
 // pictures and summary; bad input is a clear error.
 
+#include <filesystem>
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -41,6 +43,24 @@ TEST(DemoCommand, EstimatesTheRealAndTheSyntheticCaseAndWritesThePictures) {
   EXPECT_EQ(RunCli({"gigapose", "demo", "--weights", JoinPaths(dir, "missing.gpw"), "--example", example, "--out",
                     out}),
             1);
+}
+
+// The shipped default model (docs/MODEL.md): present, within the 30 MB budget, loadable by the production path
+// with its bf16 recommendation, and the README's main job runs on it.
+TEST(DemoCommand, RunsOnTheShippedDefaultModel) {
+  const std::string weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
+  ASSERT_TRUE(FileExists(weights)) << weights;
+  EXPECT_LE(std::filesystem::file_size(weights), 30u * 1000 * 1000);
+  EXPECT_NE(GigaPoseNetworks::Load(weights, NetworkOptions())->Description().find(" bf16,"), std::string::npos);
+  const std::string out = JoinPaths(testing::CreateTestDir(), "demo");
+  ASSERT_EQ(RunCli({"gigapose", "demo", "--weights", weights, "--example",
+                    JoinPaths(testing::SourceDir(), "examples/lmo_obj5"), "--out", out, "--level", "0"}),
+            0);
+  const nlohmann::json summary = ReadJsonFile(JoinPaths(out, "demo.json"));
+  ASSERT_EQ(summary["cases"].size(), 2u);
+  for (const nlohmann::json& c : summary["cases"]) {
+    EXPECT_TRUE(c["success"].get<bool>() ? c.contains("errors") : c.contains("failure_reason")) << c.dump();
+  }
 }
 
 }  // namespace

@@ -15,7 +15,7 @@ std::string DefaultWeightsDescription() { return "$GIGAPOSE_WEIGHTS, else models
 std::string FindInRepository(const std::string& relative) {
   std::error_code error;
   fs::path dir = fs::read_symlink("/proc/self/exe", error).parent_path();
-  for (int up = 0; up < 4 && !dir.empty(); ++up, dir = dir.parent_path()) {
+  for (int up = 0; up < 6 && !dir.empty(); ++up, dir = dir.parent_path()) {
     const fs::path candidate = (dir / relative).lexically_normal();
     if (fs::exists(candidate, error)) return candidate.string();
   }

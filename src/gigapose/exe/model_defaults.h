@@ -12,7 +12,8 @@ std::string DefaultWeightsPath();
 std::string DefaultWeightsDescription();
 
 // `relative` (a path relative to the repository root, e.g. "examples/lmo_obj5" or "../shared/data/models")
-// resolved from the binary's location (<repo>/build/gigapose, up to 4 levels up); empty if it exists nowhere.
+// resolved from the binary's location (<repo>/build/gigapose or a test binary below build/, up to 6 levels up);
+// empty if it exists nowhere.
 std::string FindInRepository(const std::string& relative);
 
 }  // namespace gigapose
