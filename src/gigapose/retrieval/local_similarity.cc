@@ -350,8 +350,9 @@ std::vector<LocalSimilarityReport> TemplateIndex::SearchBatch(
     r.idx_t.assign(static_cast<size_t>(N) * P, 0);
   }
   if (rows > 0) {
-    // Templates in groups so that one GEMM block stays around 2^18 floats (1 MB, within L2).
-    const int64_t target_cols = std::max<int64_t>(P, (int64_t{1} << 18) / rows);
+    // Templates in groups so that one GEMM output block is around 2^20 floats (4 MB): large enough for oneDNN to
+    // use both cores well (2^18 was 12 % slower on 2 cores), small enough to stay in the L3.
+    const int64_t target_cols = std::max<int64_t>(P, (int64_t{1} << 20) / rows);
     std::vector<float> sim;
     std::vector<float> col_best;
     std::vector<int> col_arg;

@@ -174,7 +174,9 @@ json ToJson(const TrainOptions& o) {
   j["queue"] = {{"num_workers", o.queue.num_workers}, {"capacity", o.queue.capacity}};
   j["loss"] = {{"tau", o.loss.tau}, {"scale_clamp_min", o.loss.scale_clamp_min},
                {"inplane_eps", o.loss.inplane_eps}, {"warmup_steps", o.loss.warmup_steps}};
-  j["validation"] = {{"source", o.validation.source}, {"models_dir", o.validation.models_dir}, {"max_objects", o.validation.max_objects},
+  j["validation"] = {{"source", o.validation.source},
+                     {"models_dir", o.validation.models_dir},
+                     {"max_objects", o.validation.max_objects},
                      {"queries_per_object", o.validation.queries_per_object}, {"every", o.validation.every},
                      {"seed", o.validation.seed}, {"max_texture_size", o.validation.max_texture_size}};
   return j;
@@ -393,8 +395,9 @@ Trainer::Trainer(const TrainOptions& options, const std::string& run_dir, bool r
   if (resume) {
     GP_CHECK(FileExists(latest)) << "--resume: '" << run_dir_ << "' has no checkpoint (" << latest << ")";
     json saved = ReadJsonFile(options_path), now = ToJson(options_);
-    // What may change on resume: the length, and how the work is spread over the machine (threads, data
-    // workers, queue depth, progress bar), none of which changes the data stream or the update rule.
+    // What may change on resume: the length, how the work is spread over the machine (threads, data workers,
+    // queue depth, progress bar) and how often validation runs. None changes the data stream or the update rule;
+    // another thread count can change float rounding, so only a resume with the same threads is bit-exact.
     for (json* j : {&saved, &now}) {
       for (const char* key : {"steps", "num_threads", "queue", "progress_bar"}) j->erase(key);
       if (j->contains("validation")) (*j)["validation"].erase("every");  // how often, not what, is validated
