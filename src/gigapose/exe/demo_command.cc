@@ -92,7 +92,7 @@ int RunDemo(int argc, char** argv) {
       "with the shipped model, estimate its 6D pose in the real LM-O test image and in a synthetic scene, print the "
       "poses, their errors against GT (MSSD, MSPD, rotation, translation) and the per-stage times, and write the "
       "pictures (input + mask, query/template correspondences, aligned template, final pose contour: green = "
-      "estimate, blue = GT) into --out."};
+      "estimate, yellow = GT) into --out."};
   std::string weights, example_dir, out = "demo_output";
   bool bf16 = false;
   bool force_fp32 = false;
