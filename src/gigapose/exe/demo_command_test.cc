@@ -8,6 +8,7 @@
 
 #include "gigapose/exe/cli_test_util.h"
 #include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/nn/random_weights_testing.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
 
@@ -18,14 +19,7 @@ using testing::RunCli;
 
 TEST(DemoCommand, EstimatesTheRealAndTheSyntheticCaseAndWritesThePictures) {
   const std::string dir = testing::CreateTestDir();
-  NetworkArchitecture arch;
-  arch.ae = AeNetArchitecture::Preset("vit_tiny");
-  arch.ist.initial_dim = 16;
-  arch.ist.block_dims = {16, 24, 32, 48};
-  arch.ist.descriptor_size = 32;
-  arch.ist.hidden_dim = 32;
-  const std::string weights = JoinPaths(dir, "tiny.gpw");
-  GigaPoseNetworks::CreateRandom(arch, NetworkOptions(), 3)->Save(weights, nlohmann::json{{"source", "test"}});
+  const std::string weights = testing::WriteTinyRandomWeights(JoinPaths(dir, "tiny.gpw"));
   const std::string example = JoinPaths(testing::SourceDir(), "examples/lmo_obj5");
   const std::string out = JoinPaths(dir, "demo");
   ASSERT_EQ(RunCli({"gigapose", "demo", "--weights", weights, "--example", example, "--out", out, "--level", "0"}), 0);

@@ -9,6 +9,7 @@
 #include "gigapose/exe/cli_test_util.h"
 #include "gigapose/exe/commands.h"
 #include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/nn/random_weights_testing.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
 
@@ -22,15 +23,7 @@ std::string Example(const std::string& name) {
 }
 
 std::string MakeRandomWeights(const std::string& dir) {
-  NetworkArchitecture arch;
-  arch.ae = AeNetArchitecture::Preset("vit_tiny");
-  arch.ist.initial_dim = 16;
-  arch.ist.block_dims = {16, 24, 32, 64};
-  arch.ist.descriptor_size = 32;
-  arch.ist.hidden_dim = 32;
-  const std::string path = JoinPaths(dir, "tiny.gpw");
-  GigaPoseNetworks::CreateRandom(arch, NetworkOptions(), 3)->Save(path, nlohmann::json{{"source", "test"}});
-  return path;
+  return testing::WriteTinyRandomWeights(JoinPaths(dir, "tiny.gpw"));
 }
 
 TEST(EstimateCommand, OnboardThenEstimateTheLmoExample) {

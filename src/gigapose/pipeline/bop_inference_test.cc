@@ -18,6 +18,7 @@
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/nn/network_architecture.h"
+#include "gigapose/nn/random_weights_testing.h"
 #include "gigapose/pipeline/oracle_backend.h"
 #include "gigapose/render/renderer.h"
 #include "gigapose/util/check.h"
@@ -316,15 +317,8 @@ TEST(BopInference, CachedBankWithOtherFeaturesIsRemade) {
 TEST(BopInference, NetworkPathWithRandomWeights) {
   FullRun();
   const std::string dir = testing::CreateTestDir();
-  NetworkArchitecture arch;
-  arch.ae = AeNetArchitecture::Preset("vit_tiny");
-  arch.ist.initial_dim = 16;
-  arch.ist.block_dims = {16, 24, 32, 64};
-  arch.ist.descriptor_size = 32;
-  arch.ist.hidden_dim = 32;
   BopInferenceOptions options = Options("network.csv");
-  options.weights = JoinPaths(dir, "tiny.gpw");
-  GigaPoseNetworks::CreateRandom(arch, NetworkOptions(), 3)->Save(options.weights, nlohmann::json{{"source", "test"}});
+  options.weights = testing::WriteTinyRandomWeights(JoinPaths(dir, "tiny.gpw"));
   options.out_path = JoinPaths(dir, "network.csv");
   options.banks_dir = "";  // default: <out>.banks/
   // An oracle bank in the cache is re-made with the networks.

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/nn/random_weights_testing.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
@@ -51,15 +52,8 @@ TEST(MaskIou, CountsIntersectionOverUnion) {
 // End to end on random tiny networks (the numbers are meaningless; the structure and bounds are checked).
 TEST(EvaluateModel, ReportsEveryConditionAndWritesItsFiles) {
   const std::string dir = testing::CreateTestDir();
-  NetworkArchitecture arch;
-  arch.ae = AeNetArchitecture::Preset("vit_tiny");
-  arch.ist.initial_dim = 16;
-  arch.ist.block_dims = {16, 24, 32, 48};
-  arch.ist.descriptor_size = 32;
-  arch.ist.hidden_dim = 32;
   ModelEvaluationOptions options;
-  options.weights = JoinPaths(dir, "tiny.gpw");
-  GigaPoseNetworks::CreateRandom(arch, NetworkOptions(), 3)->Save(options.weights, nlohmann::json{{"step", 0}});
+  options.weights = testing::WriteTinyRandomWeights(JoinPaths(dir, "tiny.gpw"));
   options.models_root = JoinPaths(testing::SharedDir(), "data/models");
   options.object_sets = {"ycbv", "tless"};
   options.max_objects_per_set = 1;
