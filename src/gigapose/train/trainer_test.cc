@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "gigapose/nn/random_weights_testing.h"
 #include "gigapose/retrieval/local_similarity.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
@@ -17,13 +18,7 @@ namespace {
 // Tiny networks, small renders and procedural boxes: seconds per step on 2 cores.
 TrainOptions TinyOptions() {
   TrainOptions o;
-  NetworkArchitecture arch;
-  arch.ae = AeNetArchitecture::Preset("vit_tiny");
-  arch.ist.initial_dim = 16;
-  arch.ist.block_dims = {16, 24, 32, 48};
-  arch.ist.descriptor_size = 32;
-  arch.ist.hidden_dim = 32;
-  o.architecture = ToJson(arch);
+  o.architecture = ToJson(testing::TinyNetworkArchitecture());
   o.batch_size = 2;
   o.steps = 4;
   o.lr_ae = 1e-3;
