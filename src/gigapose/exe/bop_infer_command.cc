@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 
+#include "gigapose/exe/cli_io.h"
 #include "gigapose/exe/model_defaults.h"
 #include "gigapose/pipeline/bop_inference.h"
 #include "gigapose/util/check.h"
@@ -20,8 +21,7 @@ int RunBopInfer(int argc, char** argv) {
       "gigapose bop-infer"};
   BopInferenceOptions options;
   std::string device = "cpu";
-  bool bf16 = false, no_progress = false, fp32_banks = false;
-  bool force_fp32 = false;
+  bool no_progress = false, fp32_banks = false;
   int level = 1;
   app.add_option("--dataset", options.dataset_dir, "BOP dataset folder (camera.json, models/, <split>/)")->required();
   app.add_option("--detections", options.detections_path,
@@ -40,17 +40,13 @@ int RunBopInfer(int argc, char** argv) {
                  "detections estimated per target (0 = the reference: 16, 32 for icbin)")
       ->capture_default_str();
   app.add_option("--device", device, "cpu or cuda")->capture_default_str();
-  app.add_flag("--bf16", bf16, "run the networks in bfloat16");
-  app.add_flag("--force-fp32", force_fp32,
-               "run the networks in float32 even if the weight file recommends bf16 (the shipped model does)");
+  AddPrecisionFlags(&app, &options.network);
   app.add_flag("--fp32-banks", fp32_banks, "store cached bank features as float32 (default float16)");
   app.add_flag("--no-progress", no_progress, "no progress bars");
   CLI11_PARSE(app, argc, argv);
 
   if (options.weights.empty()) options.weights = DefaultWeightsPath();
   options.network.device = device;
-  options.network.bf16 = bf16;
-  options.network.force_fp32 = force_fp32;
   options.onboarding.render.level = level;
   options.onboarding.show_progress = !no_progress;
   options.show_progress = !no_progress;

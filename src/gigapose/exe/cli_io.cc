@@ -1,5 +1,6 @@
 #include "gigapose/exe/cli_io.h"
 
+#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -107,6 +108,12 @@ void WriteImageRgb(const std::string& path, const cv::Mat& rgb) {
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
   GP_CHECK(cv::imwrite(path, bgr)) << "cannot write image '" << path << "'";
+}
+
+void AddPrecisionFlags(CLI::App* app, NetworkOptions* network) {
+  app->add_flag("--bf16", network->bf16, "run the networks in bfloat16 (oneDNN; faster on CPUs with AVX512-BF16/AMX)");
+  app->add_flag("--force-fp32", network->force_fp32,
+                "run the networks in float32 even if the weight file records bf16 as its precision");
 }
 
 }  // namespace gigapose

@@ -8,6 +8,11 @@
 #include <opencv2/core.hpp>
 
 #include "gigapose/geometry/camera.h"
+#include "gigapose/nn/gigapose_networks.h"
+
+namespace CLI {
+class App;
+}
 
 namespace gigapose {
 
@@ -29,5 +34,9 @@ cv::Mat ReadImageRgb(const std::string& path);
 cv::Mat ReadMask(const std::string& path);
 // Writes an RGB image (PNG/JPG by extension).
 void WriteImageRgb(const std::string& path, const cv::Mat& rgb);
+
+// The precision flags of every command that runs the networks: --bf16 and --force-fp32 (a weight file may
+// record bf16 as its measured precision; gigapose_networks.h), bound to `network`, which must outlive parsing.
+void AddPrecisionFlags(CLI::App* app, NetworkOptions* network);
 
 }  // namespace gigapose

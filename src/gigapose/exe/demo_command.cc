@@ -94,8 +94,6 @@ int RunDemo(int argc, char** argv) {
       "pictures (input + mask, query/template correspondences, aligned template, final pose contour: green = "
       "estimate, yellow = GT) into --out."};
   std::string weights, example_dir, out = "demo_output";
-  bool bf16 = false;
-  bool force_fp32 = false;
   int threads = 0;
   unsigned seed = 7;
   int level = 1;
@@ -105,9 +103,8 @@ int RunDemo(int argc, char** argv) {
   app.add_option("--seed", seed, "seed of the synthetic scene")->capture_default_str();
   app.add_option("--level", level, "template icosphere level (1 = the reference's 162 views; 0 = 42, for quick checks)")
       ->capture_default_str();
-  app.add_flag("--bf16", bf16, "run the networks in bfloat16");
-  app.add_flag("--force-fp32", force_fp32,
-               "run the networks in float32 even if the weight file recommends bf16 (the shipped model does)");
+  NetworkOptions network;
+  AddPrecisionFlags(&app, &network);
   app.add_option("--threads", threads, "torch threads (0 = all cores)")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
@@ -119,8 +116,8 @@ int RunDemo(int argc, char** argv) {
   const ExampleImage example = LoadExampleImage(example_dir);
   PoseEstimatorOptions options;
   options.weights = weights.empty() ? DefaultWeightsPath() : weights;
-  options.network.bf16 = bf16;
-  options.network.force_fp32 = force_fp32;
+  options.network.bf16 = network.bf16;
+  options.network.force_fp32 = network.force_fp32;
   options.network.num_threads = threads;
   options.onboarding.render.level = level;
   auto estimator = PoseEstimator::Create(options);

@@ -50,8 +50,6 @@ int RunEstimate(int argc, char** argv) {
       "gigapose estimate"};
   std::string bank_path, image_path, mask_path, bbox_text, camera_spec, out_path, vis_path, weights, device = "cpu",
       method = "one", gt_path, mesh_path;
-  bool bf16 = false;
-  bool force_fp32 = false;
   app.add_option("--bank", bank_path, "template bank written by `gigapose onboard`")->required();
   app.add_option("--image", image_path, "RGB image (PNG/JPG)")->required();
   app.add_option("--mask", mask_path, "detection mask image (non-zero = object), same size as the image");
@@ -68,9 +66,8 @@ int RunEstimate(int argc, char** argv) {
                                      "(two-correspondence 2D similarity), pnp (EPnP from template depth)")
       ->capture_default_str();
   app.add_option("--device", device, "cpu or cuda")->capture_default_str();
-  app.add_flag("--bf16", bf16, "run the networks in bfloat16");
-  app.add_flag("--force-fp32", force_fp32,
-               "run the networks in float32 even if the weight file recommends bf16 (the shipped model does)");
+  NetworkOptions network;
+  AddPrecisionFlags(&app, &network);
   CLI11_PARSE(app, argc, argv);
   GP_CHECK(!mask_path.empty() || !bbox_text.empty()) << "give a detection: --mask and/or --bbox";
 
@@ -89,8 +86,8 @@ int RunEstimate(int argc, char** argv) {
   PoseEstimatorOptions options;
   options.weights = weights.empty() ? DefaultWeightsPath() : weights;
   options.network.device = device;
-  options.network.bf16 = bf16;
-  options.network.force_fp32 = force_fp32;
+  options.network.bf16 = network.bf16;
+  options.network.force_fp32 = network.force_fp32;
   options.coarse.ransac.method = ParseMethod(method);
   auto estimator = PoseEstimator::Create(options);
   const EstimateReport report = estimator->Estimate(rgb, detection, camera, bank);

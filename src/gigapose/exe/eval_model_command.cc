@@ -6,6 +6,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "gigapose/exe/cli_io.h"
 #include "gigapose/exe/model_defaults.h"
 #include "gigapose/train/model_evaluation.h"
 #include "gigapose/util/check.h"
@@ -34,9 +35,7 @@ int RunEvalModel(int argc, char** argv) {
   app.add_option("--example", options.example_dir,
                  "real-image example folder (example.json + image, mask, mesh; default: examples/lmo_obj5); 'none' skips");
   app.add_option("--speed-detections", options.speed_detections, "GT-mask detections timed")->capture_default_str();
-  app.add_flag("--bf16", options.network.bf16, "run the networks in bfloat16");
-  app.add_flag("--force-fp32", options.network.force_fp32,
-               "run the networks in float32 even if the weight file recommends bf16 (the shipped model does)");
+  AddPrecisionFlags(&app, &options.network);
   app.add_option("--threads", options.network.num_threads, "torch threads (0 = all cores)")->capture_default_str();
   app.add_option("--out", options.out_dir, "output folder (report.md, report.json, queries.csv, mask_iou.png)")
       ->required();

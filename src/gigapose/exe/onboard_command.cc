@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 
+#include "gigapose/exe/cli_io.h"
 #include "gigapose/exe/model_defaults.h"
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/pipeline/pose_estimator.h"
@@ -18,8 +19,7 @@ int RunOnboard(int argc, char** argv) {
       "gigapose onboard"};
   std::string mesh_path, out_path, units = "auto", weights, device = "cpu";
   int level = 1;
-  bool fp32 = false, bf16 = false, no_progress = false;
-  bool force_fp32 = false;
+  bool fp32 = false, no_progress = false;
   app.add_option("--mesh", mesh_path, "CAD mesh of the object (PLY, OBJ+MTL, STL, ...), in mm")->required();
   app.add_option("--out", out_path, "template bank file to write (e.g. obj.bank)")->required();
   app.add_option("--units", units, "units of the mesh file: auto (= mm, warns if implausible), mm, cm, m")
@@ -28,9 +28,8 @@ int RunOnboard(int argc, char** argv) {
   app.add_option("--level", level, "template icosphere level: 0 (42 views), 1 (162, the reference), 2 (642)")
       ->capture_default_str();
   app.add_option("--device", device, "cpu or cuda")->capture_default_str();
-  app.add_flag("--bf16", bf16, "run the networks in bfloat16 (faster on CPUs with AVX512-BF16/AMX)");
-  app.add_flag("--force-fp32", force_fp32,
-               "run the networks in float32 even if the weight file recommends bf16 (the shipped model does)");
+  NetworkOptions network;
+  AddPrecisionFlags(&app, &network);
   app.add_flag("--fp32", fp32, "store features as float32 (default float16: half the size)");
   app.add_flag("--no-progress", no_progress, "no progress bars");
   CLI11_PARSE(app, argc, argv);
@@ -38,8 +37,8 @@ int RunOnboard(int argc, char** argv) {
   PoseEstimatorOptions options;
   options.weights = weights.empty() ? DefaultWeightsPath() : weights;
   options.network.device = device;
-  options.network.bf16 = bf16;
-  options.network.force_fp32 = force_fp32;
+  options.network.bf16 = network.bf16;
+  options.network.force_fp32 = network.force_fp32;
   options.onboarding.render.level = level;
   options.onboarding.show_progress = !no_progress;
   MeshLoadOptions load;
