@@ -136,4 +136,9 @@ int NearestTemplateIndex(const std::vector<Rigid3d>& templates, const Eigen::Mat
   return best;
 }
 
+double ViewingAngleDeg(const Eigen::Matrix3d& rotation_a, const Eigen::Matrix3d& rotation_b) {
+  const Eigen::Vector3d a = -rotation_a.row(2).transpose(), b = -rotation_b.row(2).transpose();
+  return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
+}
+
 }  // namespace gigapose

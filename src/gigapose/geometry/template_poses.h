@@ -38,4 +38,8 @@ int NumTemplateViews(int level);
 // compares -R[2,:] of cam_from_obj rotations, i.e. the camera direction in object coordinates).
 int NearestTemplateIndex(const std::vector<Rigid3d>& templates, const Eigen::Matrix3d& query_rotation);
 
+// Angle (degrees, [0, 180]) between the viewing directions of two cam_from_obj rotations (the same -R[2,:] as
+// NearestTemplateIndex): the "viewpoint error" of a retrieved template.
+double ViewingAngleDeg(const Eigen::Matrix3d& rotation_a, const Eigen::Matrix3d& rotation_b);
+
 }  // namespace gigapose

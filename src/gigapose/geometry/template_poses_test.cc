@@ -80,3 +80,28 @@ TEST(TemplatePoses, Level0And2AreSubsetsAndSupersets) {
 
 }  // namespace
 }  // namespace gigapose
+
+namespace gigapose {
+namespace {
+
+TEST(TemplatePoses, ViewingAngleIgnoresInPlaneRotationAndMeasuresOutOfPlane) {
+  const std::vector<Rigid3d> poses = TemplatePoses(1);
+  const Eigen::Matrix3d& r = poses[7].rotation;
+  EXPECT_NEAR(ViewingAngleDeg(r, r), 0.0, 1e-6);
+  // An in-plane rotation (about the camera z axis) keeps the viewing direction.
+  const Eigen::Matrix3d inplane = Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  EXPECT_NEAR(ViewingAngleDeg(inplane * r, r), 0.0, 1e-6);
+  // A 30 degree rotation about the camera x axis tilts it by 30 degrees; the opposite view is 180.
+  const Eigen::Matrix3d tilt = Eigen::AngleAxisd(M_PI / 6, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  EXPECT_NEAR(ViewingAngleDeg(tilt * r, r), 30.0, 1e-6);
+  const Eigen::Matrix3d flip = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  EXPECT_NEAR(ViewingAngleDeg(flip * r, r), 180.0, 1e-6);
+  // Consistent with NearestTemplateIndex: the nearest template has the smallest viewing angle.
+  const int nearest = NearestTemplateIndex(poses, tilt * r);
+  for (const Rigid3d& p : poses) {
+    EXPECT_LE(ViewingAngleDeg(poses[nearest].rotation, tilt * r), ViewingAngleDeg(p.rotation, tilt * r) + 1e-9);
+  }
+}
+
+}  // namespace
+}  // namespace gigapose

@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/eval/pose_error.h"
+#include "gigapose/geometry/template_poses.h"
 #include "gigapose/geometry/rotation.h"
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/mesh/model_info.h"
@@ -38,12 +39,6 @@ double Median(std::vector<double> v) {
   if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
   std::sort(v.begin(), v.end());
   return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-}
-
-// Angle between the viewing directions (camera z axis in the object frame) of two poses.
-double ViewAngleDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
-  const Eigen::Vector3d da = a.row(2).transpose(), db = b.row(2).transpose();
-  return std::acos(std::clamp(da.normalized().dot(db.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
 }
 
 double WrappedAngleDeg(double a, double b) {
@@ -142,13 +137,13 @@ QueryResult Score(const EstimateReport& report, const TemplateBank& bank, const 
   const Eigen::Matrix3d& R_gt = scene.cam_from_obj.rotation;
   for (const PoseHypothesis& h : report.hypotheses) {
     if (h.template_id < 0) continue;
-    const double err = ViewAngleDeg(bank.poses[h.template_id].rotation, R_gt);
+    const double err = ViewingAngleDeg(bank.poses[h.template_id].rotation, R_gt);
     r.best5_view_err = std::min(r.best5_view_err, err);
     if (h.retrieval_rank == 0) r.top1_view_err = err;
   }
   if (!r.success) return r;
   const PoseHypothesis& top = report.hypotheses[0];
-  r.final_view_err = ViewAngleDeg(bank.poses[top.template_id].rotation, R_gt);
+  r.final_view_err = ViewingAngleDeg(bank.poses[top.template_id].rotation, R_gt);
   if (r.final_view_err < kViewThresholdDeg) {
     CropView query, templ;
     query.crop_from_image = report.query_crop_from_image;

@@ -64,11 +64,6 @@ torch::Tensor ToTensor(const std::vector<cv::Mat>& crops) {
   return out;
 }
 
-double ViewAngleDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
-  const Eigen::Vector3d da = -a.row(2).transpose(), db = -b.row(2).transpose();
-  return std::acos(std::clamp(da.normalized().dot(db.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
-}
-
 }  // namespace
 
 std::vector<TriangleMesh> LoadValidationMeshes(const ValidationOptions& options) {
@@ -157,7 +152,7 @@ ValidationReport Validate(AeNetworkImpl& ae, IstNet& ist, const std::vector<Tria
       const LocalSimilarityReport retrieval = bank.Search(query_view, PatchMaskFromImageMask(pair.query_mask, 16));
       if (!retrieval.candidates.empty()) {
         const int best = retrieval.candidates[0].template_id;
-        const double error = ViewAngleDeg(template_poses[best].rotation, pair.query.cam_from_obj.rotation);
+        const double error = ViewingAngleDeg(template_poses[best].rotation, pair.query.cam_from_obj.rotation);
         view_errors.push_back(error);
         ok20 += error <= 20.0;
         ok40 += error <= 40.0;
