@@ -104,12 +104,6 @@ cv::Mat ReadMask(const std::string& path) {
   return binary;
 }
 
-void WriteImageRgb(const std::string& path, const cv::Mat& rgb) {
-  cv::Mat bgr;
-  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  GP_CHECK(cv::imwrite(path, bgr)) << "cannot write image '" << path << "'";
-}
-
 void AddPrecisionFlags(CLI::App* app, NetworkOptions* network) {
   app->add_flag("--bf16", network->bf16, "run the networks in bfloat16 (oneDNN; faster on CPUs with AVX512-BF16/AMX)");
   app->add_flag("--force-fp32", network->force_fp32,

@@ -32,8 +32,6 @@ cv::Rect2d ParseBoxXywh(const std::string& text);
 cv::Mat ReadImageRgb(const std::string& path);
 // Reads a mask (any 8-bit image; non-zero = object) as CV_8U {0, 1}.
 cv::Mat ReadMask(const std::string& path);
-// Writes an RGB image (PNG/JPG by extension).
-void WriteImageRgb(const std::string& path, const cv::Mat& rgb);
 
 // The precision flags of every command that runs the networks: --bf16 and --force-fp32 (a weight file may
 // record bf16 as its measured precision; gigapose_networks.h), bound to `network`, which must outlive parsing.

@@ -4,7 +4,6 @@
 #include <string>
 
 #include <CLI/CLI.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/pipeline/line_plot.h"
@@ -40,9 +39,7 @@ void WritePairsPreview(const TrainOptions& options, int count, const std::string
     cv::putText(panel, text, {4, 216}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(255, 255, 0), 1, cv::LINE_AA);
     panels.push_back(panel);
   }
-  cv::Mat sheet = StackPanels(panels, 3), bgr;
-  cv::cvtColor(sheet, bgr, cv::COLOR_RGB2BGR);
-  GP_CHECK(cv::imwrite(path, bgr)) << "cannot write '" << path << "'";
+  WriteImageRgb(path, StackPanels(panels, 3));
 }
 
 }  // namespace

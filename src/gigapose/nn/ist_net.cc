@@ -89,6 +89,7 @@ RegressorOutput RegressorImpl::forward(const torch::Tensor& input, bool normaliz
   out.scale = scale_predictor_->forward(input).squeeze(-1);
   out.cos_sin = inplane_predictor_->forward(input);
   if (use_tanh_) out.cos_sin = torch::tanh(out.cos_sin);
+  out.cos_sin_raw = out.cos_sin;
   if (normalize) out.cos_sin = F::normalize(out.cos_sin, F::NormalizeFuncOptions().dim(1));
   return out;
 }
@@ -135,6 +136,7 @@ IstForwardOutput IstNetImpl::Forward(const torch::Tensor& src_images, const torc
   const RegressorOutput r = regressor->forward(out.regressor_input, arch_.normalize_output);
   out.scale = r.scale;
   out.cos_sin = r.cos_sin;
+  out.cos_sin_raw = r.cos_sin_raw;
   return out;
 }
 

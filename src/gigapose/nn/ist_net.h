@@ -55,6 +55,7 @@ TORCH_MODULE(IstBackbone);
 struct RegressorOutput {
   torch::Tensor scale;    // N, linear relative scale (template crop -> query crop)
   torch::Tensor cos_sin;  // N x 2, tanh output; L2-normalised only in the forward (training) path
+  torch::Tensor cos_sin_raw;  // N x 2, the tanh output before any normalisation (what inference uses)
 };
 
 class RegressorImpl : public torch::nn::Module {
@@ -73,6 +74,7 @@ struct IstForwardOutput {
   torch::Tensor regressor_input;  // V x 2d, the valid pairs (batch-major, slot order)
   torch::Tensor scale;            // V
   torch::Tensor cos_sin;          // V x 2, L2-normalised when arch.normalize_output
+  torch::Tensor cos_sin_raw;      // V x 2, before that normalisation (training diagnostics, norm penalty)
 };
 
 struct IstInferenceOutput {

@@ -5,9 +5,11 @@
 #include <cstdio>
 #include <limits>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
 
 namespace gigapose {
 namespace {
@@ -46,8 +48,8 @@ void PutText(cv::Mat& image, const std::string& text, cv::Point origin, double s
 void LinePlotOptions::Check() const {
   GP_CHECK(width >= 200 && height >= 150) << "LinePlotOptions: size " << width << "x" << height
                                           << " is too small (min 200x150)";
-  if (y_min && y_max) GP_CHECK(*y_min < *y_max) << "LinePlotOptions: y_min " << *y_min << " >= y_max " << *y_max;
-  if (log_y && y_min) GP_CHECK(*y_min > 0) << "LinePlotOptions: log_y needs y_min > 0, got " << *y_min;
+  GP_CHECK(!(y_min && y_max) || *y_min < *y_max) << "LinePlotOptions: y_min " << *y_min << " >= y_max " << *y_max;
+  GP_CHECK(!(log_y && y_min) || *y_min > 0) << "LinePlotOptions: log_y needs y_min > 0, got " << *y_min;
 }
 
 cv::Mat DrawLinePlot(const std::vector<PlotSeries>& series, const LinePlotOptions& options) {
@@ -182,6 +184,18 @@ std::vector<double> MovingAverage(const std::vector<double>& values, int window)
     out[i] = count ? sum / count : std::numeric_limits<double>::quiet_NaN();
   }
   return out;
+}
+
+void WriteImageRgb(const std::string& path, const cv::Mat& rgb) {
+  GP_CHECK(!rgb.empty() && rgb.type() == CV_8UC3) << "WriteImageRgb('" << path << "'): expected a non-empty RGB CV_8UC3 image";
+  const size_t dot = path.find_last_of('.');
+  GP_CHECK(dot != std::string::npos && path.find('/', dot) == std::string::npos)
+      << "WriteImageRgb: '" << path << "' has no file extension (.png, .jpg)";
+  cv::Mat bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  std::vector<uchar> bytes;
+  GP_CHECK(cv::imencode(path.substr(dot), bgr, bytes)) << "cannot encode image '" << path << "' (extension?)";
+  WriteBinaryFile(path, bytes.data(), bytes.size());
 }
 
 }  // namespace gigapose

@@ -16,6 +16,7 @@
 #include "gigapose/pipeline/synthetic_scene.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
+#include "gigapose/util/statistics.h"
 #include "gigapose/util/testing.h"
 
 namespace gigapose {
@@ -106,11 +107,6 @@ OracleRun RunOracleCases(const std::string& model, int cases, uint32_t seed, con
     if (mssd < 0.1 * diameter && mspd < 10.0) ++run.passed;
   }
   return run;
-}
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
 }
 
 OracleRun RunTwoObjects(const OracleProtocol& protocol, const char* name) {

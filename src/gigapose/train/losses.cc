@@ -9,6 +9,7 @@ void LossOptions::Check() const {
   GP_CHECK(scale_clamp_min > 0) << "LossOptions.scale_clamp_min must be > 0, got " << scale_clamp_min;
   GP_CHECK(inplane_eps >= 0 && inplane_eps < 1) << "LossOptions.inplane_eps must be in [0, 1), got " << inplane_eps;
   GP_CHECK(warmup_steps >= 0) << "LossOptions.warmup_steps must be >= 0, got " << warmup_steps;
+  GP_CHECK(inplane_norm_weight >= 0) << "LossOptions.inplane_norm_weight must be >= 0, got " << inplane_norm_weight;
 }
 
 namespace {
@@ -57,6 +58,13 @@ torch::Tensor InplaneLoss(const torch::Tensor& pred_cos_sin, const torch::Tensor
   const torch::Tensor pred = normalize ? L2Normalize(pred_cos_sin) : pred_cos_sin;
   const torch::Tensor dot = (pred * gt_cos_sin).sum(1);
   return torch::acos(torch::clamp(dot, -1.0 + eps, 1.0 - eps)).mean();
+}
+
+torch::Tensor InplaneNormPenalty(const torch::Tensor& raw_cos_sin) {
+  GP_CHECK(raw_cos_sin.dim() == 2 && raw_cos_sin.size(1) == 2 && raw_cos_sin.size(0) >= 1)
+      << "InplaneNormPenalty: expected N x 2 with N >= 1, got " << raw_cos_sin.sizes();
+  const torch::Tensor excess = raw_cos_sin.norm(2, 1) - 1.0;
+  return (excess * excess).mean();
 }
 
 torch::Tensor InplaneGeodesicDistance(const torch::Tensor& pred_cos_sin, const torch::Tensor& gt_cos_sin) {

@@ -19,6 +19,12 @@ struct LossOptions {
   double inplane_eps = 1e-6;         // InplaneLoss: acos(clamp(dot, -1 + eps, 1 - eps))
   bool inplane_normalize = false;    // InplaneLoss(normalize=False): the network already L2-normalises
   int64_t warmup_steps = 200;        // global_step < warmup_steps: MSE losses instead (gigaPose.py)
+  // Not in the reference (0 = off): weight of InplaneNormPenalty on the raw tanh (cos, sin). The training loss
+  // sees only the normalised direction, so nothing holds the raw output's length; with Adam's noise-driven
+  // steps both tanh units can drift into saturation at (+-1, +-1), where every gradient is 0 and the head
+  // predicts one constant angle for ever (seen in the session-2 runs). Inference uses the raw output, and its
+  // length multiplies the 2D scale (reference §7), so length 1 is also what inference assumes.
+  double inplane_norm_weight = 0.0;
   void Check() const;
 };
 
@@ -43,6 +49,9 @@ torch::Tensor InplaneGeodesicDistance(const torch::Tensor& pred_cos_sin, const t
 
 // (cos a, sin a) of angles a (N, radians) -> N x 2.
 torch::Tensor CosSin(const torch::Tensor& angles);
+
+// mean((||raw_cos_sin_i|| - 1)^2); raw_cos_sin: N x 2, N >= 1 (LossOptions.inplane_norm_weight).
+torch::Tensor InplaneNormPenalty(const torch::Tensor& raw_cos_sin);
 
 struct RegressionLosses {
   torch::Tensor scale;    // 0-d

@@ -111,6 +111,25 @@ TEST(Losses, OptionsCheckRejectsImpossibleValues) {
   options = LossOptions();
   options.warmup_steps = -1;
   EXPECT_THROW(options.Check(), gigapose::Error);
+  options = LossOptions();
+  options.inplane_norm_weight = -0.1;
+  EXPECT_THROW(options.Check(), gigapose::Error);
+  EXPECT_EQ(LossOptions().inplane_norm_weight, 0.0);  // off by default: the reference has no such term
+}
+
+// The penalty is 0 on the unit circle, (|v| - 1)^2 elsewhere, and pulls two saturated tanh units, (1, 1),
+// back towards length 1.
+TEST(Losses, InplaneNormPenaltyIsZeroOnTheUnitCircleAndPullsSaturatedOutputsBack) {
+  EXPECT_NEAR(InplaneNormPenalty(CosSin(torch::tensor({0.0, 1.0, 4.0}, torch::kFloat64))).item<double>(), 0.0, 1e-12);
+  const torch::Tensor v = torch::tensor({{0.6, 0.0}, {1.0, 1.0}}, torch::dtype(torch::kFloat64).requires_grad(true));
+  const torch::Tensor p = InplaneNormPenalty(v);
+  EXPECT_NEAR(p.item<double>(), (0.16 + std::pow(std::sqrt(2.0) - 1, 2)) / 2, 1e-12);
+  p.backward();
+  EXPECT_LT(v.grad()[0][0].item<double>(), 0);  // too short: grows
+  EXPECT_GT(v.grad()[1][0].item<double>(), 0);  // too long: shrinks
+  EXPECT_GT(v.grad()[1][1].item<double>(), 0);
+  EXPECT_THROW(InplaneNormPenalty(torch::zeros({0, 2})), gigapose::Error);
+  EXPECT_THROW(InplaneNormPenalty(torch::zeros({3, 3})), gigapose::Error);
 }
 
 }  // namespace

@@ -26,6 +26,7 @@
 #include "gigapose/util/file.h"
 #include "gigapose/util/logging.h"
 #include "gigapose/util/progress_bar.h"
+#include "gigapose/util/statistics.h"
 
 namespace gigapose {
 namespace fs = std::filesystem;
@@ -34,12 +35,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kViewThresholdDeg = 20.0;
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(v.begin(), v.end());
-  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-}
 
 double WrappedAngleDeg(double a, double b) {
   double d = std::fmod(std::abs(a - b), 2 * M_PI);
@@ -285,10 +280,7 @@ void WriteIouPlot(const ModelEvaluationReport& report, const std::string& path) 
   b.title = "pose recall vs mask IoU";
   b.y_label = "AR";
   b.y_max = 1;
-  const cv::Mat picture = StackPanels({DrawLinePlot(accuracy, a), DrawLinePlot(ar, b)}, 2);
-  cv::Mat bgr;
-  cv::cvtColor(picture, bgr, cv::COLOR_RGB2BGR);
-  GP_CHECK(cv::imwrite(path, bgr)) << "cannot write '" << path << "'";
+  WriteImageRgb(path, StackPanels({DrawLinePlot(accuracy, a), DrawLinePlot(ar, b)}, 2));
 }
 
 }  // namespace

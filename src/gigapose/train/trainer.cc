@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iomanip>
+#include <map>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -116,6 +117,11 @@ void TrainOptions::Check() const {
   if (!init_weights.empty()) {
     GP_CHECK(FileExists(init_weights)) << "init_weights '" << init_weights << "' does not exist";
   }
+  for (const std::string& prefix : init_weights_keep_random) {
+    GP_CHECK(!init_weights.empty()) << "train option init_weights_keep_random needs init_weights";
+    GP_CHECK(prefix.rfind("ae.", 0) == 0 || prefix.rfind("ist.", 0) == 0)
+        << "train option init_weights_keep_random: prefix '" << prefix << "' must start with \"ae.\" or \"ist.\"";
+  }
   const NetworkArchitecture arch = Architecture();
   GP_CHECK(!train_ae || arch.has_ae) << "train_ae is set but the architecture has no F_ae";
   GP_CHECK(!train_ist || arch.has_ist) << "train_ist is set but the architecture has no F_ist";
@@ -140,6 +146,7 @@ json ToJson(const TrainOptions& o) {
   j["ae_preset"] = o.ae_preset;
   if (!o.architecture.is_null()) j["architecture"] = o.architecture;
   j["init_weights"] = o.init_weights;
+  j["init_weights_keep_random"] = o.init_weights_keep_random;
   j["train_ae"] = o.train_ae;
   j["train_ist"] = o.train_ist;
   j["batch_size"] = o.batch_size;
@@ -173,7 +180,8 @@ json ToJson(const TrainOptions& o) {
                   {"template_distance_mm", s.template_distance_mm}, {"max_uploaded_meshes", s.max_uploaded_meshes}};
   j["queue"] = {{"num_workers", o.queue.num_workers}, {"capacity", o.queue.capacity}};
   j["loss"] = {{"tau", o.loss.tau}, {"scale_clamp_min", o.loss.scale_clamp_min},
-               {"inplane_eps", o.loss.inplane_eps}, {"warmup_steps", o.loss.warmup_steps}};
+               {"inplane_eps", o.loss.inplane_eps}, {"warmup_steps", o.loss.warmup_steps},
+               {"inplane_norm_weight", o.loss.inplane_norm_weight}};
   j["validation"] = {{"source", o.validation.source},
                      {"models_dir", o.validation.models_dir},
                      {"max_objects", o.validation.max_objects},
@@ -188,6 +196,7 @@ TrainOptions TrainOptionsFromJson(const json& j) {
   f.Get("ae_preset", &o.ae_preset);
   if (const json* a = f.Sub("architecture")) o.architecture = *a;
   f.Get("init_weights", &o.init_weights);
+  f.Get("init_weights_keep_random", &o.init_weights_keep_random);
   f.Get("train_ae", &o.train_ae);
   f.Get("train_ist", &o.train_ist);
   f.Get("batch_size", &o.batch_size);
@@ -252,6 +261,7 @@ TrainOptions TrainOptionsFromJson(const json& j) {
     g.Get("scale_clamp_min", &o.loss.scale_clamp_min);
     g.Get("inplane_eps", &o.loss.inplane_eps);
     g.Get("warmup_steps", &o.loss.warmup_steps);
+    g.Get("inplane_norm_weight", &o.loss.inplane_norm_weight);
     g.Finish();
   }
   if (const json* c = f.Sub("validation")) {
@@ -373,10 +383,24 @@ Trainer::Trainer(const TrainOptions& options, const std::string& run_dir, bool r
     ist_->InitRandom();
   }
   if (!options_.init_weights.empty()) {
-    const WeightFile weights = ReadWeightFile(options_.init_weights);
+    std::map<std::string, torch::Tensor> tensors = ReadWeightFile(options_.init_weights).tensors;
+    // Tensors under a keep_random prefix are replaced by this run's random init before loading.
+    std::map<std::string, torch::Tensor> random;
+    if (ae_) random.merge(ModuleTensors(*ae_, "ae."));
+    if (ist_) random.merge(ModuleTensors(*ist_, "ist."));
+    for (const std::string& prefix : options_.init_weights_keep_random) {
+      int kept = 0;
+      for (const auto& [name, tensor] : random) {
+        if (name.rfind(prefix, 0) != 0) continue;
+        tensors[name] = tensor;
+        ++kept;
+      }
+      GP_CHECK(kept > 0) << "init_weights_keep_random: no tensor of the networks starts with '" << prefix << "'";
+      GP_LOG(INFO) << "init_weights: " << kept << " tensors under '" << prefix << "' keep their random init";
+    }
     std::set<std::string> consumed;
-    if (ae_) LoadModuleTensors(*ae_, weights.tensors, "ae.", options_.init_weights, &consumed);
-    if (ist_) LoadModuleTensors(*ist_, weights.tensors, "ist.", options_.init_weights, &consumed);
+    if (ae_) LoadModuleTensors(*ae_, tensors, "ae.", options_.init_weights, &consumed);
+    if (ist_) LoadModuleTensors(*ist_, tensors, "ist.", options_.init_weights, &consumed);
   }
   using torch::optim::AdamW;
   using torch::optim::AdamWOptions;
@@ -394,7 +418,8 @@ Trainer::Trainer(const TrainOptions& options, const std::string& run_dir, bool r
   const std::string options_path = JoinPaths(run_dir_, "options.json");
   if (resume) {
     GP_CHECK(FileExists(latest)) << "--resume: '" << run_dir_ << "' has no checkpoint (" << latest << ")";
-    json saved = ReadJsonFile(options_path), now = ToJson(options_);
+    // Through TrainOptions and back, so that a field added since the run started compares as its default.
+    json saved = ToJson(TrainOptionsFromJson(ReadJsonFile(options_path))), now = ToJson(options_);
     // What may change on resume: the length, how the work is spread over the machine (threads, data workers,
     // queue depth, progress bar) and how often validation runs. None changes the data stream or the update rule;
     // another thread count can change float rounding, so only a resume with the same threads is bit-exact.
@@ -475,7 +500,12 @@ StepStats Trainer::Forward(const TrainingBatch& batch, bool backward) {
       stats.scale = r.scale.item<double>();
       stats.inplane = r.inplane.item<double>();
       stats.inplane_error_deg = InplaneGeodesicDistance(pred_cs.detach(), gt_cs).item<double>() * 180.0 / M_PI;
+      const torch::Tensor raw_cs = out.cos_sin_raw.to(torch::kFloat32);
+      stats.inplane_norm = raw_cs.detach().norm(2, 1).mean().item<double>();
       total = total + r.scale + r.inplane;
+      if (options_.loss.inplane_norm_weight > 0) {
+        total = total + options_.loss.inplane_norm_weight * InplaneNormPenalty(raw_cs);
+      }
     }
   } catch (...) {
     if (autocast) at::autocast::set_cpu_enabled(false);
@@ -615,7 +645,17 @@ int64_t Trainer::Run() {
   const bool new_csv = !FileExists(csv_path);
   std::ofstream csv(csv_path, std::ios::app);
   GP_CHECK(csv.good()) << "cannot write '" << csv_path << "'";
-  if (new_csv) csv << "step,loss,infonce,scale,inplane,inplane_error_deg,num_pairs,lr_ae,lr_ist,samples_per_s,seconds\n";
+  const std::string header =
+      "step,loss,infonce,scale,inplane,inplane_error_deg,num_pairs,lr_ae,lr_ist,samples_per_s,seconds,inplane_norm";
+  if (!new_csv) {
+    std::ifstream in(csv_path);
+    std::string first;
+    std::getline(in, first);
+    GP_CHECK(first == header) << "'" << csv_path << "' was written by another version (columns " << first
+                              << "); resume it with that version, or start a new run from its weights "
+                              << "(train --export-weights, then init_weights)";
+  }
+  if (new_csv) csv << header << "\n";
   const int64_t todo = std::max<int64_t>(0, options_.steps - step_);
   ProgressBar bar("training", static_cast<int>(todo), options_.progress_bar);
   Timer timer;
@@ -631,7 +671,7 @@ int64_t Trainer::Run() {
     if (step_ % options_.log_every == 0 || step_ == options_.steps) {
       csv << step_ << "," << s.loss << "," << s.infonce << "," << s.scale << "," << s.inplane << ","
           << s.inplane_error_deg << "," << s.num_pairs << "," << s.lr_ae << "," << s.lr_ist << "," << rate << ","
-          << elapsed << "\n";
+          << elapsed << "," << s.inplane_norm << "\n";
       csv.flush();
     }
     std::ostringstream suffix;
@@ -652,7 +692,9 @@ int64_t Trainer::Run() {
   }
   csv.close();
   if (step_ > start) WriteTrainingPlot(run_dir_);
-  if (queue_) GP_LOG(INFO) << "data generation: " << queue_->SamplesPerSecond() << " pairs/s";
+  if (queue_) {
+    GP_LOG(INFO) << "data generation: " << queue_->SamplesPerSecond() << " pairs/s";
+  }
   return step_ - start;
 }
 

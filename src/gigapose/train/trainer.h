@@ -44,6 +44,8 @@ struct TrainOptions {
   std::string ae_preset = "vit_s";     // AeNetArchitecture::Preset name (official: vit_l); "architecture" overrides
   nlohmann::json architecture;         // optional NetworkArchitecture JSON (network_architecture.h)
   std::string init_weights;            // optional weight file to start from (else random init)
+  std::vector<std::string> init_weights_keep_random;  // tensor-name prefixes ("ist.regressor.inplane_predictor.")
+                                                      // that keep their random init instead (restart a head)
   bool train_ae = true;                // InfoNCE term (reference trains both)
   bool train_ist = true;               // scale + in-plane terms
   // Optimisation (§9.6).
@@ -86,6 +88,7 @@ struct StepStats {
   int64_t step = 0;
   double loss = 0, infonce = 0, scale = 0, inplane = 0;
   double inplane_error_deg = 0;  // geodesic_distance metric of the batch, degrees
+  double inplane_norm = 0;       // mean length of the raw tanh (cos, sin): sqrt(2) = both units saturated
   int64_t num_pairs = 0;         // valid correspondences
   double lr_ae = 0, lr_ist = 0;
 };

@@ -1,12 +1,15 @@
 #include "gigapose/train/trainer.h"
 
+#include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <map>
 #include <set>
 
 #include <gtest/gtest.h>
 
 #include "gigapose/nn/random_weights_testing.h"
+#include "gigapose/nn/weight_file.h"
 #include "gigapose/retrieval/local_similarity.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
@@ -95,6 +98,11 @@ TEST(Trainer, OptionsRejectUnknownKeysAndImpossibleValues) {
   nested = j;
   nested["queue"]["num_workers"] = 0;
   EXPECT_THROW(TrainOptionsFromJson(nested), gigapose::Error);
+  nested = j;
+  nested["loss"]["inplane_norm_weight"] = -1;
+  EXPECT_THROW(TrainOptionsFromJson(nested), gigapose::Error);
+  EXPECT_THROW(TrainOptionsFromJson(with("init_weights_keep_random", {"ist.regressor."})), gigapose::Error)
+      << "keep_random without init_weights";
   // Defaults are the reference's.
   const TrainOptions d;
   EXPECT_EQ(d.batch_size, 12);
@@ -102,6 +110,53 @@ TEST(Trainer, OptionsRejectUnknownKeysAndImpossibleValues) {
   EXPECT_DOUBLE_EQ(d.lr_ist, 1e-4);
   EXPECT_DOUBLE_EQ(d.weight_decay, 5e-4);
   EXPECT_EQ(d.lr_warmup_steps, 200);
+}
+
+// init_weights loads every tensor except those under an init_weights_keep_random prefix, which keep this run's
+// random init (how a dead head is restarted); the norm penalty enters the loss only when its weight is set.
+TEST(Trainer, InitWeightsKeepRandomRestartsOnlyTheNamedTensors) {
+  const std::string dir = testing::CreateTestDir();
+  TrainOptions o = TinyOptions();
+  o.seed = 5;
+  Trainer source(o, JoinPaths(dir, "source"));
+  const std::string weights = JoinPaths(dir, "source.gpw");
+  source.SaveWeights(weights);
+  const std::map<std::string, torch::Tensor> saved = ReadWeightFile(weights).tensors;
+
+  o.seed = 6;  // another random init, so "kept random" differs from the file
+  o.init_weights = weights;
+  o.init_weights_keep_random = {"ist.regressor.inplane_predictor."};
+  Trainer restarted(o, JoinPaths(dir, "restarted"));
+  const std::string out = JoinPaths(dir, "restarted.gpw");
+  restarted.SaveWeights(out);
+  int kept = 0;
+  for (const auto& [name, tensor] : ReadWeightFile(out).tensors) {
+    const bool random = name.rfind("ist.regressor.inplane_predictor.", 0) == 0;
+    if (random && tensor.abs().sum().item<double>() > 0) {  // zero-initialised biases are equal anyway
+      EXPECT_FALSE(torch::equal(tensor, saved.at(name))) << name << " should keep the new random init";
+      ++kept;
+    }
+    if (!random) {
+      EXPECT_TRUE(torch::equal(tensor, saved.at(name))) << name << " should come from init_weights";
+    }
+  }
+  EXPECT_GT(kept, 0);
+
+  o.init_weights_keep_random = {"ist.no_such_module."};
+  EXPECT_THROW(Trainer(o, JoinPaths(dir, "bad")), gigapose::Error);
+
+  // The penalty term: same batch, same weights, loss grows by weight * penalty.
+  o.init_weights_keep_random.clear();
+  PairSampler sampler(MakeMeshSource(o), o.sampler);
+  const TrainingBatch batch = CollateBatch({sampler.Sample(21), sampler.Sample(22)});
+  Trainer plain(o, JoinPaths(dir, "plain"));
+  o.loss.inplane_norm_weight = 2.0;
+  Trainer penalised(o, JoinPaths(dir, "penalised"));
+  const StepStats a = plain.Evaluate(batch), b = penalised.Evaluate(batch);
+  EXPECT_GT(a.inplane_norm, 0.0);
+  EXPECT_DOUBLE_EQ(a.inplane_norm, b.inplane_norm);
+  EXPECT_GT(b.loss, a.loss);
+  EXPECT_LE(b.loss - a.loss, 2.0 + 1e-6);  // the penalty is <= 1: tanh keeps the length in [0, sqrt 2]
 }
 
 TEST(Trainer, OneStepChangesTheWeightsAndLowersTheLossOnAFixedBatch) {

@@ -6,8 +6,6 @@
 #include <sstream>
 #include <vector>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "gigapose/pipeline/line_plot.h"
 #include "gigapose/util/check.h"
@@ -107,12 +105,7 @@ void WriteTrainingPlot(const std::string& run_dir, const std::string& out_png) {
       {{"validation median scale error (%)", val_step, val_column("median_scale_error", 100), true},
        {"training batch in-plane error (deg)", step, MovingAverage(Column(log, "inplane_error_deg", log_path), window)}},
       other));
-  cv::Mat picture = StackPanels(panels, 2), bgr;
-  cv::cvtColor(picture, bgr, cv::COLOR_RGB2BGR);
-  const std::string path = out_png.empty() ? JoinPaths(run_dir, "plot.png") : out_png;
-  const std::string tmp = path + ".tmp.png";
-  GP_CHECK(cv::imwrite(tmp, bgr)) << "cannot write '" << tmp << "'";
-  GP_CHECK(std::rename(tmp.c_str(), path.c_str()) == 0) << "cannot rename '" << tmp << "' to '" << path << "'";
+  WriteImageRgb(out_png.empty() ? JoinPaths(run_dir, "plot.png") : out_png, StackPanels(panels, 2));
 }
 
 }  // namespace gigapose

@@ -16,6 +16,7 @@
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/logging.h"
+#include "gigapose/util/statistics.h"
 #include "gigapose/util/timer.h"
 
 namespace gigapose {
@@ -39,12 +40,6 @@ std::string ValidationReport::BriefReport() const {
 }
 
 namespace {
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-}
 
 // CLIP-normalised N x 3 x 224 x 224 from 224x224 RGB uint8 crops.
 torch::Tensor ToTensor(const std::vector<cv::Mat>& crops) {

@@ -7,6 +7,7 @@
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/progress_bar.h"
+#include "gigapose/util/statistics.h"
 #include "gigapose/util/testing.h"
 
 namespace gigapose {
@@ -95,6 +96,13 @@ TEST(Half, RoundTripAndRounding) {
   EXPECT_EQ(HalfToFloat(FloatToHalf(1.0f + 1.0f / 2048)), 1.0f);
   EXPECT_NEAR(HalfToFloat(FloatToHalf(0.1f)), 0.1f, 1e-4);
   EXPECT_TRUE(std::isinf(HalfToFloat(FloatToHalf(1e6f))));
+}
+
+TEST(Statistics, MedianOfOddEvenAndEmpty) {
+  EXPECT_DOUBLE_EQ(Median({3, 1, 2}), 2);
+  EXPECT_DOUBLE_EQ(Median({4, 1, 3, 2}), 2.5);
+  EXPECT_DOUBLE_EQ(Median({7}), 7);
+  EXPECT_TRUE(std::isnan(Median({})));
 }
 
 }  // namespace
