@@ -22,8 +22,8 @@ struct LossOptions {
   // Not in the reference (0 = off): weight of InplaneNormPenalty on the raw tanh (cos, sin). The training loss
   // sees only the normalised direction, so nothing holds the raw output's length; with Adam's noise-driven
   // steps both tanh units can drift into saturation at (+-1, +-1), where every gradient is 0 and the head
-  // predicts one constant angle for ever (seen in the session-2 runs). Inference uses the raw output, and its
-  // length multiplies the 2D scale (reference §7), so length 1 is also what inference assumes.
+  // predicts one constant angle for ever (the first gigapose-lite run, docs/MODEL.md). Inference uses the raw
+  // output, and its length multiplies the 2D scale (reference §7), so length 1 is also what inference assumes.
   double inplane_norm_weight = 0.0;
   void Check() const;
 };

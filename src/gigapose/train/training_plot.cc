@@ -101,10 +101,14 @@ void WriteTrainingPlot(const std::string& run_dir, const std::string& out_png) {
   other.title = "scale error (%) and training in-plane error (deg)";
   other.x_label = "step";
   other.y_min = 0;
-  panels.push_back(DrawLinePlot(
-      {{"validation median scale error (%)", val_step, val_column("median_scale_error", 100), true},
-       {"training batch in-plane error (deg)", step, MovingAverage(Column(log, "inplane_error_deg", log_path), window)}},
-      other));
+  std::vector<PlotSeries> other_series = {
+      {"validation median scale error (%)", val_step, val_column("median_scale_error", 100), true},
+      {"training batch in-plane error (deg)", step, MovingAverage(Column(log, "inplane_error_deg", log_path), window)}};
+  if (log.count("inplane_norm")) {  // logs written before the column existed have none
+    other_series.push_back({"raw in-plane output length x 100 (141 = saturated)", step,
+                            MovingAverage(Scaled(Column(log, "inplane_norm", log_path), 100), window)});
+  }
+  panels.push_back(DrawLinePlot(other_series, other));
   WriteImageRgb(out_png.empty() ? JoinPaths(run_dir, "plot.png") : out_png, StackPanels(panels, 2));
 }
 

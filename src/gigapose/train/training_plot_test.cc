@@ -32,6 +32,19 @@ TEST(TrainingPlot, DrawsFourPanelsFromTheRunCsvs) {
   ASSERT_FALSE(image.empty());
   EXPECT_EQ(image.cols, 2 * 640);
   EXPECT_EQ(image.rows, 2 * 400);
+
+  // The trainer's current log also has inplane_norm: drawn as one more line of the fourth panel.
+  std::string with_norm = "step,loss,infonce,scale,inplane,inplane_error_deg,num_pairs,lr_ae,lr_ist,samples_per_s,"
+                          "seconds,inplane_norm\n";
+  for (int step = 5; step <= 200; step += 5) {
+    with_norm += std::to_string(step) + ",3,2,0.5,0.5,45,1000,1e-4,1e-4,2.5," + std::to_string(step) + ",1.2\n";
+  }
+  WriteTextFile(JoinPaths(dir, "log.csv"), with_norm);
+  WriteTrainingPlot(dir);
+  const cv::Mat with_norm_image = cv::imread(JoinPaths(dir, "plot.png"));
+  ASSERT_EQ(with_norm_image.size(), image.size());
+  const cv::Rect fourth(640, 400, 640, 400);
+  EXPECT_GT(cv::norm(with_norm_image(fourth), image(fourth), cv::NORM_L1), 0.0);
 }
 
 TEST(TrainingPlot, WorksWithoutValidationAndNamesAMissingOrBrokenLog) {
