@@ -13,6 +13,7 @@
 #include "gigapose/mesh/model_info.h"
 #include "gigapose/pipeline/oracle_backend.h"
 #include "gigapose/pipeline/pose_estimator.h"
+#include "gigapose/pipeline/pose_refiner.h"
 #include "gigapose/pipeline/synthetic_scene.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
@@ -43,6 +44,7 @@ struct OracleProtocol {
   int level = 1;                       // template level (1 = the reference's 162 views)
   bool improvements = false;           // refine_translation + correct_off_axis (off = the reference)
   bool at_template_viewpoints = false; // queries seen from a template viewpoint (random in-plane, on the axis)
+  bool refine = false;                 // PoseRefiner on the top hypothesis (not in the reference)
 };
 
 OracleRun RunOracleCases(const std::string& model, int cases, uint32_t seed, const OracleProtocol& protocol) {
@@ -56,6 +58,8 @@ OracleRun RunOracleCases(const std::string& model, int cases, uint32_t seed, con
   options.coarse.recovery.correct_off_axis = protocol.improvements;
   auto estimator = PoseEstimator::Create(options, backend);
   const TemplateBank bank = estimator->Onboard(mesh, model);
+  std::unique_ptr<PoseRefiner> refiner;
+  if (protocol.refine) refiner = std::make_unique<PoseRefiner>(mesh, estimator->backend());
 
   auto renderer = Renderer::Create(RendererOptions());
   renderer->AddMesh(0, mesh);
@@ -95,7 +99,8 @@ OracleRun RunOracleCases(const std::string& model, int cases, uint32_t seed, con
       run.rotation_deg.push_back(180);
       continue;
     }
-    const Rigid3d& est = report.hypotheses[0].cam_from_obj;
+    Rigid3d est = report.hypotheses[0].cam_from_obj;
+    if (refiner) est = refiner->Refine(report, scene.camera, est).cam_from_obj;
     const Rigid3d& gt = scene.cam_from_obj;
     const double mssd = Mssd(est.rotation, est.translation, gt.rotation, gt.translation, points, identity);
     const double mspd =
@@ -162,6 +167,38 @@ TEST(OraclePipeline, RandomPosesWithImprovementsAndLevel2) {
   const OracleRun run = RunTwoObjects(protocol, "improved, level 2");
   EXPECT_EQ(run.cases, 100);
   EXPECT_GE(run.passed, 65) << "passed " << run.passed << " of " << run.cases;
+}
+
+// The protocol with the render-and-match refiner (pose_refiner.h, not in the reference) after the
+// reference chain: the refiner removes the template discretisation, perspective and on-axis errors that bound the
+// coarse stage above.
+TEST(OraclePipeline, RandomPosesReferenceChainThenRefiner) {
+  OracleProtocol protocol;
+  protocol.refine = true;
+  const OracleRun run = RunTwoObjects(protocol, "reference + refiner, level 1");
+  EXPECT_EQ(run.cases, 100);
+  EXPECT_GE(run.passed, 95) << "passed " << run.passed << " of " << run.cases;
+}
+
+TEST(PoseRefiner, RejectsBadOptionsAndReportsWithoutQueryFeatures) {
+  const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
+  OracleBackend backend(MeshDiameter(mesh.vertices));
+  RefinementOptions bad;
+  bad.iterations = 0;
+  EXPECT_THROW(PoseRefiner(mesh, backend, bad), gigapose::Error);
+  bad = RefinementOptions();
+  bad.min_inliers = 3;
+  EXPECT_THROW(PoseRefiner(mesh, backend, bad), gigapose::Error);
+  PoseRefiner refiner(mesh, backend);
+  const Rigid3d pose(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 500));
+  try {
+    refiner.Refine(EstimateReport(), CameraIntrinsics(600, 600, 320, 240, 640, 480), pose);
+    FAIL() << "no error for a report without query features";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("no query features"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(refiner.Refine(EstimateReport(), CameraIntrinsics(600, 600, 320, 240), pose), gigapose::Error)
+      << "a camera without the image size";
 }
 
 TEST(PoseEstimator, RejectsBadDetections) {

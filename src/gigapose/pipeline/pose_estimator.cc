@@ -159,6 +159,9 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
   query_view.grid = kGrid;
   const LocalSimilarityReport retrieval = index.Search(query_view, query_patch_mask);
   report.timings.retrieval_ms = timer.ElapsedMs();
+  report.query_ae_features = query_ae;
+  report.query_patch_mask = query_patch_mask;
+  report.query_crop_mask = query.mask;
 
   // --- F_ist + heads for every correspondence of every candidate (reference §7).
   timer.Restart();

@@ -99,6 +99,9 @@ struct EstimateReport {
   BoxXyxy query_box;                          // the crop box in the image
   Eigen::Matrix3d query_crop_from_image = Eigen::Matrix3d::Identity();  // M_Q
   cv::Mat query_crop_rgb;                     // 224 x 224 CV_8UC3, the masked letterboxed query (visualisation)
+  std::vector<float> query_ae_features;       // [ae_dim, 16, 16] F_ae of the query crop (PoseRefiner reuses it)
+  std::vector<uint8_t> query_patch_mask;      // 256, 1 = the query patch is inside the mask
+  cv::Mat query_crop_mask;                    // 224 x 224 CV_8U 0/1, the mask of the query crop
   EstimateTimings timings;
 };
 
