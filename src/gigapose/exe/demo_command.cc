@@ -12,8 +12,8 @@
 #include <nlohmann/json.hpp>
 
 #include "gigapose/exe/cli_io.h"
-#include "gigapose/pipeline/line_plot.h"
 #include "gigapose/exe/model_defaults.h"
+#include "gigapose/pipeline/line_plot.h"
 #include "gigapose/pipeline/pose_estimator.h"
 #include "gigapose/pipeline/synthetic_scene.h"
 #include "gigapose/pipeline/visualization.h"

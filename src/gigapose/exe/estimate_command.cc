@@ -1,13 +1,15 @@
 // gigapose estimate: the 6D pose of an onboarded object in one RGB image, from one detection.
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "gigapose/exe/cli_io.h"
-#include "gigapose/pipeline/line_plot.h"
 #include "gigapose/exe/model_defaults.h"
 #include "gigapose/mesh/mesh_io.h"
+#include "gigapose/pipeline/line_plot.h"
 #include "gigapose/pipeline/pose_estimator.h"
+#include "gigapose/pipeline/pose_refiner.h"
 #include "gigapose/pipeline/visualization.h"
 #include "gigapose/render/renderer.h"
 #include "gigapose/util/check.h"
@@ -67,6 +69,12 @@ int RunEstimate(int argc, char** argv) {
                                      "(two-correspondence 2D similarity), pnp (EPnP from template depth)")
       ->capture_default_str();
   app.add_option("--device", device, "cpu or cuda")->capture_default_str();
+  int refine_iterations = 0;
+  app.add_option("--refine", refine_iterations,
+                 "render-and-match refinement of the top pose with N iterations (not in the reference; needs the "
+                 "mesh: --mesh or the bank's mesh path); 0 = off")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 20));
   NetworkOptions network;
   AddPrecisionFlags(&app, &network);
   CLI11_PARSE(app, argc, argv);
@@ -91,7 +99,28 @@ int RunEstimate(int argc, char** argv) {
   options.network.force_fp32 = network.force_fp32;
   options.coarse.ransac.method = ParseMethod(method);
   auto estimator = PoseEstimator::Create(options);
-  const EstimateReport report = estimator->Estimate(rgb, detection, camera, bank);
+  EstimateReport report = estimator->Estimate(rgb, detection, camera, bank);
+
+  // The mesh, for --refine and the --vis pose contour.
+  const std::string mesh_file = mesh_path.empty() ? bank.mesh_path : mesh_path;
+  std::optional<TriangleMesh> mesh;
+  if (FileExists(mesh_file)) {
+    MeshLoadOptions load;
+    load.units = ParseMeshUnits(bank.mesh_units);  // the units the bank was onboarded with
+    mesh = LoadMesh(mesh_file, load);
+  }
+  std::optional<RefinementReport> refinement;
+  std::optional<Rigid3d> coarse_pose;
+  if (refine_iterations > 0 && report.success) {
+    GP_CHECK(mesh.has_value()) << "--refine needs the object's mesh: '" << mesh_file
+                               << "' does not exist (give --mesh)";
+    RefinementOptions refine_options;
+    refine_options.iterations = refine_iterations;
+    PoseRefiner refiner(*mesh, estimator->backend(), refine_options);
+    coarse_pose = report.hypotheses[0].cam_from_obj;
+    refinement = refiner.Refine(report, camera, *coarse_pose);
+    report.hypotheses[0].cam_from_obj = refinement->cam_from_obj;  // the final pose everywhere below
+  }
 
   nlohmann::json out;
   out["success"] = report.success;
@@ -112,6 +141,16 @@ int RunEstimate(int argc, char** argv) {
     hypotheses.push_back(j);
   }
   out["hypotheses"] = hypotheses;
+  if (refinement) {
+    out["coarse_pose"] = PoseJson(*coarse_pose);
+    nlohmann::json iterations = nlohmann::json::array();
+    for (const RefinementIteration& it : refinement->iterations) {
+      iterations.push_back({{"matches", it.matches}, {"inliers", it.inliers}, {"accepted", it.accepted},
+                            {"mean_inlier_error_px", it.mean_inlier_error_px}, {"ms", it.ms}});
+    }
+    out["refinement"] = {{"refined", refinement->refined}, {"stop_reason", refinement->stop_reason},
+                         {"iterations", iterations}, {"total_ms", refinement->total_ms}};
+  }
   out["timings_ms"] = {{"preprocess", report.timings.preprocess_ms}, {"f_ae", report.timings.ae_ms},
                        {"retrieval", report.timings.retrieval_ms},   {"f_ist_heads", report.timings.ist_ms},
                        {"ransac_recovery", report.timings.ransac_ms}, {"total", report.timings.total_ms}};
@@ -122,16 +161,12 @@ int RunEstimate(int argc, char** argv) {
     VisualizationInputs vis;
     vis.rgb = rgb;
     vis.detection_mask = detection.mask;
-    const std::string mesh_file = mesh_path.empty() ? bank.mesh_path : mesh_path;
-    if (FileExists(mesh_file)) {
-      MeshLoadOptions load;
-      load.units = ParseMeshUnits(bank.mesh_units);  // the units the bank was onboarded with
-      const TriangleMesh mesh = LoadMesh(mesh_file, load);
+    if (mesh) {
       RendererOptions render_options;
       render_options.width = rgb.cols;
       render_options.height = rgb.rows;
       auto renderer = Renderer::Create(render_options);
-      renderer->AddMesh(0, mesh);
+      renderer->AddMesh(0, *mesh);
       if (!report.hypotheses.empty()) {
         vis.pose_mask = renderer->Render({{0, report.hypotheses[0].cam_from_obj}}, camera).ForegroundMask();
       }

@@ -49,6 +49,25 @@ TEST(EstimateCommand, OnboardThenEstimateTheLmoExample) {
   }
   EXPECT_TRUE(FileExists(vis));
 
+  // With the render-and-match refiner (the mesh comes from the bank's recorded path): the coarse pose and the
+  // refinement's iterations are reported beside the final pose.
+  const std::string refined = JoinPaths(dir, "refined.json");
+  const int refined_rc = RunCli({"gigapose", "estimate", "--bank", bank, "--image", Example("rgb_000003.png"),
+                                 "--mask", Example("mask_visib_000003_000001.png"), "--camera",
+                                 Example("example.json"), "--weights", weights, "--out", refined, "--refine", "2"});
+  EXPECT_EQ(refined_rc, rc);
+  if (refined_rc == 0) {
+    const nlohmann::json r = ReadJsonFile(refined);
+    EXPECT_TRUE(r.contains("coarse_pose"));
+    ASSERT_TRUE(r.contains("refinement"));
+    EXPECT_GE(r["refinement"]["iterations"].size(), 1u);
+    EXPECT_LE(r["refinement"]["iterations"].size(), 2u);
+  }
+  EXPECT_NE(RunCli({"gigapose", "estimate", "--bank", bank, "--image", Example("rgb_000003.png"), "--mask",
+                    Example("mask_visib_000003_000001.png"), "--camera", Example("example.json"), "--weights",
+                    weights, "--refine", "-1"}),
+            0);
+
   // Bad input: clear errors, exit code 1.
   EXPECT_EQ(RunCli({"gigapose", "estimate", "--bank", bank, "--image", JoinPaths(dir, "missing.png"), "--mask",
                     Example("mask_visib_000003_000001.png"), "--camera", Example("example.json"), "--weights",
