@@ -15,6 +15,7 @@
 #include "gigapose/exe/model_defaults.h"
 #include "gigapose/pipeline/line_plot.h"
 #include "gigapose/pipeline/pose_estimator.h"
+#include "gigapose/pipeline/pose_refiner.h"
 #include "gigapose/pipeline/synthetic_scene.h"
 #include "gigapose/pipeline/visualization.h"
 #include "gigapose/render/renderer.h"
@@ -35,12 +36,14 @@ void PrintPose(const char* label, const Rigid3d& pose) {
 }
 
 // Estimates, prints and draws one case; returns its JSON summary.
+// With `refiner`, the top pose is also refined (printed as "refined"; the picture shows the refined pose).
 nlohmann::json RunCase(const std::string& title, PoseEstimator& estimator, const TemplateBank& bank,
                        const TriangleMesh& mesh, double diameter_mm, const cv::Mat& rgb, const cv::Mat& mask,
-                       const CameraIntrinsics& camera, const Rigid3d& gt, const std::string& vis_path) {
+                       const CameraIntrinsics& camera, const Rigid3d& gt, const std::string& vis_path,
+                       PoseRefiner* refiner) {
   Detection detection;
   detection.mask = mask;
-  const EstimateReport report = estimator.Estimate(rgb, detection, camera, bank);
+  EstimateReport report = estimator.Estimate(rgb, detection, camera, bank);
   std::printf("\n%s\n", title.c_str());
   nlohmann::json out = {{"case", title}, {"success", report.success}, {"visualization", vis_path}};
   PrintPose("GT", gt);
@@ -60,6 +63,21 @@ nlohmann::json RunCase(const std::string& title, PoseEstimator& estimator, const
                      {"mspd_px", e.mspd_px},   {"rotation_deg", e.rotation_error_deg},
                      {"translation_mm", e.translation_error_mm}};
     out["score"] = top.score;
+    if (refiner) {
+      const RefinementReport refined = refiner->Refine(report, camera, top.cam_from_obj);
+      PrintPose("refined", refined.cam_from_obj);
+      const PoseErrors r = ComputePoseErrors(refined.cam_from_obj, gt, VerticesAsMatrix(mesh), diameter_mm, camera);
+      std::printf("  errors    MSSD %.1f mm (%.3f x diameter), MSPD %.1f px, rotation %.1f deg, translation %.1f mm "
+                  "(%zu refinement iterations, %.0f ms%s%s)\n",
+                  r.mssd_mm, r.mssd_rel, r.mspd_px, r.rotation_error_deg, r.translation_error_mm,
+                  refined.iterations.size(), refined.total_ms, refined.stop_reason.empty() ? "" : "; ",
+                  refined.stop_reason.c_str());
+      out["refined"] = {{"mssd_mm", r.mssd_mm}, {"mssd_rel", r.mssd_rel}, {"mspd_px", r.mspd_px},
+                        {"rotation_deg", r.rotation_error_deg}, {"translation_mm", r.translation_error_mm},
+                        {"iterations", refined.iterations.size()}, {"ms", refined.total_ms},
+                        {"stop_reason", refined.stop_reason}};
+      report.hypotheses[0].cam_from_obj = refined.cam_from_obj;  // drawn below
+    }
   }
   const EstimateTimings& t = report.timings;
   std::printf("  times     preprocess %.1f ms, F_ae %.1f ms, retrieval %.1f ms, F_ist + heads %.1f ms, "
@@ -107,6 +125,11 @@ int RunDemo(int argc, char** argv) {
   NetworkOptions network;
   AddPrecisionFlags(&app, &network);
   app.add_option("--threads", threads, "torch threads (0 = all cores)")->capture_default_str();
+  int refine_iterations = 0;
+  app.add_option("--refine", refine_iterations,
+                 "also refine each pose by render-and-match with N iterations (not in the reference); 0 = off")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 20));
   CLI11_PARSE(app, argc, argv);
 
   if (example_dir.empty()) {
@@ -141,12 +164,19 @@ int RunDemo(int argc, char** argv) {
   }
   if (!crops.empty()) WriteContactSheet(JoinPaths(out, "templates.png"), crops);
 
+  std::unique_ptr<PoseRefiner> refiner;
+  if (refine_iterations > 0) {
+    RefinementOptions refine_options;
+    refine_options.iterations = refine_iterations;
+    refiner = std::make_unique<PoseRefiner>(example.mesh, estimator->backend(), refine_options);
+  }
   nlohmann::json summary;
   summary["model"] = options.weights;
   summary["onboarding_s"] = onboarding.total_seconds;
   summary["cases"].push_back(RunCase("Real image: " + example.name + " (GT visible mask as the detection)", *estimator,
                                      bank, example.mesh, example.diameter_mm, example.rgb, example.mask,
-                                     example.camera, example.cam_from_obj, JoinPaths(out, "lmo_estimate.png")));
+                                     example.camera, example.cam_from_obj, JoinPaths(out, "lmo_estimate.png"),
+                                     refiner.get()));
 
   // A synthetic scene of the same object: random pose, intrinsics and position, shaded, noise background.
   RendererOptions render_options;
@@ -156,7 +186,8 @@ int RunDemo(int argc, char** argv) {
   const SyntheticScene scene = RenderSyntheticScene(*renderer, 0, example.diameter_mm, SyntheticSceneOptions(), rng);
   summary["cases"].push_back(RunCase("Synthetic scene (seed " + std::to_string(seed) + ", rendered by gigapose)",
                                      *estimator, bank, example.mesh, example.diameter_mm, scene.rgb, scene.mask,
-                                     scene.camera, scene.cam_from_obj, JoinPaths(out, "synthetic_estimate.png")));
+                                     scene.camera, scene.cam_from_obj, JoinPaths(out, "synthetic_estimate.png"),
+                                     refiner.get()));
   WriteJsonFile(JoinPaths(out, "demo.json"), summary);
   std::printf("\nwrote %s/{lmo_estimate.png, synthetic_estimate.png, templates.png, demo.json}\n", out.c_str());
   return 0;
