@@ -101,10 +101,10 @@ int RunEstimate(int argc, char** argv) {
   auto estimator = PoseEstimator::Create(options);
   EstimateReport report = estimator->Estimate(rgb, detection, camera, bank);
 
-  // The mesh, for --refine and the --vis pose contour.
+  // The mesh, for --refine and the --vis pose contour (loaded only for them).
   const std::string mesh_file = mesh_path.empty() ? bank.mesh_path : mesh_path;
   std::optional<TriangleMesh> mesh;
-  if (FileExists(mesh_file)) {
+  if ((refine_iterations > 0 || !vis_path.empty()) && FileExists(mesh_file)) {
     MeshLoadOptions load;
     load.units = ParseMeshUnits(bank.mesh_units);  // the units the bank was onboarded with
     mesh = LoadMesh(mesh_file, load);
