@@ -30,6 +30,13 @@ struct CropInput {
   std::optional<Rigid3d> cam_from_obj;  // pose of the camera that saw the crop; only needed by the oracle
 };
 
+// Where patch (row, col) of a 224x224 crop looks: the centre pixel (14 col + 7, 14 row + 7) if `mask` (CV_8U) is
+// set there, else the mean of the patch's mask pixels (the oracle's F_ae rule; PoseRefiner locates rendered and
+// query patches with it), with the object point there when `xyz` (CV_32FC3) is given. False when the patch has
+// no mask pixel.
+bool PatchSurfacePoint(const cv::Mat& mask, const cv::Mat* xyz, int row, int col, Eigen::Vector2d* pixel,
+                       Eigen::Vector3d* point);
+
 // A query patch <-> template patch correspondence in patch units (x = column, y = row).
 struct PatchCorrespondence {
   int query_x = 0, query_y = 0;

@@ -55,29 +55,8 @@ std::vector<float> OracleBackend::AeFeatures(const std::vector<CropInput>& crops
     for (int row = 0; row < 16; ++row) {
       for (int col = 0; col < 16; ++col) {
         Eigen::Vector3d point;
-        bool found = false;
-        const int cy = 14 * row + 7, cx = 14 * col + 7;
-        if (crop.mask.at<uchar>(cy, cx)) {
-          const cv::Vec3f p = crop.xyz.at<cv::Vec3f>(cy, cx);
-          point = Eigen::Vector3d(p[0], p[1], p[2]);
-          found = true;
-        } else {
-          Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-          int count = 0;
-          for (int y = 14 * row; y < 14 * row + 14; ++y) {
-            for (int x = 14 * col; x < 14 * col + 14; ++x) {
-              if (!crop.mask.at<uchar>(y, x)) continue;
-              const cv::Vec3f p = crop.xyz.at<cv::Vec3f>(y, x);
-              sum += Eigen::Vector3d(p[0], p[1], p[2]);
-              ++count;
-            }
-          }
-          if (count > 0) {
-            point = sum / count;
-            found = true;
-          }
-        }
-        if (!found) continue;
+        Eigen::Vector2d pixel;
+        if (!PatchSurfacePoint(crop.mask, &crop.xyz, row, col, &pixel, &point)) continue;
         const int patch = row * 16 + col;
         Eigen::Matrix<double, 6, 1> x;
         x << point, (point - camera_in_obj).normalized();

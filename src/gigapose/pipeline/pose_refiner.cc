@@ -7,6 +7,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "gigapose/geometry/rotation.h"
 #include "gigapose/geometry/sim2.h"
 #include "gigapose/mesh/model_info.h"
 #include "gigapose/util/check.h"
@@ -28,40 +29,6 @@ struct RenderedPatch {
   int crop = 0;   // which shifted crop
   int patch = 0;  // row * 16 + col in that crop
 };
-
-// Where the feature of patch (row, col) of a crop looks: the centre pixel if it is on the object, else the mean
-// of the patch's object pixels (the oracle backend's rule; for a network the centre of the object part of a
-// boundary patch), with the object point there when `xyz` is given; false when the patch has no object pixel.
-bool PatchPoint(const cv::Mat& mask, const cv::Mat* xyz, int row, int col, Eigen::Vector2d* position,
-                Eigen::Vector3d* point) {
-  const int cy = kPatch * row + kPatch / 2, cx = kPatch * col + kPatch / 2;
-  if (mask.at<uint8_t>(cy, cx)) {
-    *position = Eigen::Vector2d(cx, cy);
-    if (xyz) {
-      const cv::Vec3f p = xyz->at<cv::Vec3f>(cy, cx);
-      *point = Eigen::Vector3d(p[0], p[1], p[2]);
-    }
-    return true;
-  }
-  Eigen::Vector2d position_sum = Eigen::Vector2d::Zero();
-  Eigen::Vector3d point_sum = Eigen::Vector3d::Zero();
-  int count = 0;
-  for (int y = kPatch * row; y < kPatch * (row + 1); ++y) {
-    for (int x = kPatch * col; x < kPatch * (col + 1); ++x) {
-      if (!mask.at<uint8_t>(y, x)) continue;
-      position_sum += Eigen::Vector2d(x, y);
-      if (xyz) {
-        const cv::Vec3f p = xyz->at<cv::Vec3f>(y, x);
-        point_sum += Eigen::Vector3d(p[0], p[1], p[2]);
-      }
-      ++count;
-    }
-  }
-  if (count == 0) return false;
-  *position = position_sum / count;
-  if (xyz) *point = point_sum / count;
-  return true;
-}
 
 cv::Mat AffineOf(const Eigen::Matrix3d& m) {
   return (cv::Mat_<double>(2, 3) << m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2));
@@ -162,7 +129,7 @@ RefinementReport PoseRefiner::Refine(const EstimateReport& coarse, const CameraI
     for (size_t k = 0; k < crops.size(); ++k) {
       for (int p = 0; p < kPatches; ++p) {
         RenderedPatch patch;
-        if (!PatchPoint(crops[k].mask, &crops[k].xyz, p / kGrid, p % kGrid, &patch.crop_position,
+        if (!PatchSurfacePoint(crops[k].mask, &crops[k].xyz, p / kGrid, p % kGrid, &patch.crop_position,
                         &patch.object_point)) {
           continue;
         }
@@ -181,7 +148,7 @@ RefinementReport PoseRefiner::Refine(const EstimateReport& coarse, const CameraI
       if (!coarse.query_patch_mask[q]) continue;
       Eigen::Vector2d centre;
       Eigen::Vector3d unused;
-      if (!PatchPoint(coarse.query_crop_mask, nullptr, q / kGrid, q % kGrid, &centre, &unused)) continue;
+      if (!PatchSurfacePoint(coarse.query_crop_mask, nullptr, q / kGrid, q % kGrid, &centre, &unused)) continue;
       double best = -2;
       std::vector<std::pair<double, const RenderedPatch*>> candidates;
       for (const RenderedPatch& r : rendered) {
@@ -220,15 +187,9 @@ RefinementReport PoseRefiner::Refine(const EstimateReport& coarse, const CameraI
 
     // PnP from the current pose: Levenberg-Marquardt on the matches, then on those within the threshold, three
     // rounds (a local refinement: no minimal-set RANSAC, whose EPnP fits can jump to a mirrored pose).
-    cv::Mat rvec, tvec;
-    {
-      cv::Mat r(3, 3, CV_64F);
-      for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) r.at<double>(i, j) = pose.rotation(i, j);
-      }
-      cv::Rodrigues(r, rvec);
-      tvec = (cv::Mat_<double>(3, 1) << pose.translation.x(), pose.translation.y(), pose.translation.z());
-    }
+    const Eigen::Vector3d axis_angle = RotationToAxisAngle(pose.rotation);  // = OpenCV's Rodrigues vector
+    cv::Mat rvec = (cv::Mat_<double>(3, 1) << axis_angle.x(), axis_angle.y(), axis_angle.z());
+    cv::Mat tvec = (cv::Mat_<double>(3, 1) << pose.translation.x(), pose.translation.y(), pose.translation.z());
     std::vector<cv::Point3f> active_object = object_points;
     std::vector<cv::Point2f> active_image = image_points;
     double error_sum = 0;
@@ -257,13 +218,9 @@ RefinementReport PoseRefiner::Refine(const EstimateReport& coarse, const CameraI
                            std::to_string(options_.min_inliers) + ")";
       break;
     }
-    cv::Mat rotation_cv;
-    cv::Rodrigues(rvec, rotation_cv);
-    Rigid3d next;
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) next.rotation(i, j) = rotation_cv.at<double>(i, j);
-      next.translation(i) = tvec.at<double>(i);
-    }
+    const Rigid3d next(
+        AxisAngleToRotation(Eigen::Vector3d(rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2))),
+        Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)));
     // How far the object moved: translation change plus the rotation change at the object's radius.
     const double angle = Eigen::AngleAxisd(next.rotation * pose.rotation.transpose()).angle();
     const double moved = (next.translation - pose.translation).norm() + angle * diameter_mm_ / 2;

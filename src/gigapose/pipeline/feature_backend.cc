@@ -1,0 +1,37 @@
+#include "gigapose/pipeline/feature_backend.h"
+
+namespace gigapose {
+
+bool PatchSurfacePoint(const cv::Mat& mask, const cv::Mat* xyz, int row, int col, Eigen::Vector2d* pixel,
+                       Eigen::Vector3d* point) {
+  constexpr int kPatch = 14;
+  const int cy = kPatch * row + kPatch / 2, cx = kPatch * col + kPatch / 2;
+  if (mask.at<uint8_t>(cy, cx)) {
+    *pixel = Eigen::Vector2d(cx, cy);
+    if (xyz) {
+      const cv::Vec3f p = xyz->at<cv::Vec3f>(cy, cx);
+      *point = Eigen::Vector3d(p[0], p[1], p[2]);
+    }
+    return true;
+  }
+  Eigen::Vector2d pixel_sum = Eigen::Vector2d::Zero();
+  Eigen::Vector3d point_sum = Eigen::Vector3d::Zero();
+  int count = 0;
+  for (int y = kPatch * row; y < kPatch * (row + 1); ++y) {
+    for (int x = kPatch * col; x < kPatch * (col + 1); ++x) {
+      if (!mask.at<uint8_t>(y, x)) continue;
+      pixel_sum += Eigen::Vector2d(x, y);
+      if (xyz) {
+        const cv::Vec3f p = xyz->at<cv::Vec3f>(y, x);
+        point_sum += Eigen::Vector3d(p[0], p[1], p[2]);
+      }
+      ++count;
+    }
+  }
+  if (count == 0) return false;
+  *pixel = pixel_sum / count;
+  if (xyz) *point = point_sum / count;
+  return true;
+}
+
+}  // namespace gigapose
