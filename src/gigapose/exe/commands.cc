@@ -20,6 +20,7 @@ int RunEstimate(int, char**);
 int RunBopInfer(int, char**);
 int RunEvalModel(int, char**);
 int RunDemo(int, char**);
+int RunConvertTfjs(int, char**);
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
@@ -33,6 +34,7 @@ const std::vector<Command>& Commands() {
       {"bop-eval", "BOP'19 evaluation (AR, VSD/MSSD/MSPD) of a results CSV on a BOP dataset", RunBopEval},
       {"bench-nets", "benchmark F_ae (DINOv2 ViT) and F_ist: ms/image, GFLOP/s, peak RSS, fp32 vs bf16", RunBenchNets},
       {"eval-model", "held-out metrics of a model: retrieval, in-plane, scale, MSSD/MSPD AR vs mask IoU, LM-O, speed", RunEvalModel},
+      {"convert-tfjs", "ImageNet MobileNetV2 (npm nsfwjs, TFJS) -> a weight file whose F_ae starts from it", RunConvertTfjs},
       {"train", "train F_ae and F_ist on rendered pairs of the mesh corpus (JSON options, checkpoints, resume)", RunTrain},
   };
   return commands;

@@ -2,7 +2,8 @@
 # (gigapose_networks.h, network_architecture.h, preprocess.h) are torch-free.
 
 gigapose_add_library(NAME gigapose_nn
-  SRCS ae_net.cc ae_network.cc gigapose_networks.cc ist_net.cc network_architecture.cc preprocess.cc weight_file.cc
+  SRCS ae_net.cc ae_network.cc gigapose_networks.cc ist_net.cc mobilenet_v2.cc network_architecture.cc preprocess.cc
+       pretrained_init.cc tfjs_mobilenet_v2.cc weight_file.cc
   PUBLIC_LINK_LIBS gigapose_geometry gigapose_util nlohmann_json::nlohmann_json opencv_core opencv_imgproc
   PRIVATE_LINK_LIBS ${TORCH_LIBRARIES})
 
@@ -18,3 +19,4 @@ gigapose_add_test(NAME weight_file_test SRCS weight_file_test.cc LINK_LIBS gigap
 gigapose_add_test(NAME gigapose_networks_test SRCS gigapose_networks_test.cc LINK_LIBS gigapose_nn ${TORCH_LIBRARIES})
 gigapose_add_test(NAME convert_checkpoint_test SRCS convert_checkpoint_test.cc LINK_LIBS gigapose_nn ${TORCH_LIBRARIES})
 gigapose_add_test(NAME ae_network_test SRCS ae_network_test.cc LINK_LIBS gigapose_nn ${TORCH_LIBRARIES})
+gigapose_add_test(NAME tfjs_mobilenet_v2_test SRCS tfjs_mobilenet_v2_test.cc LINK_LIBS gigapose_nn ${TORCH_LIBRARIES})

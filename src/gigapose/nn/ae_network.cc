@@ -1,6 +1,7 @@
 #include "gigapose/nn/ae_network.h"
 
 #include "gigapose/nn/ae_net.h"
+#include "gigapose/nn/mobilenet_v2.h"
 #include "gigapose/util/check.h"
 
 namespace gigapose {
@@ -37,6 +38,7 @@ void ResNetAeImpl::InitRandom() {
 std::shared_ptr<AeNetworkImpl> MakeAeNetwork(const AeNetArchitecture& arch) {
   arch.Check();
   if (arch.type == "resnet") return std::make_shared<ResNetAeImpl>(arch);
+  if (arch.type == "mobilenet_v2") return std::make_shared<MobileNetV2AeImpl>(arch);
   return std::make_shared<DinoVisionTransformerImpl>(arch);
 }
 

@@ -1,10 +1,12 @@
 #pragma once
 
-// The F_ae interface: what onboarding, training and validation need from the appearance network. Two
+// The F_ae interface: what onboarding, training and validation need from the appearance network. Three
 // implementations (network_architecture.h AeNetArchitecture::type):
 //   DinoVisionTransformerImpl (ae_net.h): DINOv2 ViT, the reference's F_ae (official weights load into it);
 //   ResNetAeImpl (below): the F_ist ResNet backbone design used as F_ae (a project option for small models
-//   trained on a CPU).
+//   trained on a CPU);
+//   MobileNetV2AeImpl (mobilenet_v2.h): an ImageNet MobileNetV2 trunk + projection (a project option: the one
+//   pretrained initialisation reachable here).
 // LibTorch header, nn layer only.
 //
 // Shapes: images B x 3 x 224 x 224 float (CLIP-normalised) -> features B x D x 16 x 16 float32, L2-normalised

@@ -28,6 +28,7 @@ struct GigaPoseNetworks::Impl {
   NetworkArchitecture architecture;
   NetworkOptions options;
   std::string hash;
+  int query_rotations = 1;  // provenance "query_rotations" (the file's measured recommendation), else 1
   torch::Device device = torch::kCPU;
   torch::ScalarType dtype = torch::kFloat32;
   std::shared_ptr<AeNetworkImpl> ae;  // DINOv2 ViT or ResNet (ae_network.h)
@@ -127,6 +128,13 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::Load(const std::string& weig
     impl->options.bf16 = true;  // the file's measured recommendation
   }
   impl->hash = weights.hash;
+  if (weights.provenance.is_object() && weights.provenance.contains("query_rotations")) {
+    const nlohmann::json& r = weights.provenance["query_rotations"];
+    GP_CHECK(r.is_number_integer() && r.get<int>() >= 1 && r.get<int>() <= 64)
+        << "weight file '" << weights_path << "': provenance query_rotations must be an integer in [1, 64], got "
+        << r.dump();
+    impl->query_rotations = r.get<int>();
+  }
   impl->Build();
   std::set<std::string> consumed;
   if (impl->ae) LoadModuleTensors(*impl->ae, weights.tensors, "ae.", weights_path, &consumed);
@@ -248,6 +256,7 @@ std::string GigaPoseNetworks::Save(const std::string& path, const nlohmann::json
 const NetworkArchitecture& GigaPoseNetworks::architecture() const { return impl_->architecture; }
 const NetworkOptions& GigaPoseNetworks::options() const { return impl_->options; }
 const std::string& GigaPoseNetworks::weights_hash() const { return impl_->hash; }
+int GigaPoseNetworks::recommended_query_rotations() const { return impl_->query_rotations; }
 
 std::string GigaPoseNetworks::Description() const {
   std::ostringstream s;

@@ -106,6 +106,9 @@ class GigaPoseNetworks {
   int ist_dim() const { return architecture().ist.descriptor_size; }
   // FNV-1a hash of the weight file ("random-<seed>" for CreateRandom); ties template banks to weights.
   const std::string& weights_hash() const;
+  // In-plane rotated query crops the file recommends (provenance "query_rotations", written for a model whose
+  // accuracy was measured with them; PoseEstimatorOptions::query_rotations = 0 follows it); 1 without.
+  int recommended_query_rotations() const;
   // One line, e.g. "F_ae DINOv2 ViT D=1024 depth=24 heads=16 patch=14 (304.4M params); F_ist ... ; cpu fp32".
   std::string Description() const;
 

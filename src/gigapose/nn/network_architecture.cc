@@ -1,5 +1,7 @@
 #include "gigapose/nn/network_architecture.h"
 
+#include <algorithm>
+
 #include <nlohmann/json.hpp>
 
 #include "gigapose/util/check.h"
@@ -9,8 +11,22 @@ namespace gigapose {
 using nlohmann::json;
 
 void AeNetArchitecture::Check() const {
-  GP_CHECK(type == "dinov2_vit" || type == "resnet")
-      << "F_ae architecture type '" << type << "' is not one of dinov2_vit, resnet";
+  GP_CHECK(type == "dinov2_vit" || type == "resnet" || type == "mobilenet_v2")
+      << "F_ae architecture type '" << type << "' is not one of dinov2_vit, resnet, mobilenet_v2";
+  if (type == "mobilenet_v2") {
+    GP_CHECK(embed_dim > 0) << "mobilenet_v2 F_ae: embed_dim " << embed_dim << " must be > 0";
+    GP_CHECK(width_multiplier > 0 && width_multiplier <= 2)
+        << "mobilenet_v2 F_ae: width_multiplier " << width_multiplier << " must be in (0, 2]";
+    GP_CHECK(cut_block >= 0 && cut_block <= 16)
+        << "mobilenet_v2 F_ae: cut_block " << cut_block << " must be in [0, 16]";
+    int stride = 2;
+    for (const MobileNetV2Block& b : MobileNetV2Blocks(width_multiplier, cut_block)) stride *= b.stride;
+    GP_CHECK(input_size > 0 && input_size % stride == 0 && input_size / stride == 16)
+        << "mobilenet_v2 F_ae: input_size " << input_size << " / stride " << stride << " (cut_block " << cut_block
+        << ") must give the 16 x 16 patch grid";
+    GP_CHECK(bn_eps > 0) << "mobilenet_v2 F_ae: bn_eps " << bn_eps << " must be > 0";
+    return;
+  }
   if (type == "resnet") {
     GP_CHECK(embed_dim > 0) << "resnet F_ae: embed_dim " << embed_dim << " must be > 0";
     BackboneArchitecture().Check();
@@ -41,9 +57,23 @@ IstNetArchitecture AeNetArchitecture::BackboneArchitecture() const {
   return b;
 }
 
+AeNetArchitecture AeNetArchitecture::MobileNetV2(int embed_dim, int cut_block) {
+  AeNetArchitecture a;
+  a.type = "mobilenet_v2";
+  a.embed_dim = embed_dim;
+  a.cut_block = cut_block;
+  a.width_multiplier = 1.0;
+  a.bn_eps = 1e-3;  // keras_applications mobilenet_v2.py BatchNormalization(epsilon=1e-3)
+  int stride = 2;
+  for (const MobileNetV2Block& b : MobileNetV2Blocks(a.width_multiplier, cut_block)) stride *= b.stride;
+  a.input_size = 16 * stride;  // 256 for blocks 6..12
+  return a;
+}
+
 AeNetArchitecture AeNetArchitecture::Preset(const std::string& name) {
   AeNetArchitecture a;  // ViT-L/14 defaults
   if (name == "vit_l") return a;
+  if (name == "mobilenet_v2") return MobileNetV2();
   if (name == "resnet_s") {
     a.type = "resnet";
     a.embed_dim = 192;
@@ -59,13 +89,51 @@ AeNetArchitecture AeNetArchitecture::Preset(const std::string& name) {
   } else if (name == "vit_tiny") {
     a.embed_dim = 96, a.depth = 3, a.num_heads = 3, a.ffn_hidden = 384;
   } else {
-    GP_THROW() << "unknown F_ae preset '" << name << "' (known: vit_s, vit_b, vit_l, vit_g, vit_tiny, resnet_s)";
+    GP_THROW() << "unknown F_ae preset '" << name
+               << "' (known: vit_s, vit_b, vit_l, vit_g, vit_tiny, resnet_s, mobilenet_v2)";
   }
   return a;
 }
 
 std::vector<std::string> AeNetArchitecture::PresetNames() {
-  return {"vit_tiny", "vit_s", "vit_b", "vit_l", "vit_g", "resnet_s"};
+  return {"vit_tiny", "vit_s", "vit_b", "vit_l", "vit_g", "resnet_s", "mobilenet_v2"};
+}
+
+namespace {
+
+// keras_applications mobilenet_v2.py _make_divisible(v, 8).
+int MakeDivisible(double v, int divisor = 8) {
+  int n = std::max(divisor, static_cast<int>(v + divisor / 2.0) / divisor * divisor);
+  if (n < 0.9 * v) n += divisor;
+  return n;
+}
+
+}  // namespace
+
+int MobileNetV2StemChannels(double width_multiplier) { return MakeDivisible(32 * width_multiplier); }
+
+std::vector<MobileNetV2Block> MobileNetV2Blocks(double width_multiplier, int cut_block) {
+  // (filters, stride, expansion) of blocks 0..16 (keras_applications mobilenet_v2.py).
+  static const int kBlocks[17][3] = {{16, 1, 1},  {24, 2, 6},  {24, 1, 6},  {32, 2, 6},  {32, 1, 6},  {32, 1, 6},
+                                     {64, 2, 6},  {64, 1, 6},  {64, 1, 6},  {64, 1, 6},  {96, 1, 6},  {96, 1, 6},
+                                     {96, 1, 6},  {160, 2, 6}, {160, 1, 6}, {160, 1, 6}, {320, 1, 6}};
+  GP_CHECK(cut_block >= 0 && cut_block <= 16) << "MobileNetV2 cut_block " << cut_block << " must be in [0, 16]";
+  std::vector<MobileNetV2Block> blocks;
+  int in = MobileNetV2StemChannels(width_multiplier);
+  for (int id = 0; id <= cut_block; ++id) {
+    MobileNetV2Block b;
+    b.id = id;
+    b.prefix = id == 0 ? "expanded_conv_" : "block_" + std::to_string(id) + "_";
+    b.in_channels = in;
+    b.has_expand = id != 0;
+    b.expanded_channels = kBlocks[id][2] * in;
+    b.out_channels = MakeDivisible(static_cast<int>(kBlocks[id][0] * width_multiplier));
+    b.stride = kBlocks[id][1];
+    b.residual = b.stride == 1 && in == b.out_channels;
+    blocks.push_back(b);
+    in = b.out_channels;
+  }
+  return blocks;
 }
 
 void IstNetArchitecture::Check() const {
@@ -90,6 +158,10 @@ void NetworkArchitecture::Check() const {
 }
 
 json ToJson(const AeNetArchitecture& a) {
+  if (a.type == "mobilenet_v2") {
+    return json{{"type", "mobilenet_v2"}, {"embed_dim", a.embed_dim}, {"input_size", a.input_size},
+                {"width_multiplier", a.width_multiplier}, {"cut_block", a.cut_block}, {"bn_eps", a.bn_eps}};
+  }
   if (a.type == "resnet") {
     return json{{"type", "resnet"},           {"embed_dim", a.embed_dim},   {"input_size", a.input_size},
                 {"initial_dim", a.initial_dim}, {"block_dims", a.block_dims}, {"bn_eps", a.bn_eps}};
@@ -152,8 +224,24 @@ AeNetArchitecture AeNetArchitectureFromJson(const json& j) {
   AeNetArchitecture a;
   std::string type;
   Read(j, "ae", "type", &type);
-  GP_CHECK(type == "dinov2_vit" || type == "resnet")
-      << "architecture 'ae.type' is '" << type << "', expected 'dinov2_vit' or 'resnet'";
+  GP_CHECK(type == "dinov2_vit" || type == "resnet" || type == "mobilenet_v2")
+      << "architecture 'ae.type' is '" << type << "', expected 'dinov2_vit', 'resnet' or 'mobilenet_v2'";
+  if (type == "mobilenet_v2") {
+    for (const auto& item : j.items()) {
+      const std::string& k = item.key();
+      GP_CHECK(k == "type" || k == "embed_dim" || k == "input_size" || k == "width_multiplier" || k == "cut_block" ||
+               k == "bn_eps")
+          << "architecture section 'ae' (type mobilenet_v2) has an unknown field '" << k << "'";
+    }
+    a.type = type;
+    Read(j, "ae", "embed_dim", &a.embed_dim);
+    Read(j, "ae", "input_size", &a.input_size);
+    Read(j, "ae", "width_multiplier", &a.width_multiplier);
+    Read(j, "ae", "cut_block", &a.cut_block);
+    Read(j, "ae", "bn_eps", &a.bn_eps);
+    a.Check();
+    return a;
+  }
   if (type == "resnet") {
     for (const auto& item : j.items()) {
       const std::string& k = item.key();
@@ -251,6 +339,28 @@ int64_t CountFloats(const std::vector<TensorSpec>& specs) {
 
 std::vector<TensorSpec> ExpectedTensors(const AeNetArchitecture& a) {
   a.Check();
+  if (a.type == "mobilenet_v2") {  // Keras layer names under "trunk.", then the projection
+    std::vector<TensorSpec> t;
+    const int64_t stem = MobileNetV2StemChannels(a.width_multiplier);
+    t.push_back({"trunk.Conv1.weight", {stem, 3, 3, 3}});
+    AddBatchNorm(&t, "trunk.bn_Conv1", stem);
+    int64_t last = stem;
+    for (const MobileNetV2Block& b : MobileNetV2Blocks(a.width_multiplier, a.cut_block)) {
+      const std::string p = "trunk." + b.prefix;
+      if (b.has_expand) {
+        t.push_back({p + "expand.weight", {b.expanded_channels, b.in_channels, 1, 1}});
+        AddBatchNorm(&t, p + "expand_BN", b.expanded_channels);
+      }
+      t.push_back({p + "depthwise.weight", {b.expanded_channels, 1, 3, 3}});
+      AddBatchNorm(&t, p + "depthwise_BN", b.expanded_channels);
+      t.push_back({p + "project.weight", {b.out_channels, b.expanded_channels, 1, 1}});
+      AddBatchNorm(&t, p + "project_BN", b.out_channels);
+      last = b.out_channels;
+    }
+    t.push_back({"proj.weight", {a.embed_dim, last, 1, 1}});
+    t.push_back({"proj.bias", {a.embed_dim}});
+    return t;
+  }
   if (!a.is_vit()) {  // the ISTNet backbone's tensors, under the same "backbone." names
     std::vector<TensorSpec> backbone;
     for (const TensorSpec& spec : ExpectedTensors(a.BackboneArchitecture())) {
@@ -341,6 +451,19 @@ int64_t NumParameters(const AeNetArchitecture& a) { return CountFloats(ExpectedT
 int64_t NumParameters(const IstNetArchitecture& a) { return CountFloats(ExpectedTensors(a)); }
 
 double ForwardFlops(const AeNetArchitecture& a, int image_size) {
+  if (a.type == "mobilenet_v2") {  // every convolution at input_size (BN, ReLU6, adds ignored)
+    double hw = a.input_size / 2.0;
+    const double stem = MobileNetV2StemChannels(a.width_multiplier);
+    double flops = 2.0 * 3 * stem * 9 * hw * hw;
+    double last = stem;
+    for (const MobileNetV2Block& b : MobileNetV2Blocks(a.width_multiplier, a.cut_block)) {
+      if (b.has_expand) flops += 2.0 * b.in_channels * b.expanded_channels * hw * hw;
+      hw /= b.stride;
+      flops += 2.0 * b.expanded_channels * 9 * hw * hw + 2.0 * b.expanded_channels * b.out_channels * hw * hw;
+      last = b.out_channels;
+    }
+    return flops + 2.0 * last * a.embed_dim * hw * hw;
+  }
   if (!a.is_vit()) return ForwardFlops(a.BackboneArchitecture());  // resized to input_size whatever image_size
   const double grid = image_size / a.patch_size;
   const double n = grid * grid + 1, d = a.embed_dim, h = a.ffn_hidden;

@@ -20,13 +20,17 @@ namespace gigapose {
 
 struct IstNetArchitecture;
 
-// F_ae. Two designs (type):
+// F_ae. Three designs (type):
 //   "dinov2_vit" (the reference): DINOv2 ViT; defaults = dinov2_vitl14 (dinov2/hub/backbones.py, vit_large);
 //   "resnet" (a project option, for small CPU-trained models): the F_ist backbone design (LoFTR ResNet, 4 stages
 //     of 2 BasicBlocks, input resized to input_size, 1x1 out-conv to embed_dim), features L2-normalised like
 //     the ViT's. Uses embed_dim, input_size, initial_dim, block_dims, bn_eps; the ViT fields are ignored.
+//   "mobilenet_v2" (a project option, for an ImageNet-initialised F_ae; mobilenet_v2.h): the Keras-applications
+//     MobileNetV2 trunk (width_multiplier alpha) cut after inverted-residual block cut_block, input resized to
+//     input_size, a 1x1 projection (with bias) to embed_dim, L2-normalised. Uses embed_dim, input_size,
+//     width_multiplier, cut_block, bn_eps (Keras: 1e-3).
 struct AeNetArchitecture {
-  std::string type = "dinov2_vit";  // "dinov2_vit" or "resnet"
+  std::string type = "dinov2_vit";  // "dinov2_vit", "resnet" or "mobilenet_v2"
   int embed_dim = 1024;           // feature width D (ViT-L 1024, ViT-S 384; resnet: the out-conv channels)
   int depth = 24;                 // number of transformer blocks
   int num_heads = 16;             // attention heads (head_dim = embed_dim / num_heads)
@@ -45,9 +49,14 @@ struct AeNetArchitecture {
   int input_size = 256;                           // the 224 crop is resized to this (16 x 16 output at stride 16)
   int initial_dim = 32;                           // conv1 channels = block_dims[0]
   std::vector<int> block_dims = {32, 64, 96, 192};  // stage widths, strides [1, 2, 2, 2]
-  double bn_eps = 1e-5;
+  double bn_eps = 1e-5;                           // (mobilenet_v2: 1e-3, set by MobileNetV2())
+  // type "mobilenet_v2" only:
+  double width_multiplier = 1.0;  // Keras alpha (the nsfwjs / ImageNet weights: 1.0)
+  int cut_block = 12;             // last inverted-residual block kept, 0..16 (12: stride 16, 96 channels)
 
   bool is_vit() const { return type == "dinov2_vit"; }
+  // The default MobileNetV2 F_ae (alpha 1.0, cut after block 12, input 256, bn_eps 1e-3) with projection D.
+  static AeNetArchitecture MobileNetV2(int embed_dim = 128, int cut_block = 12);
   // The equivalent ISTNet description of a "resnet" F_ae's backbone (descriptor_size = embed_dim).
   IstNetArchitecture BackboneArchitecture() const;
 
@@ -55,8 +64,8 @@ struct AeNetArchitecture {
   int pos_grid() const { return img_size / patch_size; }
   void Check() const;
   // Named presets: "vit_s", "vit_b", "vit_l", "vit_g" (DINOv2 hub dims, patch 14, img 518), "vit_tiny"
-  // (the 96-dim, depth-3, 3-head model of fixtures/reference/vit_small_config.pt) and "resnet_s" (type resnet,
-  // block_dims 32-64-96-192, D = 192).
+  // (the 96-dim, depth-3, 3-head model of fixtures/reference/vit_small_config.pt), "resnet_s" (type resnet,
+  // block_dims 32-64-96-192, D = 192) and "mobilenet_v2" (MobileNetV2(128, 12)).
   static AeNetArchitecture Preset(const std::string& name);
   static std::vector<std::string> PresetNames();
 };
@@ -75,6 +84,22 @@ struct IstNetArchitecture {
 
   void Check() const;
 };
+
+// One inverted-residual block of a Keras MobileNetV2 (keras_applications/mobilenet_v2.py): 1x1 expand (not
+// in block 0) + BN + ReLU6, [ZeroPadding (0, 1) (0, 1) when stride 2] 3x3 depthwise + BN + ReLU6, 1x1 project +
+// BN, and the residual add when stride 1 and in == out. Keras layer names: prefix "block_<id>_" (block 0:
+// "expanded_conv_") + expand, expand_BN, depthwise, depthwise_BN, project, project_BN.
+struct MobileNetV2Block {
+  int id = 0;
+  std::string prefix;   // "expanded_conv_" or "block_<id>_"
+  int in_channels = 0, expanded_channels = 0, out_channels = 0;
+  int stride = 1;
+  bool has_expand = true;
+  bool residual = false;
+};
+// The stem width (Conv1 filters) and blocks 0..cut_block for width multiplier alpha (Keras _make_divisible).
+int MobileNetV2StemChannels(double width_multiplier);
+std::vector<MobileNetV2Block> MobileNetV2Blocks(double width_multiplier, int cut_block);
 
 struct NetworkArchitecture {
   bool has_ae = true;
