@@ -47,7 +47,9 @@ CoarsePoseReport EstimateCoarsePose(const std::vector<CoarseCandidate>& candidat
     h.retrieval_rank = static_cast<int>(k);
     const Rigid3d& tpose = templates.cam_from_obj[c.template_id];
     const Eigen::Matrix3d& tcrop = templates.crop_from_image[c.template_id];
+    const bool own_crop = !c.detection_crop_from_candidate_crop.isIdentity(0.0);
     if (pnp) {
+      GP_CHECK(!own_crop) << "EstimateCoarsePose: method kPnp does not support rotated query crops";
       TemplateDepthView view{templates.depth[c.template_id], tpose, tcrop, templates.K};
       h.pnp = EstimatePosePnp(c.correspondences, view, query_crop_from_image, query_K, options.pnp);
       h.num_inliers = h.pnp.num_inliers;
@@ -57,7 +59,8 @@ CoarsePoseReport EstimateCoarsePose(const std::vector<CoarseCandidate>& candidat
       h.ransac = EstimateSimilarityRansac(c.correspondences, options.ransac);
       h.num_inliers = h.ransac.num_inliers;
       h.failed = h.ransac.failed;
-      h.recovery = RecoverPoseFromSimilarity(h.ransac.query_crop_from_template_crop, tpose, tcrop, templates.K,
+      h.query_crop_from_template_crop = c.detection_crop_from_candidate_crop * h.ransac.query_crop_from_template_crop;
+      h.recovery = RecoverPoseFromSimilarity(h.query_crop_from_template_crop, tpose, tcrop, templates.K,
                                              query_crop_from_image, query_K, options.recovery);
       h.cam_from_obj = h.recovery.cam_from_obj;
     }

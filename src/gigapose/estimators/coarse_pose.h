@@ -37,6 +37,11 @@ struct TemplateSetGeometry {
 struct CoarseCandidate {
   int template_id = -1;
   CandidateCorrespondences correspondences;
+  // The candidate's query points live in a crop of their own (an in-plane rotated query crop, see
+  // PoseEstimatorOptions::query_rotations): this 2D similarity maps its pixels to the detection's crop
+  // (query_crop_from_image). RANSAC runs in the candidate's crop; its M is mapped by it before the pose
+  // recovery. Identity = the reference (one crop). Not supported by kPnp.
+  Eigen::Matrix3d detection_crop_from_candidate_crop = Eigen::Matrix3d::Identity();
 };
 
 // Builds the RANSAC input from a retrieval candidate and the ISTNet outputs for it
@@ -50,7 +55,8 @@ struct CoarsePoseHypothesis {
   float score = 0;              // num_inliers / num_patches (the reported confidence for rank 0)
   int num_inliers = 0;
   bool failed = false;          // stored, never used to filter (as the reference)
-  RansacReport ransac;          // 2D methods
+  RansacReport ransac;          // 2D methods (M in the candidate's crop)
+  Eigen::Matrix3d query_crop_from_template_crop = Eigen::Matrix3d::Identity();  // 2D methods: M in the detection's crop
   PoseRecoveryReport recovery;  // 2D methods
   PnpReport pnp;                // kPnp
   Rigid3d cam_from_obj;         // the candidate's pose (mm)

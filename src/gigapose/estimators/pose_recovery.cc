@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
+#include "gigapose/geometry/rotation.h"
 #include "gigapose/geometry/sim2.h"
 #include "gigapose/util/check.h"
 
@@ -36,9 +37,7 @@ PoseRecoveryReport RecoverPoseFromSimilarity(const Eigen::Matrix3d& query_crop_f
   u /= u.z();
   Eigen::Matrix3d rotation = r.inplane_rotation * template_cam_from_obj.rotation;
   if (options.correct_off_axis) {
-    const Eigen::Matrix3d cam_from_ray =
-        Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), u.normalized()).toRotationMatrix();
-    rotation = cam_from_ray * rotation;
+    rotation = CamFromRay(u) * rotation;
   }
   r.cam_from_obj = Rigid3d(rotation, z_q * u);
   return r;

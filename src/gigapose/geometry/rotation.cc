@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "gigapose/util/check.h"
+
 namespace gigapose {
 
 double GeodesicDistance(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
@@ -51,6 +53,11 @@ double InplaneAngleZxy(const Eigen::Matrix3d& query_rotation, const Eigen::Matri
   double angle = std::atan2(r(1, 0), r(1, 1));
   if (angle < 0) angle += 2 * M_PI;
   return angle;
+}
+
+Eigen::Matrix3d CamFromRay(const Eigen::Vector3d& point) {
+  GP_CHECK(point.norm() > 0) << "CamFromRay: the point is the camera centre";
+  return Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), point.normalized()).toRotationMatrix();
 }
 
 }  // namespace gigapose

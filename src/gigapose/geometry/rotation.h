@@ -19,6 +19,10 @@ Eigen::Vector3d RotationToAxisAngle(const Eigen::Matrix3d& rotation);
 // Nearest rotation matrix (SVD projection, det +1).
 Eigen::Matrix3d OrthonormalizeRotation(const Eigen::Matrix3d& matrix);
 
+// The smallest rotation taking the optical axis (0, 0, 1) to the ray through `point` (camera frame, point_z > 0
+// or any non-zero point): the camera-from-ray rotation of an object seen off-axis.
+Eigen::Matrix3d CamFromRay(const Eigen::Vector3d& point);
+
 // Uniformly random rotation from three uniform numbers in [0, 1) (Shoemake).
 Eigen::Matrix3d RandomRotation(double u1, double u2, double u3);
 

@@ -6,6 +6,7 @@
 #include <map>
 #include <tuple>
 
+#include "gigapose/geometry/rotation.h"
 #include "gigapose/util/check.h"
 
 namespace gigapose {
@@ -139,6 +140,28 @@ int NearestTemplateIndex(const std::vector<Rigid3d>& templates, const Eigen::Mat
 double ViewingAngleDeg(const Eigen::Matrix3d& rotation_a, const Eigen::Matrix3d& rotation_b) {
   const Eigen::Vector3d a = -rotation_a.row(2).transpose(), b = -rotation_b.row(2).transpose();
   return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+Rigid3d OnAxisPose(const Rigid3d& cam_from_obj) {
+  const Eigen::Matrix3d cam_from_ray = CamFromRay(cam_from_obj.translation);
+  return Rigid3d(cam_from_ray.transpose() * cam_from_obj.rotation,
+                 Eigen::Vector3d(0, 0, cam_from_obj.translation.norm()));
+}
+
+double ViewingAngleAlongRayDeg(const Rigid3d& a, const Rigid3d& b) {
+  return ViewingAngleDeg(OnAxisPose(a).rotation, OnAxisPose(b).rotation);
+}
+
+double InplaneAngleAlongRay(const Rigid3d& query, const Rigid3d& template_pose) {
+  return InplaneAngleZxy(OnAxisPose(query).rotation, template_pose.rotation);
+}
+
+Rigid3d WithInplaneAngleAlongRay(const Rigid3d& query, const Rigid3d& template_pose, double angle) {
+  const Eigen::Matrix3d cam_from_ray = CamFromRay(query.translation);
+  const Eigen::Matrix3d on_axis = cam_from_ray.transpose() * query.rotation;
+  const double current = InplaneAngleZxy(on_axis, template_pose.rotation);
+  const Eigen::Matrix3d rotated = RotationZ(angle - current) * on_axis;
+  return Rigid3d(cam_from_ray * rotated, query.translation);
 }
 
 }  // namespace gigapose

@@ -39,7 +39,27 @@ int NumTemplateViews(int level);
 int NearestTemplateIndex(const std::vector<Rigid3d>& templates, const Eigen::Matrix3d& query_rotation);
 
 // Angle (degrees, [0, 180]) between the viewing directions of two cam_from_obj rotations (the same -R[2,:] as
-// NearestTemplateIndex): the "viewpoint error" of a retrieved template.
+// NearestTemplateIndex): the direction of the optical axis in object coordinates.
 double ViewingAngleDeg(const Eigen::Matrix3d& rotation_a, const Eigen::Matrix3d& rotation_b);
+
+// The pose as a camera looking along the ray through the object origin sees it: (R_ray^T R, (0, 0, |t|)), with
+// R_ray = CamFromRay(t) (rotation.h). An object off the optical axis is seen from the direction of that ray, so
+// this is the pose whose viewing direction (-R[2,:]) and in-plane angle a template can match; for an object
+// on the axis (every template) it is the pose itself.
+Rigid3d OnAxisPose(const Rigid3d& cam_from_obj);
+
+// The viewpoint error of the evaluation: the angle (degrees) between the viewing directions of two poses along
+// the rays to their object origins (ViewingAngleDeg of their OnAxisPose rotations). For a template and a
+// centred query it equals ViewingAngleDeg.
+double ViewingAngleAlongRayDeg(const Rigid3d& a, const Rigid3d& b);
+
+// The in-plane angle (radians, [0, 2 pi)) of a pose about the ray to its object origin, relative to a template
+// pose: InplaneAngleZxy(OnAxisPose(query).rotation, template rotation).
+double InplaneAngleAlongRay(const Rigid3d& query, const Rigid3d& template_pose);
+
+// `query` rotated about the ray to its object origin so that InplaneAngleAlongRay(result, template_pose) is
+// `angle` (radians; exact when the two views coincide, within a degree or so for the nearest template).
+// The viewing direction along the ray and the translation are unchanged.
+Rigid3d WithInplaneAngleAlongRay(const Rigid3d& query, const Rigid3d& template_pose, double angle);
 
 }  // namespace gigapose

@@ -71,6 +71,8 @@ class FeatureBackend {
   virtual int AeDim() const = 0;
   virtual int IstDim() const = 0;
   virtual bool NeedsXyz() const { return false; }
+  // In-plane rotated query crops the features were measured with (PoseEstimatorOptions::query_rotations = 0).
+  virtual int RecommendedQueryRotations() const { return 1; }
 
   // F_ae: [N, AeDim, 16, 16], L2-normalised over channels.
   virtual std::vector<float> AeFeatures(const std::vector<CropInput>& crops) = 0;

@@ -21,6 +21,7 @@ class NetworkBackend : public FeatureBackend {
   std::string Description() const override { return networks_->Description(); }
   int AeDim() const override { return networks_->ae_dim(); }
   int IstDim() const override { return networks_->ist_dim(); }
+  int RecommendedQueryRotations() const override { return networks_->recommended_query_rotations(); }
 
   std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override;
   std::vector<float> IstFeatures(const std::vector<CropInput>& crops) override;

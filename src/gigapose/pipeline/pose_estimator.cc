@@ -1,5 +1,9 @@
 #include "gigapose/pipeline/pose_estimator.h"
 
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/geometry/sim2.h"
@@ -32,7 +36,74 @@ cv::Mat SparseTemplateDepth(const TemplateBank& bank, int n) {
   return depth;
 }
 
+// The query crop rotated in-plane by `angle` (radians, in pixel coordinates: x right, y down) about the centre
+// of `box`: the object's rotated mask pixels get a tight integer box, which is letterboxed to `size` as the
+// reference crop (the same scale and padding rule, nearest sampling). Returns the crop (RGB in [0, 1] and mask
+// 0/1, background black) and sets *crop_from_image, a similarity that includes the rotation.
+CropInput RotatedQueryCrop(const cv::Mat& rgb, const cv::Mat& mask, const BoxXyxy& box, double angle, int size,
+                           Eigen::Matrix3d* crop_from_image) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  const double cx = 0.5 * (box.x1 + box.x2), cy = 0.5 * (box.y1 + box.y2);
+  const double margin = std::hypot(box.width(), box.height()) + 2.0;  // keeps rotated coordinates positive
+  Eigen::Matrix3d rotated_from_image;
+  rotated_from_image << c, -s, margin - c * cx + s * cy, s, c, margin - s * cx - c * cy, 0, 0, 1;
+  // Tight box of the rotated mask pixels (their centres, +-0.5 px), as integers.
+  std::vector<cv::Point> pixels;
+  cv::findNonZero(mask(cv::Rect(box.x1, box.y1, box.width(), box.height()) & cv::Rect(0, 0, mask.cols, mask.rows)),
+                  pixels);
+  double x_min = 1e30, y_min = 1e30, x_max = -1e30, y_max = -1e30;
+  const int ox = std::max(box.x1, 0), oy = std::max(box.y1, 0);
+  for (const cv::Point& p : pixels) {
+    const Eigen::Vector3d q = rotated_from_image * Eigen::Vector3d(p.x + ox + 0.5, p.y + oy + 0.5, 1.0);
+    x_min = std::min(x_min, q.x()), x_max = std::max(x_max, q.x());
+    y_min = std::min(y_min, q.y()), y_max = std::max(y_max, q.y());
+  }
+  BoxXyxy rotated_box;
+  rotated_box.x1 = static_cast<int>(std::floor(x_min - 0.5));
+  rotated_box.y1 = static_cast<int>(std::floor(y_min - 0.5));
+  rotated_box.x2 = std::max(rotated_box.x1 + 1, static_cast<int>(std::ceil(x_max + 0.5)));
+  rotated_box.y2 = std::max(rotated_box.y1 + 1, static_cast<int>(std::ceil(y_max + 0.5)));
+  *crop_from_image = ComputeCropResizePad(rotated_box, size).crop_from_image * rotated_from_image;
+  // Nearest sampling of the pixel whose area holds the destination pixel centre (floor of the mapped centre),
+  // the rule of the reference's nearest resize.
+  Eigen::Matrix3d shift_in = Eigen::Matrix3d::Identity(), shift_out = Eigen::Matrix3d::Identity();
+  shift_in.topRightCorner<2, 1>().setConstant(0.5);
+  shift_out.topRightCorner<2, 1>().setConstant(-0.5);
+  const Eigen::Matrix3d image_from_crop = shift_out * crop_from_image->inverse() * shift_in;
+  cv::Mat warp(2, 3, CV_64F);
+  for (int r = 0; r < 2; ++r)
+    for (int k = 0; k < 3; ++k) warp.at<double>(r, k) = image_from_crop(r, k);
+  const cv::Mat rgba = MaskedRgba(rgb, mask);
+  cv::Mat crop;
+  cv::warpAffine(rgba, crop, warp, cv::Size(size, size), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
+                 cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  CropInput input;
+  cv::Mat channels[4];
+  cv::split(crop, channels);
+  cv::merge(channels, 3, input.rgb);
+  channels[3].convertTo(input.mask, CV_8U);
+  return input;
+}
+
 }  // namespace
+
+// The detection's query crops: index 0 is the reference crop, 1..N-1 the in-plane rotated ones.
+struct PoseEstimator::Query {
+  BoxXyxy box;
+  cv::Mat image_mask;                          // H x W CV_8U, non-zero = object
+  std::vector<CropInput> crops;
+  std::vector<double> angles_deg;
+  std::vector<Eigen::Matrix3d> crop_from_image;
+  std::vector<Eigen::Matrix3d> detection_crop_from_crop;  // crop k pixels -> crop 0 pixels
+  std::vector<std::vector<uint8_t>> patch_masks;
+};
+
+// The retrieval merged over the query crops: the top-K templates, each with the crop it scored best in.
+struct PoseEstimator::Retrieval {
+  std::vector<RetrievalCandidate> candidates;
+  std::vector<int> crop_of;
+  std::vector<float> query_ae;  // [N][D][16][16]
+};
 
 void PoseEstimatorOptions::Check() const {
   network.Check();
@@ -40,6 +111,10 @@ void PoseEstimatorOptions::Check() const {
   similarity.Check();
   coarse.Check();
   GP_CHECK(min_correspondences >= 1) << "min_correspondences must be >= 1, got " << min_correspondences;
+  GP_CHECK(query_rotations >= 0 && query_rotations <= 64)
+      << "query_rotations must be in [0, 64] (0 = the weight file's recommendation), got " << query_rotations;
+  GP_CHECK(query_rotations <= 1 || coarse.ransac.method != CorrespondenceMethod::kPnp)
+      << "query_rotations > 1 is not supported with the PnP correspondence method";
 }
 
 PoseEstimator::PoseEstimator(const PoseEstimatorOptions& options, std::shared_ptr<FeatureBackend> backend)
@@ -57,6 +132,12 @@ std::unique_ptr<PoseEstimator> PoseEstimator::Create(const PoseEstimatorOptions&
 std::unique_ptr<PoseEstimator> PoseEstimator::Create(const PoseEstimatorOptions& options,
                                                      std::shared_ptr<FeatureBackend> backend) {
   return std::unique_ptr<PoseEstimator>(new PoseEstimator(options, std::move(backend)));
+}
+
+int PoseEstimator::query_rotations() const {
+  if (options_.query_rotations > 0) return options_.query_rotations;
+  const int recommended = backend_->RecommendedQueryRotations();
+  return options_.coarse.ransac.method == CorrespondenceMethod::kPnp ? 1 : std::max(1, recommended);
 }
 
 TemplateBank PoseEstimator::Onboard(const TriangleMesh& mesh, const std::string& mesh_path,
@@ -81,22 +162,20 @@ const TemplateIndex& PoseEstimator::IndexFor(const TemplateBank& bank) {
   return ref;
 }
 
-EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& detection, const CameraIntrinsics& camera,
-                                       const TemplateBank& bank) {
-  Timer total;
-  EstimateReport report;
-  // --- Input checks.
+// Input checks, the detection's mask and box, and the query crops (reference §3.2 for crop 0).
+PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detection& detection,
+                                                 const TemplateBank& bank, EstimateReport* report) {
   GP_CHECK(!rgb.empty()) << "the query image is empty";
   GP_CHECK(rgb.type() == CV_8UC3) << "the query image must be 8-bit RGB (CV_8UC3), got " << rgb.channels()
                                   << " channels of depth " << rgb.depth();
-  camera.Check();
   GP_CHECK(bank.features_id == backend_->Id())
       << "the template bank of '" << bank.object_name << "' was made with features '" << bank.features_id
       << "' but this estimator uses '" << backend_->Id() << "': re-run `gigapose onboard` with these weights";
   GP_CHECK(bank.ae_dim == backend_->AeDim() && bank.ist_dim == backend_->IstDim())
       << "template bank feature sizes (" << bank.ae_dim << ", " << bank.ist_dim << ") do not match the networks ("
       << backend_->AeDim() << ", " << backend_->IstDim() << ")";
-  cv::Mat mask;
+  Query query;
+  cv::Mat& mask = query.image_mask;
   if (!detection.mask.empty()) {
     GP_CHECK(detection.mask.size() == rgb.size()) << "mask size " << detection.mask.cols << "x" << detection.mask.rows
                                                   << " differs from the image size " << rgb.cols << "x" << rgb.rows;
@@ -104,7 +183,7 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
     mask = detection.mask != 0;
     GP_CHECK(cv::countNonZero(mask) > 0) << "the detection mask is empty (all zero)";
   }
-  BoxXyxy box;
+  BoxXyxy& box = query.box;
   if (detection.box_xywh) {
     const cv::Rect2d& b = *detection.box_xywh;
     GP_CHECK(b.width > 0 && b.height > 0) << "detection box must have a positive size, got " << b.width << "x"
@@ -128,51 +207,107 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
     GP_CHECK(detection.xyz.type() == CV_32FC3 && detection.xyz.size() == rgb.size() && detection.cam_from_obj)
         << "the '" << backend_->Id() << "' backend needs the detection's object-coordinate map (CV_32FC3) and pose";
   }
-
-  // --- Query crop (reference §3.2): rgb * mask, crop box, nearest resize, letterbox, M_Q.
-  Timer timer;
+  // Crop 0: rgb * mask, crop box, nearest resize, letterbox, M_Q.
   const PreparedCrop prepared = PrepareCrop(rgb, mask, box, TemplateBank::kCropSize);
-  report.query_box = box;
-  report.query_crop_from_image = prepared.transform.crop_from_image;
-  CropInput query;
+  CropInput crop;
   cv::Mat channels[4];
   cv::split(prepared.rgba, channels);
-  cv::merge(channels, 3, query.rgb);
-  prepared.mask.convertTo(query.mask, CV_8U);
-  if (backend_->NeedsXyz()) query.xyz = ApplyCropResizePad(detection.xyz, prepared.transform);
-  query.cam_from_obj = detection.cam_from_obj;
-  query.rgb.convertTo(report.query_crop_rgb, CV_8UC3, 255.0);
-  report.timings.preprocess_ms = timer.ElapsedMs();
+  cv::merge(channels, 3, crop.rgb);
+  prepared.mask.convertTo(crop.mask, CV_8U);
+  if (backend_->NeedsXyz()) crop.xyz = ApplyCropResizePad(detection.xyz, prepared.transform);
+  crop.cam_from_obj = detection.cam_from_obj;
+  const Eigen::Matrix3d detection_crop_from_image = prepared.transform.crop_from_image;
+  query.crops.push_back(crop);
+  query.angles_deg.push_back(0.0);
+  query.crop_from_image.push_back(detection_crop_from_image);
+  query.detection_crop_from_crop.push_back(Eigen::Matrix3d::Identity());
+  const int n = query_rotations();
+  GP_CHECK(n == 1 || !backend_->NeedsXyz()) << "query rotations are not supported by the '" << backend_->Id()
+                                            << "' backend";
+  for (int k = 1; k < n; ++k) {
+    Eigen::Matrix3d crop_from_image;
+    const double angle = 2.0 * M_PI * k / n;
+    query.crops.push_back(RotatedQueryCrop(rgb, mask, box, angle, TemplateBank::kCropSize, &crop_from_image));
+    query.angles_deg.push_back(360.0 * k / n);
+    query.crop_from_image.push_back(crop_from_image);
+    query.detection_crop_from_crop.push_back(detection_crop_from_image * crop_from_image.inverse());
+  }
+  for (const CropInput& c : query.crops) {
+    query.patch_masks.push_back(PatchMaskFromImageMask(c.mask.ptr<uint8_t>(), c.mask.rows, c.mask.cols, kGrid));
+  }
+  report->query_box = box;
+  report->query_crop_from_image = detection_crop_from_image;
+  crop.rgb.convertTo(report->query_crop_rgb, CV_8UC3, 255.0);
+  report->query_crop_mask = crop.mask;
+  report->query_patch_mask = query.patch_masks[0];
+  report->query_rotations = n;
+  return query;
+}
 
-  // --- F_ae + retrieval (reference §6).
-  timer.Restart();
-  const std::vector<float> query_ae = backend_->AeFeatures({query});
-  report.timings.ae_ms = timer.ElapsedMs();
+// F_ae of every query crop, the patch-level search (reference §6) of each, merged: each template keeps its
+// best score over the crops (the first crop on ties), the top-K by that score (ties: lower template id) carry
+// the correspondences of their best crop. One crop = the reference's retrieval.
+PoseEstimator::Retrieval PoseEstimator::Retrieve(const Query& query, const TemplateBank& bank, EstimateReport* report) {
+  Timer timer;
+  Retrieval out;
+  out.query_ae = backend_->AeFeatures(query.crops);
+  report->timings.ae_ms = timer.ElapsedMs();
   timer.Restart();
   const TemplateIndex& index = IndexFor(bank);
-  const std::vector<uint8_t> query_patch_mask =
-      PatchMaskFromImageMask(query.mask.ptr<uint8_t>(), query.mask.rows, query.mask.cols, kGrid);
-  FeatureMapsView query_view;
-  query_view.data = query_ae.data();
-  query_view.num_maps = 1;
-  query_view.channels = bank.ae_dim;
-  query_view.grid = kGrid;
-  const LocalSimilarityReport retrieval = index.Search(query_view, query_patch_mask);
-  report.timings.retrieval_ms = timer.ElapsedMs();
-  report.query_ae_features = query_ae;
-  report.query_patch_mask = query_patch_mask;
-  report.query_crop_mask = query.mask;
+  FeatureMapsView view;
+  view.data = out.query_ae.data();
+  view.num_maps = static_cast<int>(query.crops.size());
+  view.channels = bank.ae_dim;
+  view.grid = kGrid;
+  const std::vector<LocalSimilarityReport> searches = index.SearchBatch(view, query.patch_masks);
+  const int num_templates = bank.num_templates;
+  std::vector<float> best(num_templates, -1.f);
+  std::vector<int> best_crop(num_templates, 0);
+  for (size_t k = 0; k < searches.size(); ++k) {
+    for (int n = 0; n < num_templates; ++n) {
+      if (searches[k].template_scores[n] > best[n]) best[n] = searches[k].template_scores[n], best_crop[n] = k;
+    }
+  }
+  std::vector<int> order(num_templates);
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return best[a] > best[b]; });
+  const int k = std::min(options_.similarity.k, num_templates);
+  for (int r = 0; r < k; ++r) {
+    const int n = order[r];
+    // A template among the merged top-K is among the top-K of its best crop (every template above it there
+    // is above it in the merged order too).
+    const std::vector<RetrievalCandidate>& in_crop = searches[best_crop[n]].candidates;
+    auto it = std::find_if(in_crop.begin(), in_crop.end(), [&](const RetrievalCandidate& c) { return c.template_id == n; });
+    GP_CHECK(it != in_crop.end()) << "internal: template " << n << " missing from the top-K of its best crop";
+    out.candidates.push_back(*it);
+    out.crop_of.push_back(best_crop[n]);
+  }
+  report->timings.retrieval_ms = timer.ElapsedMs();
+  report->query_ae_features.assign(out.query_ae.begin(), out.query_ae.begin() + static_cast<size_t>(bank.ae_dim) * kPatches);
+  return out;
+}
 
-  // --- F_ist + heads for every correspondence of every candidate (reference §7).
-  timer.Restart();
-  const std::vector<float> query_ist = backend_->IstFeatures({query});
+// F_ist of the query crops the candidates use, and the heads for every correspondence (reference §7).
+std::vector<CoarseCandidate> PoseEstimator::RegressCandidates(const Query& query, const Retrieval& retrieval,
+                                                              const Detection& detection, const CameraIntrinsics& camera,
+                                                              const TemplateBank& bank) {
+  std::vector<int> crops_used;
+  for (int k : retrieval.crop_of) {
+    if (std::find(crops_used.begin(), crops_used.end(), k) == crops_used.end()) crops_used.push_back(k);
+  }
+  std::vector<CropInput> inputs;
+  for (int k : crops_used) inputs.push_back(query.crops[k]);
+  const std::vector<float> query_ist = inputs.empty() ? std::vector<float>() : backend_->IstFeatures(inputs);
+  const size_t ist_stride = static_cast<size_t>(bank.ist_dim) * kPatches;
   std::vector<CoarseCandidate> candidates;
   RegressionContext context;
   context.template_camera = bank.template_camera;
-  context.query_crop_from_image = report.query_crop_from_image;
   context.query_camera = camera;
   context.query_cam_from_obj = detection.cam_from_obj;
-  for (const RetrievalCandidate& candidate : retrieval.candidates) {
+  for (size_t i = 0; i < retrieval.candidates.size(); ++i) {
+    const RetrievalCandidate& candidate = retrieval.candidates[i];
+    const int crop = retrieval.crop_of[i];
+    const size_t slot_of_crop = std::find(crops_used.begin(), crops_used.end(), crop) - crops_used.begin();
     std::vector<PatchCorrespondence> pairs;
     std::vector<int> slots;
     for (int t = 0; t < kPatches; ++t) {
@@ -183,19 +318,35 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
     }
     context.template_cam_from_obj = bank.poses[candidate.template_id];
     context.template_crop_from_image = bank.crop_from_image[candidate.template_id];
+    context.query_crop_from_image = query.crop_from_image[crop];
     std::vector<float> rel_scale(kPatches, -1000.f), rel_inplane(2 * kPatches, -1000.f);
     if (!pairs.empty()) {
-      const std::vector<PairPrediction> predictions =
-          backend_->Regress(query_ist.data(), bank.IstFeatures(candidate.template_id), pairs, context);
-      for (size_t i = 0; i < slots.size(); ++i) {
-        rel_scale[slots[i]] = predictions[i].scale;
-        rel_inplane[2 * slots[i]] = predictions[i].cos;
-        rel_inplane[2 * slots[i] + 1] = predictions[i].sin;
+      const std::vector<PairPrediction> predictions = backend_->Regress(
+          query_ist.data() + slot_of_crop * ist_stride, bank.IstFeatures(candidate.template_id), pairs, context);
+      for (size_t j = 0; j < slots.size(); ++j) {
+        rel_scale[slots[j]] = predictions[j].scale;
+        rel_inplane[2 * slots[j]] = predictions[j].cos;
+        rel_inplane[2 * slots[j] + 1] = predictions[j].sin;
       }
     }
     CoarseCandidate coarse = MakeCoarseCandidate(candidate, rel_scale, rel_inplane);
+    if (crop != 0) coarse.detection_crop_from_candidate_crop = query.detection_crop_from_crop[crop];
     candidates.push_back(std::move(coarse));
   }
+  return candidates;
+}
+
+EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& detection, const CameraIntrinsics& camera,
+                                       const TemplateBank& bank) {
+  Timer total;
+  EstimateReport report;
+  camera.Check();
+  Timer timer;
+  const Query query = PrepareQuery(rgb, detection, bank, &report);
+  report.timings.preprocess_ms = timer.ElapsedMs();
+  const Retrieval retrieval = Retrieve(query, bank, &report);
+  timer.Restart();
+  const std::vector<CoarseCandidate> candidates = RegressCandidates(query, retrieval, detection, camera, bank);
   report.timings.ist_ms = timer.ElapsedMs();
 
   // --- RANSAC + pose recovery (reference §7, §8).
@@ -215,17 +366,20 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
   report.timings.ransac_ms = timer.ElapsedMs();
 
   for (const CoarsePoseHypothesis& h : coarse.hypotheses) {
+    const RetrievalCandidate& rc = retrieval.candidates[h.retrieval_rank];
+    const int crop = retrieval.crop_of[h.retrieval_rank];
     PoseHypothesis out;
     out.cam_from_obj = h.cam_from_obj;
     out.score = h.score;
     out.template_id = h.template_id;
     out.retrieval_rank = h.retrieval_rank;
-    out.retrieval_score = retrieval.candidates[h.retrieval_rank].score;
-    out.num_correspondences = retrieval.candidates[h.retrieval_rank].num_kept;
+    out.retrieval_score = rc.score;
+    out.num_correspondences = rc.num_kept;
     out.num_inliers = h.num_inliers;
     out.ransac_failed = h.failed;
-    out.query_crop_from_template_crop = h.ransac.query_crop_from_template_crop;
-    const RetrievalCandidate& rc = retrieval.candidates[h.retrieval_rank];
+    out.query_crop_from_template_crop = h.query_crop_from_template_crop;
+    out.query_rotation_deg = query.angles_deg[crop];
+    out.detection_crop_from_query_crop = query.detection_crop_from_crop[crop];
     std::vector<uint8_t> is_inlier(kPatches, 0);
     for (int slot : h.ransac.inlier_slots) is_inlier[slot] = 1;
     if (h.ransac.best_hypothesis >= 0) is_inlier[h.ransac.best_hypothesis] = 1;

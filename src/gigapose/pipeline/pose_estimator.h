@@ -54,6 +54,13 @@ struct PoseEstimatorOptions {
   LocalSimilarityOptions similarity;  // k = 5, sim_threshold 0.5, patch_threshold 3 (configs/model/large.yaml)
   CoarsePoseOptions coarse;         // RANSAC 14 px, one correspondence (ObjectPoseRecovery defaults)
   int min_correspondences = 2;      // fewer valid correspondences for the best candidate -> report.success = false
+  // Improvement over the reference (1 = the reference; 0 = what the weight file recommends, else 1): the query
+  // is also cropped rotated in-plane by k * 360 / N degrees (k = 1..N-1; about the detection box centre, then
+  // the tight box and letterbox of the reference crop). Each template keeps its best retrieval score over the
+  // N crops; each of the top-K carries the correspondences of its best crop, F_ist runs on that crop and
+  // RANSAC's M is mapped back to the detection's crop. It makes retrieval hold at any in-plane angle for an
+  // F_ae that is not invariant to it (docs/MODEL.md), for N x the F_ae and retrieval cost.
+  int query_rotations = 0;
   void Check() const;
 };
 
@@ -77,8 +84,13 @@ struct PoseHypothesis {
   int num_correspondences = 0;     // valid patch correspondences of the candidate
   int num_inliers = 0;             // RANSAC inliers (excluding the hypothesis itself)
   bool ransac_failed = false;      // the reference's idx_failed (stored, never used to filter)
-  Eigen::Matrix3d query_crop_from_template_crop = Eigen::Matrix3d::Identity();  // the RANSAC similarity M
-  // Correspondences of this candidate in patch units: (query x, y, template x, y), and inlier flags.
+  // The RANSAC similarity M, template crop -> the detection's query crop (M_Q).
+  Eigen::Matrix3d query_crop_from_template_crop = Eigen::Matrix3d::Identity();
+  double query_rotation_deg = 0;   // in-plane rotation of the query crop it was found in (query_rotations)
+  // Maps the pixels of that crop to the detection's crop (identity for rotation 0).
+  Eigen::Matrix3d detection_crop_from_query_crop = Eigen::Matrix3d::Identity();
+  // Correspondences of this candidate in patch units: (query x, y in its query crop, template x, y), and
+  // inlier flags.
   std::vector<Eigen::Vector4i> correspondences;
   std::vector<uint8_t> inliers;
 };
@@ -102,6 +114,7 @@ struct EstimateReport {
   std::vector<float> query_ae_features;       // [ae_dim, 16, 16] F_ae of the query crop (PoseRefiner reuses it)
   std::vector<uint8_t> query_patch_mask;      // 256, 1 = the query patch is inside the mask
   cv::Mat query_crop_mask;                    // 224 x 224 CV_8U 0/1, the mask of the query crop
+  int query_rotations = 1;                    // query crops used (PoseEstimatorOptions::query_rotations)
   EstimateTimings timings;
 };
 
@@ -125,10 +138,19 @@ class PoseEstimator {
 
   FeatureBackend& backend() { return *backend_; }
   const PoseEstimatorOptions& options() const { return options_; }
+  // The number of query crops Estimate uses (options.query_rotations, or the backend's recommendation).
+  int query_rotations() const;
 
  private:
+  struct Query;
+  struct Retrieval;
   PoseEstimator(const PoseEstimatorOptions& options, std::shared_ptr<FeatureBackend> backend);
   const TemplateIndex& IndexFor(const TemplateBank& bank);
+  Query PrepareQuery(const cv::Mat& rgb, const Detection& detection, const TemplateBank& bank, EstimateReport* report);
+  Retrieval Retrieve(const Query& query, const TemplateBank& bank, EstimateReport* report);
+  std::vector<CoarseCandidate> RegressCandidates(const Query& query, const Retrieval& retrieval,
+                                                 const Detection& detection, const CameraIntrinsics& camera,
+                                                 const TemplateBank& bank);
 
   PoseEstimatorOptions options_;
   std::shared_ptr<FeatureBackend> backend_;

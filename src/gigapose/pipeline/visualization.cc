@@ -1,5 +1,6 @@
 #include "gigapose/pipeline/visualization.h"
 
+#include <cmath>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -76,7 +77,10 @@ cv::Mat DrawEstimate(const VisualizationInputs& inputs, const EstimateReport& re
     const PoseHypothesis& h = report.hypotheses[hypothesis];
     for (size_t i = 0; i < h.correspondences.size(); ++i) {
       const Eigen::Vector4i& c = h.correspondences[i];
-      const cv::Point q(14 * c[0] + 7, 14 * c[1] + 7), t(224 + 14 * c[2] + 7, 14 * c[3] + 7);
+      // The query patch centre in its (possibly in-plane rotated) crop, drawn in the detection's crop.
+      const Eigen::Vector3d qc = h.detection_crop_from_query_crop * Eigen::Vector3d(14 * c[0] + 7, 14 * c[1] + 7, 1);
+      const cv::Point q(static_cast<int>(std::lround(qc.x())), static_cast<int>(std::lround(qc.y())));
+      const cv::Point t(224 + 14 * c[2] + 7, 14 * c[3] + 7);
       const cv::Scalar color = h.inliers[i] ? kGreen : kRed;
       cv::line(pair, q, t, color, 1, cv::LINE_AA);
       cv::circle(pair, q, 2, color, -1);
