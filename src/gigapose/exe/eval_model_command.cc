@@ -16,19 +16,34 @@ namespace gigapose {
 
 int RunEvalModel(int argc, char** argv) {
   CLI::App app{
-      "Evaluate a model on held-out objects (YCB-V and T-LESS models of ../shared/data/models, never trained on): "
-      "synthetic queries (random pose, intrinsics, shaded light, random background, occluders) with the GT mask and "
-      "with degraded masks (eroded / dilated / cut) at the given IoUs -> top-1 / top-5 retrieval accuracy (< 20 deg), "
-      "median in-plane and scale errors, MSSD / MSPD recall and AR; the real LM-O example image; onboarding and "
-      "per-detection times. Writes <out>/report.md, report.json, queries.csv and mask_iou.png (accuracy vs IoU)."};
+      "Evaluate a model on held-out objects (the YCB-V and T-LESS models of ../shared/data/models and the LM-O models "
+      "of ../shared/data/lmo-mini, never trained on; or any BOP models folder): synthetic queries (random distance, "
+      "position and intrinsics, shaded or flat light, random background, occluders) with uniformly random rotations "
+      "and with upright-like ones (in-plane angle near the templates', as real test poses), each with the GT mask "
+      "and degraded masks (eroded / dilated / cut) at the given IoUs, plus an in-plane sweep (the same views rotated "
+      "about the ray) -> top-1 / top-5 retrieval accuracy (< 20 deg, along the ray, symmetry-aware), median in-plane "
+      "and scale errors, MSSD / MSPD recall and AR, accuracy by factor; the real LM-O example image; onboarding and "
+      "per-detection times. Writes <out>/report.md, report.json, queries.csv, inplane.png and mask_iou.png."};
   ModelEvaluationOptions options;
-  std::string sets = "ycbv,tless", ious = "0.9,0.7,0.5";
+  std::string sets = "ycbv,tless,lmo", ious = "0.9,0.7,0.5", distributions = "uniform,upright";
   app.add_option("--weights", options.weights, "weight file (default: " + DefaultWeightsDescription() + ")");
   app.add_option("--models", options.models_root,
                  "folder with ycbv/<name>/textured.obj and tless/obj_*.stl (default: ../shared/data/models of the repo)");
-  app.add_option("--sets", sets, "object sets, comma-separated (ycbv, tless)")->capture_default_str();
+  app.add_option("--sets", sets,
+                 "object sets, comma-separated: ycbv, tless (under --models), lmo (../shared/data/lmo-mini/models) or "
+                 "NAME=DIR (a BOP models folder: obj_*.ply in mm + models_info.json)")
+      ->capture_default_str();
+  app.add_option("--distributions", distributions, "query rotations: uniform, upright (comma-separated)")
+      ->capture_default_str();
+  app.add_option("--sweep-scenes", options.sweep_scenes_per_object,
+                 "scenes per object of the in-plane sweep (each at 0, 22.5, ..., 180 deg; 0 = none)")
+      ->capture_default_str();
+  app.add_option("--query-rotations", options.query_rotations,
+                 "in-plane rotated query crops (1 = the reference; 0 = the weight file's recommendation)")
+      ->capture_default_str();
   app.add_option("--max-objects", options.max_objects_per_set, "objects per set (0 = all)")->capture_default_str();
-  app.add_option("--queries", options.queries_per_object, "synthetic queries per object")->capture_default_str();
+  app.add_option("--queries", options.queries_per_object, "synthetic queries per object and distribution")
+      ->capture_default_str();
   app.add_option("--mask-ious", ious, "degraded-mask IoUs, comma-separated (the GT mask is always run)")
       ->capture_default_str();
   app.add_option("--seed", options.seed, "seed of the scenes and mask degradations")->capture_default_str();
@@ -37,7 +52,7 @@ int RunEvalModel(int argc, char** argv) {
   app.add_option("--speed-detections", options.speed_detections, "GT-mask detections timed")->capture_default_str();
   AddPrecisionFlags(&app, &options.network);
   app.add_option("--threads", options.network.num_threads, "torch threads (0 = all cores)")->capture_default_str();
-  app.add_option("--out", options.out_dir, "output folder (report.md, report.json, queries.csv, mask_iou.png)")
+  app.add_option("--out", options.out_dir, "output folder (report.md, report.json, queries.csv, inplane.png, mask_iou.png)")
       ->required();
   bool no_progress = false;
   app.add_flag("--no-progress", no_progress, "no progress bar");
@@ -54,7 +69,17 @@ int RunEvalModel(int argc, char** argv) {
   options.object_sets.clear();
   std::stringstream set_list(sets);
   for (std::string s; std::getline(set_list, s, ',');) {
+    if (s == "lmo") {
+      const std::string lmo = FindInRepository("../shared/data/lmo-mini/models");
+      GP_CHECK(!lmo.empty()) << "--sets lmo: no ../shared/data/lmo-mini/models beside the repository (use NAME=DIR)";
+      s = "lmo=" + lmo;
+    }
     if (!s.empty()) options.object_sets.push_back(s);
+  }
+  options.distributions.clear();
+  std::stringstream distribution_list(distributions);
+  for (std::string s; std::getline(distribution_list, s, ',');) {
+    if (!s.empty()) options.distributions.push_back(s);
   }
   options.mask_ious.clear();
   std::stringstream iou_list(ious);
@@ -68,7 +93,7 @@ int RunEvalModel(int argc, char** argv) {
   }
   const ModelEvaluationReport report = EvaluateModel(options);
   std::printf("%s\n", report.Markdown().c_str());
-  std::printf("wrote %s/{report.md, report.json, queries.csv, mask_iou.png}\n", options.out_dir.c_str());
+  std::printf("wrote %s/{report.md, report.json, queries.csv, inplane.png, mask_iou.png}\n", options.out_dir.c_str());
   return 0;
 }
 

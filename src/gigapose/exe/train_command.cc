@@ -74,6 +74,10 @@ int RunTrain(int argc, char** argv) {
   app.add_option("--inference-dtype", inference_dtype,
                  "with --export-weights: record the measured inference precision recommendation (bf16 or fp32) in "
                  "the weight file; the commands then run it so unless --force-fp32");
+  int query_rotations = 0;
+  app.add_option("--query-rotations", query_rotations,
+                 "with --export-weights: record the in-plane rotated query crops the model was measured with "
+                 "(PoseEstimatorOptions::query_rotations; the commands then use them unless told otherwise)");
   app.add_flag("--plot-only", plot_only,
                "only (re)draw <out>/plot.png from <out>/log.csv and val.csv (losses, validation accuracy, errors)");
   CLI11_PARSE(app, argc, argv);
@@ -105,7 +109,11 @@ int RunTrain(int argc, char** argv) {
     Trainer trainer(run_options, out, /*resume=*/true);
     GP_CHECK(inference_dtype.empty() || inference_dtype == "bf16" || inference_dtype == "fp32")
         << "--inference-dtype must be bf16 or fp32, got '" << inference_dtype << "'";
-    trainer.SaveWeights(export_path, inference_dtype);
+    GP_CHECK(query_rotations >= 0 && query_rotations <= 64) << "--query-rotations must be in [0, 64]";
+    WeightRecommendations recommendations;
+    recommendations.inference_dtype = inference_dtype;
+    recommendations.query_rotations = query_rotations;
+    trainer.SaveWeights(export_path, recommendations);
     std::printf("%s (step %lld)\n", export_path.c_str(), static_cast<long long>(trainer.step()));
     return 0;
   }

@@ -1,7 +1,8 @@
 # Layer 'train': GigaPose training (losses, GT correspondences, augmentation, pair sampling, trainer).
 # Sits above nn, render, retrieval and pipeline, below exe; links LibTorch for the losses and the trainer.
 gigapose_add_library(NAME gigapose_train
-  SRCS augmentation.cc keypoint_sampler.cc losses.cc model_evaluation.cc pair_sampler.cc trainer.cc training_data.cc training_plot.cc
+  SRCS augmentation.cc evaluation_objects.cc evaluation_report.cc keypoint_sampler.cc losses.cc model_evaluation.cc
+       pair_sampler.cc trainer.cc training_data.cc training_plot.cc
        validation.cc
   PUBLIC_LINK_LIBS gigapose_pipeline gigapose_eval gigapose_retrieval gigapose_nn gigapose_render gigapose_mesh opencv_imgcodecs gigapose_geometry gigapose_util ${TORCH_LIBRARIES})
 

@@ -2,26 +2,20 @@
 
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
-#include <fstream>
-#include <iomanip>
 #include <limits>
-#include <sstream>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/eval/pose_error.h"
-#include "gigapose/geometry/template_poses.h"
 #include "gigapose/geometry/rotation.h"
+#include "gigapose/geometry/template_poses.h"
 #include "gigapose/mesh/mesh_io.h"
-#include "gigapose/mesh/model_info.h"
 #include "gigapose/nn/network_architecture.h"
 #include "gigapose/nn/weight_file.h"
-#include "gigapose/pipeline/line_plot.h"
 #include "gigapose/pipeline/pose_estimator.h"
+#include "gigapose/train/evaluation_objects.h"
 #include "gigapose/train/keypoint_sampler.h"
-#include "gigapose/train/training_data.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/logging.h"
@@ -29,11 +23,10 @@
 #include "gigapose/util/statistics.h"
 
 namespace gigapose {
-namespace fs = std::filesystem;
-
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kViewThresholdDeg = 20.0;
 
 double WrappedAngleDeg(double a, double b) {
@@ -42,108 +35,68 @@ double WrappedAngleDeg(double a, double b) {
   return d * 180.0 / M_PI;
 }
 
-struct EvalObject {
-  std::string set, name;
-  TriangleMesh mesh;          // mm
-  double diameter_mm = 0;
-  Eigen::Matrix3Xd points;    // vertices (mm), for MSSD / MSPD
-};
-
-std::vector<EvalObject> LoadObjectSet(const std::string& set, const ModelEvaluationOptions& options) {
-  const std::string dir = JoinPaths(options.models_root, set);
-  GP_CHECK(DirExists(dir)) << "evaluation models directory '" << dir << "' does not exist";
-  const std::string info_path = JoinPaths(dir, "models_info.json");
-  const std::map<int, ModelInfo> infos = FileExists(info_path) ? ReadModelsInfo(info_path) : std::map<int, ModelInfo>();
-  std::vector<EvalObject> objects;
-  if (set == "ycbv") {
-    // models_info.json is keyed by BOP obj_id in the folder order (README of ../shared/data).
-    std::vector<std::string> names;
-    for (const auto& item : fs::directory_iterator(dir)) {
-      if (FileExists(JoinPaths(item.path().string(), "textured.obj"))) names.push_back(item.path().filename().string());
-    }
-    std::sort(names.begin(), names.end());
-    for (size_t i = 0; i < names.size(); ++i) {
-      EvalObject object;
-      object.set = set;
-      object.name = names[i];
-      MeshLoadOptions load;
-      load.units = MeshUnits::kMetres;  // google_16k OBJ files are in metres
-      object.mesh = LoadMesh(JoinPaths(JoinPaths(dir, names[i]), "textured.obj"), load);
-      const auto info = infos.find(static_cast<int>(i) + 1);
-      object.diameter_mm = info != infos.end() ? info->second.diameter : 0;
-      objects.push_back(std::move(object));
-    }
-  } else if (set == "tless") {
-    std::vector<std::string> files;
-    for (const auto& item : fs::directory_iterator(dir)) {
-      if (item.path().extension() == ".stl") files.push_back(item.path().filename().string());
-    }
-    std::sort(files.begin(), files.end());
-    for (const std::string& file : files) {
-      EvalObject object;
-      object.set = set;
-      object.name = fs::path(file).stem().string();
-      MeshLoadOptions load;
-      load.units = MeshUnits::kMillimetres;
-      object.mesh = LoadMesh(JoinPaths(dir, file), load);
-      const int obj_id = std::stoi(object.name.substr(object.name.find('_') + 1));
-      const auto info = infos.find(obj_id);
-      object.diameter_mm = info != infos.end() ? info->second.diameter : 0;
-      objects.push_back(std::move(object));
-    }
-  } else {
-    GP_THROW() << "unknown object set '" << set << "' (known: ycbv, tless)";
+// The GT pose composed with every symmetry transformation of the object (identity first).
+std::vector<Rigid3d> SymmetricPoses(const Rigid3d& gt, const std::vector<SymmetryTransform>& symmetries) {
+  std::vector<Rigid3d> poses;
+  for (const SymmetryTransform& s : symmetries) {
+    poses.emplace_back(gt.rotation * s.R, gt.translation + gt.rotation * s.t);
   }
-  GP_CHECK(!objects.empty()) << "no model found in '" << dir << "'";
-  if (options.max_objects_per_set > 0 && static_cast<int>(objects.size()) > options.max_objects_per_set) {
-    objects.resize(options.max_objects_per_set);
-  }
-  for (EvalObject& object : objects) {
-    // Centre on the bounding box (as BOP model frames are; T-LESS already is), keep the size.
-    NormalizeMesh(&object.mesh, (object.mesh.MaxCorner() - object.mesh.MinCorner()).norm());
-    if (object.mesh.colors.empty() && object.mesh.materials.empty()) {
-      object.mesh.colors.assign(object.mesh.vertices.size(), Eigen::Vector3f(0.6f, 0.6f, 0.6f));  // grey CAD
-    }
-    object.points = VerticesAsMatrix(object.mesh);
-    if (object.diameter_mm <= 0) object.diameter_mm = MeshDiameter(object.mesh.vertices);
-  }
-  return objects;
+  if (poses.empty()) poses.push_back(gt);
+  return poses;
 }
 
-// Errors of one estimate against GT.
-struct QueryResult {
-  std::string set, object, condition;
-  int query = 0;
-  double iou = 1;
-  std::string degradation = "none";
-  bool success = false;
-  double top1_view_err = kInf, best5_view_err = kInf, final_view_err = kInf;
-  double inplane_err = std::numeric_limits<double>::quiet_NaN(), scale_err = std::numeric_limits<double>::quiet_NaN();
-  double mssd_rel = kInf, mspd_px = kInf;
-  double visible_fraction = 1;
-  EstimateTimings timings;
-};
+// The smallest viewpoint error (along the rays) of a template against the symmetric GT poses; *best = its index.
+double SymmetricViewError(const Rigid3d& template_pose, const std::vector<Rigid3d>& gt_poses, size_t* best = nullptr) {
+  double error = kInf;
+  for (size_t i = 0; i < gt_poses.size(); ++i) {
+    const double e = ViewingAngleAlongRayDeg(template_pose, gt_poses[i]);
+    if (e < error) {
+      error = e;
+      if (best) *best = i;
+    }
+  }
+  return error;
+}
 
-QueryResult Score(const EstimateReport& report, const TemplateBank& bank, const EvalObject& object,
-                  const QueryScene& scene) {
-  QueryResult r;
+// The factors of a scene (EvaluatedQuery's scene fields).
+void SetSceneFactors(const QueryScene& scene, const EvalObject& object, const std::vector<Rigid3d>& templates,
+                     EvaluatedQuery* row) {
+  const Rigid3d& gt = scene.cam_from_obj;
+  const Rigid3d& nearest = templates[NearestTemplateIndex(templates, OnAxisPose(gt).rotation)];
+  const double inplane = InplaneAngleAlongRay(gt, nearest) * 180.0 / M_PI;
+  row->inplane_deg = std::min(inplane, 360.0 - inplane);
+  row->off_axis_deg = std::acos(std::clamp(gt.translation.normalized().z(), -1.0, 1.0)) * 180.0 / M_PI;
+  row->size_px = scene.camera.fx * object.diameter_mm / gt.translation.z();
+  row->visible_fraction = scene.visible_fraction;
+  row->num_occluders = scene.num_occluders;
+  row->flat_light = scene.flat_light;
+}
+
+EvaluatedQuery Score(const EstimateReport& report, const TemplateBank& bank, const EvalObject& object,
+                     const QueryScene& scene) {
+  EvaluatedQuery r;
+  r.top1_view_err = r.best5_view_err = r.final_view_err = kInf;
+  r.inplane_err = r.scale_err = kNaN;
+  r.mssd_rel = r.mspd_px = kInf;
   r.success = report.success && !report.hypotheses.empty();
   r.timings = report.timings;
-  const Eigen::Matrix3d& R_gt = scene.cam_from_obj.rotation;
+  const std::vector<Rigid3d> gt_poses = SymmetricPoses(scene.cam_from_obj, object.symmetries);
   for (const PoseHypothesis& h : report.hypotheses) {
     if (h.template_id < 0) continue;
-    const double err = ViewingAngleDeg(bank.poses[h.template_id].rotation, R_gt);
+    const double err = SymmetricViewError(bank.poses[h.template_id], gt_poses);
     r.best5_view_err = std::min(r.best5_view_err, err);
     if (h.retrieval_rank == 0) r.top1_view_err = err;
   }
   if (!r.success) return r;
   const PoseHypothesis& top = report.hypotheses[0];
-  r.final_view_err = ViewingAngleDeg(bank.poses[top.template_id].rotation, R_gt);
+  r.query_rotation_deg = top.query_rotation_deg;
+  size_t best = 0;
+  r.final_view_err = SymmetricViewError(bank.poses[top.template_id], gt_poses, &best);
   if (r.final_view_err < kViewThresholdDeg) {
     CropView query, templ;
     query.crop_from_image = report.query_crop_from_image;
     query.camera = scene.camera;
-    query.cam_from_obj = scene.cam_from_obj;
+    query.cam_from_obj = gt_poses[best];
     templ.crop_from_image = bank.crop_from_image[top.template_id];
     templ.camera = bank.template_camera;
     templ.cam_from_obj = bank.poses[top.template_id];
@@ -155,50 +108,11 @@ QueryResult Score(const EstimateReport& report, const TemplateBank& bank, const 
     predicted.cam_from_obj.rotation = top.cam_from_obj.rotation;
     r.inplane_err = WrappedAngleDeg(RelativeInplane(predicted, templ), RelativeInplane(query, templ));
   }
-  const PoseErrors errors =
-      ComputePoseErrors(top.cam_from_obj, scene.cam_from_obj, object.points, object.diameter_mm, scene.camera);
+  const PoseErrors errors = ComputePoseErrors(top.cam_from_obj, scene.cam_from_obj, object.points, object.diameter_mm,
+                                              scene.camera, object.symmetries);
   r.mssd_rel = errors.mssd_rel;
   r.mspd_px = errors.mspd_px * (640.0 / scene.camera.width);  // BOP19 scales MSPD to a 640-px-wide image
   return r;
-}
-
-ConditionMetrics Aggregate(const std::string& condition, double target_iou, const std::vector<QueryResult>& rows) {
-  ConditionMetrics m;
-  m.condition = condition;
-  m.target_iou = target_iou;
-  m.num_queries = static_cast<int>(rows.size());
-  const std::vector<double> mssd_th = BopArange(0.05, 0.51, 0.05), mspd_th = BopArange(5, 51, 5);
-  m.mssd_recall.assign(mssd_th.size(), 0);
-  m.mspd_recall.assign(mspd_th.size(), 0);
-  std::vector<double> view, inplane, scale, mssd, mspd;
-  double iou_sum = 0;
-  for (const QueryResult& r : rows) {
-    iou_sum += r.iou;
-    m.num_success += r.success;
-    m.top1_accuracy += r.top1_view_err < kViewThresholdDeg;
-    m.top5_accuracy += r.best5_view_err < kViewThresholdDeg;
-    view.push_back(r.top1_view_err);
-    if (std::isfinite(r.inplane_err)) inplane.push_back(r.inplane_err);
-    if (std::isfinite(r.scale_err)) scale.push_back(r.scale_err);
-    mssd.push_back(r.mssd_rel);
-    mspd.push_back(r.mspd_px);
-    for (size_t k = 0; k < mssd_th.size(); ++k) m.mssd_recall[k] += r.mssd_rel < mssd_th[k];
-    for (size_t k = 0; k < mspd_th.size(); ++k) m.mspd_recall[k] += r.mspd_px < mspd_th[k];
-  }
-  const double n = std::max<size_t>(1, rows.size());
-  m.mean_iou = iou_sum / n;
-  m.top1_accuracy /= n;
-  m.top5_accuracy /= n;
-  for (double& x : m.mssd_recall) x /= n;
-  for (double& x : m.mspd_recall) x /= n;
-  for (double x : m.mssd_recall) m.ar_mssd += x / m.mssd_recall.size();
-  for (double x : m.mspd_recall) m.ar_mspd += x / m.mspd_recall.size();
-  m.median_viewpoint_error_deg = Median(view);
-  m.median_inplane_error_deg = Median(inplane);
-  m.median_scale_error = Median(scale);
-  m.median_mssd_rel = Median(mssd);
-  m.median_mspd_px = Median(mspd);
-  return m;
 }
 
 RealImageResult EvaluateExample(PoseEstimator& estimator, const std::string& dir) {
@@ -227,66 +141,67 @@ RealImageResult EvaluateExample(PoseEstimator& estimator, const std::string& dir
   return result;
 }
 
-nlohmann::json ConditionJson(const ConditionMetrics& m) {
-  return {{"condition", m.condition},
-          {"target_iou", m.target_iou},
-          {"mean_iou", m.mean_iou},
-          {"num_queries", m.num_queries},
-          {"num_success", m.num_success},
-          {"top1_accuracy_20deg", m.top1_accuracy},
-          {"top5_accuracy_20deg", m.top5_accuracy},
-          {"median_viewpoint_error_deg", m.median_viewpoint_error_deg},
-          {"median_inplane_error_deg", m.median_inplane_error_deg},
-          {"median_scale_error", m.median_scale_error},
-          {"mssd_recall", m.mssd_recall},
-          {"mspd_recall", m.mspd_recall},
-          {"ar_mssd", m.ar_mssd},
-          {"ar_mspd", m.ar_mspd},
-          {"median_mssd_rel", m.median_mssd_rel},
-          {"median_mspd_px", m.median_mspd_px}};
+std::string ConditionName(double iou) {
+  if (iou >= 1.0) return "gt";
+  char name[32];
+  std::snprintf(name, sizeof(name), "iou_%.2f", iou);
+  return name;
 }
 
-std::string Fixed(double v, int digits) {
-  if (!std::isfinite(v)) return "-";
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(digits) << v;
-  return s.str();
-}
-
-void WriteIouPlot(const ModelEvaluationReport& report, const std::string& path) {
-  std::vector<PlotSeries> accuracy, ar;
-  for (const auto& [set, conditions] : report.sets) {
-    PlotSeries top1{set + " top-1 retrieval < 20 deg", {}, {}, true}, ar_mssd{set + " AR_MSSD", {}, {}, true},
-        ar_mspd{set + " AR_MSPD", {}, {}, true};
-    for (const ConditionMetrics& m : conditions) {
-      top1.x.push_back(m.mean_iou);
-      top1.y.push_back(100 * m.top1_accuracy);
-      ar_mssd.x.push_back(m.mean_iou);
-      ar_mssd.y.push_back(m.ar_mssd);
-      ar_mspd.x.push_back(m.mean_iou);
-      ar_mspd.y.push_back(m.ar_mspd);
-    }
-    accuracy.push_back(top1);
-    ar.push_back(ar_mssd);
-    ar.push_back(ar_mspd);
+// Renders one visible query of object `oi` from `seed` (redraws as the sampler asks).
+QueryScene RenderScene(PairSampler& sampler, int oi, uint64_t seed, const EvalObject& object, int max_attempts) {
+  std::mt19937_64 rng(seed);
+  QueryScene scene;
+  for (int attempt = 0; attempt < max_attempts; ++attempt) {
+    if (sampler.RenderQueryScene(oi, rng, &scene)) return scene;
   }
-  LinePlotOptions a;
-  a.title = "retrieval accuracy vs mask IoU";
-  a.x_label = "mask IoU with the GT visible mask";
-  a.y_label = "top-1 accuracy (%)";
-  a.y_min = 0;
-  a.y_max = 100;
-  LinePlotOptions b = a;
-  b.title = "pose recall vs mask IoU";
-  b.y_label = "AR";
-  b.y_max = 1;
-  WriteImageRgb(path, StackPanels({DrawLinePlot(accuracy, a), DrawLinePlot(ar, b)}, 2));
+  GP_THROW() << "no visible query of " << object.name << " after " << max_attempts << " draws";
+}
+
+// Runs the estimator on a scene under every mask condition (or only the GT mask); appends the rows.
+void EstimateScene(PoseEstimator& estimator, const TemplateBank& bank, const EvalObject& object,
+                   const std::vector<Rigid3d>& templates, const QueryScene& scene, const std::vector<double>& ious,
+                   uint64_t seed, EvaluatedQuery base, std::vector<EvaluatedQuery>* rows) {
+  std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
+  SetSceneFactors(scene, object, templates, &base);
+  std::vector<double> conditions = {1.0};
+  conditions.insert(conditions.end(), ious.begin(), ious.end());
+  for (double target : conditions) {
+    Detection detection;
+    double iou = 1;
+    std::string degradation = "none";
+    if (target < 1) {
+      const MaskDegradation kind = static_cast<MaskDegradation>(std::uniform_int_distribution<int>(0, 2)(rng));
+      detection.mask = DegradeMask(scene.mask, target, kind, rng, &iou);
+      degradation = MaskDegradationName(kind);
+    } else {
+      detection.mask = scene.mask;
+    }
+    const EstimateReport estimate = estimator.Estimate(scene.rgb, detection, scene.camera, bank);
+    EvaluatedQuery row = Score(estimate, bank, object, scene);
+    row.set = base.set;
+    row.object = base.object;
+    row.distribution = base.distribution;
+    row.query = base.query;
+    row.sweep_angle_deg = base.sweep_angle_deg;
+    row.inplane_deg = base.inplane_deg;
+    row.off_axis_deg = base.off_axis_deg;
+    row.size_px = base.size_px;
+    row.visible_fraction = base.visible_fraction;
+    row.num_occluders = base.num_occluders;
+    row.flat_light = base.flat_light;
+    row.condition = ConditionName(target);
+    row.iou = iou;
+    row.degradation = degradation;
+    rows->push_back(row);
+  }
 }
 
 }  // namespace
 
 ModelEvaluationOptions::ModelEvaluationOptions() {
-  // BOP-like queries: 640x480, objects of 90-220 px, no colour augmentation (validation.h does the same).
+  // BOP-like queries: 640x480, objects of 90-220 px, no colour augmentation (validation.h does the same); a
+  // quarter of them lit flat like the templates.
   scene.width = 640;
   scene.height = 480;
   scene.fx_min = 500;
@@ -295,17 +210,27 @@ ModelEvaluationOptions::ModelEvaluationOptions() {
   scene.object_size_max_px = 220;
   scene.max_offset_px = 120;
   scene.color_augmentation = false;
+  scene.flat_light_probability = 0.25;
 }
 
 void ModelEvaluationOptions::Check() const {
   GP_CHECK(!weights.empty()) << "ModelEvaluationOptions.weights is empty";
   GP_CHECK(FileExists(weights)) << "weight file '" << weights << "' does not exist";
-  GP_CHECK(DirExists(models_root)) << "models directory '" << models_root << "' does not exist";
   GP_CHECK(!object_sets.empty()) << "ModelEvaluationOptions.object_sets is empty";
-  GP_CHECK(queries_per_object >= 1) << "queries_per_object must be >= 1, got " << queries_per_object;
+  for (const std::string& spec : object_sets) {
+    const ObjectSetSpec s = ParseObjectSetSpec(spec, models_root);
+    GP_CHECK(DirExists(s.dir)) << "models directory '" << s.dir << "' of object set '" << s.name << "' does not exist";
+  }
+  GP_CHECK(queries_per_object >= 0) << "queries_per_object must be >= 0, got " << queries_per_object;
   GP_CHECK(max_objects_per_set >= 0) << "max_objects_per_set must be >= 0, got " << max_objects_per_set;
+  for (const std::string& d : distributions) {
+    GP_CHECK(d == "uniform" || d == "upright") << "distribution '" << d << "' is not uniform or upright";
+  }
+  GP_CHECK(sweep_scenes_per_object >= 0) << "sweep_scenes_per_object must be >= 0, got " << sweep_scenes_per_object;
+  GP_CHECK(queries_per_object > 0 || sweep_scenes_per_object > 0) << "nothing to evaluate: no query and no sweep";
   for (double iou : mask_ious) GP_CHECK(iou > 0 && iou < 1) << "mask IoU " << iou << " must be in (0, 1)";
   GP_CHECK(speed_detections >= 1) << "speed_detections must be >= 1, got " << speed_detections;
+  GP_CHECK(query_rotations >= 0) << "query_rotations must be >= 0, got " << query_rotations;
   if (!example_dir.empty()) {
     GP_CHECK(FileExists(JoinPaths(example_dir, "example.json")))
         << "example folder '" << example_dir << "' has no example.json";
@@ -353,15 +278,17 @@ ExampleImage LoadExampleImage(const std::string& dir) {
 }
 
 PoseErrors ComputePoseErrors(const Rigid3d& estimate, const Rigid3d& ground_truth, const Eigen::Matrix3Xd& points,
-                             double diameter_mm, const CameraIntrinsics& camera) {
+                             double diameter_mm, const CameraIntrinsics& camera,
+                             const std::vector<SymmetryTransform>& symmetries) {
   GP_CHECK(diameter_mm > 0) << "ComputePoseErrors: diameter must be > 0, got " << diameter_mm;
-  const std::vector<SymmetryTransform> identity = {SymmetryTransform()};
+  const std::vector<SymmetryTransform> syms = symmetries.empty() ? std::vector<SymmetryTransform>{SymmetryTransform()}
+                                                                 : symmetries;
   PoseErrors e;
   e.mssd_mm = Mssd(estimate.rotation, estimate.translation, ground_truth.rotation, ground_truth.translation, points,
-                   identity);
+                   syms);
   e.mssd_rel = e.mssd_mm / diameter_mm;
   e.mspd_px = Mspd(estimate.rotation, estimate.translation, ground_truth.rotation, ground_truth.translation,
-                   camera.K(), points, identity);
+                   camera.K(), points, syms);
   e.rotation_error_deg = RotationErrorDeg(estimate.rotation, ground_truth.rotation);
   e.translation_error_mm = TranslationError(estimate.translation, ground_truth.translation);
   return e;
@@ -433,63 +360,6 @@ cv::Mat DegradeMask(const cv::Mat& mask, double target_iou, MaskDegradation kind
   return best;
 }
 
-nlohmann::json ModelEvaluationReport::ToJson() const {
-  nlohmann::json j;
-  for (const auto& [set, conditions] : sets) {
-    for (const ConditionMetrics& m : conditions) j["sets"][set].push_back(ConditionJson(m));
-  }
-  for (const RealImageResult& r : real_images) {
-    j["real_images"].push_back({{"name", r.name}, {"success", r.success}, {"mssd_mm", r.mssd_mm},
-                                {"mssd_rel", r.mssd_rel}, {"mspd_px", r.mspd_px},
-                                {"rotation_error_deg", r.rotation_error_deg},
-                                {"translation_error_mm", r.translation_error_mm}, {"score", r.score},
-                                {"pose", r.pose}});
-  }
-  j["speed"] = {{"num_objects", speed.num_objects},       {"num_detections", speed.num_detections},
-                {"onboarding_s", speed.onboarding_s},     {"onboarding_render_s", speed.onboarding_render_s},
-                {"onboarding_ae_s", speed.onboarding_ae_s}, {"onboarding_ist_s", speed.onboarding_ist_s},
-                {"estimate_ms", speed.estimate_ms},       {"preprocess_ms", speed.preprocess_ms},
-                {"ae_ms", speed.ae_ms},                   {"retrieval_ms", speed.retrieval_ms},
-                {"ist_ms", speed.ist_ms},                 {"ransac_ms", speed.ransac_ms}};
-  j["weights"] = weights_info;
-  return j;
-}
-
-std::string ModelEvaluationReport::Markdown() const {
-  std::ostringstream s;
-  s << "| set | mask | mean IoU | queries | top-1 < 20° | top-5 < 20° | median view err (°) | median in-plane err (°) "
-       "| median scale err (%) | AR_MSSD | AR_MSPD | MSSD recall @0.1d | MSPD recall @10px |\n"
-       "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-  for (const auto& [set, conditions] : sets) {
-    for (const ConditionMetrics& m : conditions) {
-      s << "| " << set << " | " << m.condition << " | " << Fixed(m.mean_iou, 3) << " | " << m.num_queries << " | "
-        << Fixed(100 * m.top1_accuracy, 1) << " % | " << Fixed(100 * m.top5_accuracy, 1) << " % | "
-        << Fixed(m.median_viewpoint_error_deg, 1) << " | " << Fixed(m.median_inplane_error_deg, 1) << " | "
-        << Fixed(100 * m.median_scale_error, 1) << " | " << Fixed(m.ar_mssd, 3) << " | " << Fixed(m.ar_mspd, 3)
-        << " | " << Fixed(m.mssd_recall.size() > 1 ? m.mssd_recall[1] : 0, 3) << " | "
-        << Fixed(m.mspd_recall.size() > 1 ? m.mspd_recall[1] : 0, 3) << " |\n";
-    }
-  }
-  if (!real_images.empty()) {
-    s << "\n| real image | success | MSSD (mm) | MSSD / d | MSPD (px) | rotation err (°) | translation err (mm) |\n"
-         "|---|---|---|---|---|---|---|\n";
-    for (const RealImageResult& r : real_images) {
-      s << "| " << r.name << " | " << (r.success ? "yes" : "no") << " | " << Fixed(r.mssd_mm, 1) << " | "
-        << Fixed(r.mssd_rel, 3) << " | " << Fixed(r.mspd_px, 1) << " | " << Fixed(r.rotation_error_deg, 1) << " | "
-        << Fixed(r.translation_error_mm, 1) << " |\n";
-    }
-  }
-  s << "\n| speed (median) | value |\n|---|---|\n"
-    << "| onboarding per object (s) | " << Fixed(speed.onboarding_s, 2) << " (render " << Fixed(speed.onboarding_render_s, 2)
-    << ", F_ae " << Fixed(speed.onboarding_ae_s, 2) << ", F_ist " << Fixed(speed.onboarding_ist_s, 2) << "; "
-    << speed.num_objects << " objects) |\n"
-    << "| coarse pose per detection (ms) | " << Fixed(speed.estimate_ms, 1) << " (preprocess "
-    << Fixed(speed.preprocess_ms, 1) << ", F_ae " << Fixed(speed.ae_ms, 1) << ", retrieval " << Fixed(speed.retrieval_ms, 1)
-    << ", F_ist + heads " << Fixed(speed.ist_ms, 1) << ", RANSAC + recovery " << Fixed(speed.ransac_ms, 1) << "; "
-    << speed.num_detections << " detections) |\n";
-  return s.str();
-}
-
 ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   options.Check();
   ModelEvaluationReport report;
@@ -506,21 +376,25 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   estimator_options.network = options.network;
   estimator_options.onboarding = options.onboarding;
   estimator_options.onboarding.show_progress = false;  // one bar for the whole evaluation
+  estimator_options.query_rotations = options.query_rotations;
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(estimator_options);
-  if (!options.out_dir.empty()) CreateDirs(options.out_dir);
+  report.query_rotations = estimator->query_rotations();
+  const std::vector<Rigid3d> templates = TemplatePoses(options.onboarding.render.level, 400.0);
 
-  std::vector<QueryResult> all_rows;
   std::vector<double> onboard_total, onboard_render, onboard_ae, onboard_ist;
   std::vector<EstimateTimings> speed_samples;
   for (size_t set_index = 0; set_index < options.object_sets.size(); ++set_index) {
-    const std::string& set = options.object_sets[set_index];
-    std::vector<EvalObject> objects = LoadObjectSet(set, options);
+    const ObjectSetSpec spec = ParseObjectSetSpec(options.object_sets[set_index], options.models_root);
+    std::vector<EvalObject> objects = LoadObjectSet(spec, options.max_objects_per_set);
     std::vector<TriangleMesh> meshes;
     for (const EvalObject& o : objects) meshes.push_back(o.mesh);
-    PairSampler sampler(std::make_shared<InMemoryMeshSource>(std::move(meshes)), options.scene);
-    std::map<std::string, std::vector<QueryResult>> by_condition;
-    ProgressBar bar("evaluating " + set, static_cast<int>(objects.size()) * options.queries_per_object,
-                    options.progress_bar);
+    PairSamplerOptions scene_options = options.scene;
+    scene_options.template_level = options.onboarding.render.level;  // "nearest template" = one of the bank's
+    PairSampler sampler(std::make_shared<InMemoryMeshSource>(std::move(meshes)), scene_options);
+    const int per_object = options.queries_per_object * static_cast<int>(options.distributions.size()) +
+                           options.sweep_scenes_per_object;
+    ProgressBar bar("evaluating " + spec.name, static_cast<int>(objects.size()) * per_object, options.progress_bar);
+    std::vector<EvaluatedQuery> rows;
     for (size_t oi = 0; oi < objects.size(); ++oi) {
       const EvalObject& object = objects[oi];
       OnboardingReport onboarding;
@@ -529,57 +403,60 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
       onboard_render.push_back(onboarding.render_seconds + onboarding.crop_seconds);
       onboard_ae.push_back(onboarding.ae_seconds);
       onboard_ist.push_back(onboarding.ist_seconds);
-      for (int q = 0; q < options.queries_per_object; ++q) {
-        std::mt19937_64 rng(SampleSeed(options.seed + 1000003 * set_index, oi * 100003 + q));
-        QueryScene scene;
-        bool ok = false;
-        for (int attempt = 0; attempt < options.scene.max_attempts && !ok; ++attempt) {
-          ok = sampler.RenderQueryScene(static_cast<int>(oi), rng, &scene);
-        }
-        GP_CHECK(ok) << "no visible query of " << object.name << " after " << options.scene.max_attempts << " draws";
-        std::vector<std::pair<std::string, double>> conditions = {{"gt", 1.0}};
-        for (double iou : options.mask_ious) {
-          char name[32];
-          std::snprintf(name, sizeof(name), "iou_%.2f", iou);
-          conditions.emplace_back(name, iou);
-        }
-        for (const auto& [condition, target] : conditions) {
-          Detection detection;
-          double iou = 1;
-          std::string degradation = "none";
-          if (target < 1) {
-            const MaskDegradation kind = static_cast<MaskDegradation>(std::uniform_int_distribution<int>(0, 2)(rng));
-            detection.mask = DegradeMask(scene.mask, target, kind, rng, &iou);
-            degradation = MaskDegradationName(kind);
-          } else {
-            detection.mask = scene.mask;
+      EvaluatedQuery base;
+      base.set = spec.name;
+      base.object = object.name;
+      for (size_t d = 0; d < options.distributions.size(); ++d) {
+        base.distribution = options.distributions[d];
+        sampler.set_inplane_mode(base.distribution, options.upright_scale_deg, 0.0);
+        for (int q = 0; q < options.queries_per_object; ++q) {
+          const uint64_t seed = SampleSeed(options.seed + 1000003 * set_index + 7919 * d, oi * 100003 + q);
+          const QueryScene scene = RenderScene(sampler, static_cast<int>(oi), seed, object, options.scene.max_attempts);
+          base.query = q;
+          const size_t first = rows.size();
+          EstimateScene(*estimator, bank, object, templates, scene, options.mask_ious, seed, base, &rows);
+          if (base.distribution == "uniform" && static_cast<int>(speed_samples.size()) < options.speed_detections) {
+            speed_samples.push_back(rows[first].timings);
           }
-          const EstimateReport estimate = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
-          QueryResult row = Score(estimate, bank, object, scene);
-          row.set = set;
-          row.object = object.name;
-          row.condition = condition;
-          row.query = q;
-          row.iou = iou;
-          row.degradation = degradation;
-          row.visible_fraction = scene.visible_fraction;
-          if (target == 1.0 && static_cast<int>(speed_samples.size()) < options.speed_detections) {
-            speed_samples.push_back(estimate.timings);
-          }
-          by_condition[condition].push_back(row);
-          all_rows.push_back(row);
+          bar.Tick();
+        }
+      }
+      base.distribution = "sweep";
+      for (int q = 0; q < options.sweep_scenes_per_object; ++q) {
+        const uint64_t seed = SampleSeed(options.seed + 1000003 * set_index + 104729, oi * 100003 + q);
+        base.query = q;
+        for (double angle : options.sweep_angles_deg) {
+          sampler.set_inplane_mode("fixed", options.upright_scale_deg, angle);
+          const QueryScene scene = RenderScene(sampler, static_cast<int>(oi), seed, object, options.scene.max_attempts);
+          base.sweep_angle_deg = angle;
+          EstimateScene(*estimator, bank, object, templates, scene, {}, seed, base, &rows);
         }
         bar.Tick();
       }
+      base.sweep_angle_deg = 0;
     }
     bar.Finish();
-    std::vector<ConditionMetrics>& metrics = report.sets[set];
-    metrics.push_back(Aggregate("gt", 1.0, by_condition["gt"]));
-    for (double iou : options.mask_ious) {
-      char name[32];
-      std::snprintf(name, sizeof(name), "iou_%.2f", iou);
-      metrics.push_back(Aggregate(name, iou, by_condition[name]));
+    std::vector<ConditionMetrics>& metrics = report.sets[spec.name];
+    std::vector<double> conditions = {1.0};
+    conditions.insert(conditions.end(), options.mask_ious.begin(), options.mask_ious.end());
+    for (const std::string& distribution : options.distributions) {
+      for (double target : conditions) {
+        std::vector<EvaluatedQuery> in;
+        for (const EvaluatedQuery& r : rows) {
+          if (r.distribution == distribution && r.condition == ConditionName(target)) in.push_back(r);
+        }
+        metrics.push_back(AggregateQueries(distribution, ConditionName(target), target, in));
+      }
     }
+    report.factors[spec.name] = FactorBins(rows);
+    if (options.sweep_scenes_per_object > 0) {
+      const std::vector<FactorBin> sweep = SweepBins(rows, options.sweep_angles_deg);
+      double lo = 1, hi = 0;
+      for (const FactorBin& b : sweep) lo = std::min(lo, b.top1_accuracy), hi = std::max(hi, b.top1_accuracy);
+      report.inplane_sweep[spec.name] = sweep;
+      report.inplane_sweep_range_points[spec.name] = 100 * (hi - lo);
+    }
+    report.queries.insert(report.queries.end(), rows.begin(), rows.end());
   }
 
   if (!options.example_dir.empty()) report.real_images.push_back(EvaluateExample(*estimator, options.example_dir));
@@ -602,22 +479,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   speed.retrieval_ms = median_of(&EstimateTimings::retrieval_ms);
   speed.ist_ms = median_of(&EstimateTimings::ist_ms);
   speed.ransac_ms = median_of(&EstimateTimings::ransac_ms);
-
-  if (!options.out_dir.empty()) {
-    std::ostringstream csv;
-    csv << "set,object,query,condition,degradation,mask_iou,visible_fraction,success,top1_view_err_deg,"
-           "best5_view_err_deg,final_view_err_deg,inplane_err_deg,scale_err,mssd_rel,mspd_px,total_ms\n";
-    for (const QueryResult& r : all_rows) {
-      csv << r.set << "," << r.object << "," << r.query << "," << r.condition << "," << r.degradation << "," << r.iou
-          << "," << r.visible_fraction << "," << r.success << "," << r.top1_view_err << "," << r.best5_view_err << ","
-          << r.final_view_err << "," << r.inplane_err << "," << r.scale_err << "," << r.mssd_rel << "," << r.mspd_px
-          << "," << r.timings.total_ms << "\n";
-    }
-    WriteTextFile(JoinPaths(options.out_dir, "queries.csv"), csv.str());
-    WriteJsonFile(JoinPaths(options.out_dir, "report.json"), report.ToJson());
-    WriteTextFile(JoinPaths(options.out_dir, "report.md"), report.Markdown());
-    WriteIouPlot(report, JoinPaths(options.out_dir, "mask_iou.png"));
-  }
+  if (!options.out_dir.empty()) WriteEvaluationFiles(report, options.out_dir);
   return report;
 }
 

@@ -1,28 +1,36 @@
 #pragma once
 
 // Held-out evaluation of a trained model (the metrics of docs/MODEL.md; train layer, uses pipeline/ and the
-// training query renderer). Objects: the YCB-V models (textured, metres) and the 13 true-size T-LESS CAD
-// models (untextured, mm) of ../shared/data/models, never used for training.
+// training query renderer). Objects (evaluation_objects.h): the YCB-V models (textured, metres) and the 13
+// true-size T-LESS CAD models (untextured, mm) of ../shared/data/models, and any BOP models folder (the LM-O row:
+// ../shared/data/lmo-mini/models, with the symmetries of its models_eval), never used for training.
 //
-// Queries: per object, `queries_per_object` scenes rendered as training queries are (pair_sampler.h
-// RenderQueryScene: random pose, distance, off-centre position and intrinsics, SHADED light, random
-// background, 0-2 other objects of the same set as occluders), without colour augmentation. Each query is
-// estimated with the GT visible mask and with degraded masks at each target IoU (DegradeMask: eroded,
-// dilated, or cut by a random half-plane, one kind drawn per query and IoU).
+// Queries (pair_sampler.h RenderQueryScene: random distance, off-centre position and intrinsics, SHADED light or
+// with probability flat_light_probability FLAT, random background, 0-2 other objects of the same set as occluders;
+// no colour augmentation), two rotation distributions per object:
+//   "uniform": uniformly random rotations (any in-plane angle; what training sees);
+//   "upright": the in-plane angle about the ray to the object centre, relative to the nearest template, drawn
+//              from a Laplace(0, 16 deg): close to the templates, as real test poses are (LM-O).
+// Each query is estimated with the GT visible mask and with degraded masks at each target IoU (DegradeMask:
+// eroded, dilated, or cut by a random half-plane, one kind drawn per query and IoU).
+// The in-plane sweep: `sweep_scenes_per_object` scenes per object, each rendered at the in-plane angles
+// sweep_angles_deg (about the ray, relative to the nearest template; the rest of the scene unchanged), GT mask:
+// accuracy against the in-plane angle on the same views (the curve that shows whether F_ae is invariant).
 //
-// Per (object set, mask condition):
-//   - retrieval: top-1 accuracy = the first retrieved template (retrieval rank 0) within 20 degrees of the
-//     query's viewing direction; top-5 = any of the K = 5 retrieved templates within 20 degrees;
+// Errors honour the object's symmetries (the minimum over its symmetry transformations):
+//   - viewpoint error: the angle between the viewing directions along the rays to the object centres
+//     (geometry/template_poses.h ViewingAngleAlongRayDeg) of a retrieved template and the GT; top-1 accuracy =
+//     the first retrieved template within 20 degrees, top-5 = any of the K = 5 within 20 degrees;
 //   - in-plane error (deg) and scale error |s / s_gt - 1| of the final hypothesis against the GT relative
 //     in-plane angle and scale to *its* template (keypoint_sampler.h formulas), median over the queries whose
 //     final template is within 20 degrees (elsewhere the GT in-plane angle is not meaningful);
-//   - pose: MSSD and MSPD (eval/pose_error.h) of the top hypothesis, without symmetries (../shared's
-//     models_info has none; pessimistic for symmetric objects), recall at the BOP19 thresholds
+//   - pose: MSSD and MSPD (eval/pose_error.h) of the top hypothesis, recall at the BOP19 thresholds
 //     (0.05..0.5 x diameter, 5..50 px x 640 / width), AR_MSSD, AR_MSPD; a failed estimate counts as a miss.
-// Also: the real LM-O image of an example folder (examples/lmo_obj5: image, GT mask, camera, GT pose, mesh):
-// MSSD / MSPD / rotation / translation errors of the top-1 pose; speed: onboarding seconds per object
-// (median, with stages) and coarse-pose milliseconds per detection (median over the first
-// `speed_detections` GT-mask detections, per stage).
+// Factors (GT-mask rows of both distributions): accuracy by in-plane angle, off-axis angle, projected size,
+// visible fraction, occluders and light. Also: the real LM-O image of an example folder (examples/lmo_obj5):
+// MSSD / MSPD / rotation / translation errors of the top-1 pose; speed: onboarding seconds per object (median,
+// with stages) and coarse-pose milliseconds per detection (median over the first `speed_detections` GT-mask
+// detections, per stage).
 
 #include <map>
 #include <string>
@@ -31,8 +39,10 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
+#include "gigapose/eval/pose_error.h"
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/pipeline/onboarding.h"
+#include "gigapose/pipeline/pose_estimator.h"
 #include "gigapose/train/pair_sampler.h"
 
 namespace gigapose {
@@ -40,9 +50,15 @@ namespace gigapose {
 struct ModelEvaluationOptions {
   std::string weights;                                // weight file (required)
   std::string models_root;                            // holds ycbv/<name>/textured.obj and tless/obj_*.stl
+  // Set specs (evaluation_objects.h): "ycbv", "tless" or "NAME=DIR" (a BOP models folder).
   std::vector<std::string> object_sets = {"ycbv", "tless"};
   int max_objects_per_set = 0;                        // 0 = all
-  int queries_per_object = 10;
+  int queries_per_object = 10;                        // per distribution
+  std::vector<std::string> distributions = {"uniform", "upright"};
+  double upright_scale_deg = 16.0;                    // Laplace scale of "upright"
+  int sweep_scenes_per_object = 2;                    // in-plane sweep scenes (0 = no sweep)
+  std::vector<double> sweep_angles_deg = {0, 22.5, 45, 67.5, 90, 112.5, 135, 157.5, 180};
+  int query_rotations = 0;                            // PoseEstimatorOptions::query_rotations (0 = the file's)
   std::vector<double> mask_ious = {0.9, 0.7, 0.5};    // degraded-mask conditions (the GT mask is always run)
   uint64_t seed = 20261214;                           // scenes and mask degradations
   PairSamplerOptions scene;                           // query rendering (constructor: BOP-like 640x480, no colour aug.)
@@ -57,6 +73,7 @@ struct ModelEvaluationOptions {
 };
 
 struct ConditionMetrics {
+  std::string distribution;     // "uniform", "upright" or "sweep"
   std::string condition;        // "gt" or "iou_0.70"
   double target_iou = 1, mean_iou = 1;
   int num_queries = 0, num_success = 0;
@@ -68,6 +85,41 @@ struct ConditionMetrics {
   double ar_mssd = 0, ar_mspd = 0;
   double median_mssd_rel = 0;                       // MSSD / diameter
   double median_mspd_px = 0;
+};
+
+// One evaluated query (a row of queries.csv).
+struct EvaluatedQuery {
+  std::string set, object, distribution, condition;  // distribution "uniform" / "upright" / "sweep"
+  int query = 0;
+  double sweep_angle_deg = 0;        // "sweep" rows: the rendered in-plane angle
+  double iou = 1;                    // of the detection mask with the GT visible mask
+  std::string degradation = "none";
+  bool success = false;
+  double top1_view_err = 0, best5_view_err = 0, final_view_err = 0;  // deg (inf when missing)
+  double inplane_err = 0, scale_err = 0;                              // NaN unless the final template is < 20 deg
+  double mssd_rel = 0, mspd_px = 0;                                   // inf when the estimate failed
+  // Factors of the scene.
+  double inplane_deg = 0;            // |in-plane angle about the ray| to the nearest template, [0, 180]
+  double off_axis_deg = 0;           // angle between the optical axis and the ray to the object centre
+  double size_px = 0;                // fx * diameter / depth
+  double visible_fraction = 1;
+  int num_occluders = 0;
+  bool flat_light = false;
+  double query_rotation_deg = 0;     // rotated query crop of the final hypothesis
+  EstimateTimings timings;
+};
+
+// The metrics of a group of queries (recalls, AR, medians).
+ConditionMetrics AggregateQueries(const std::string& distribution, const std::string& condition, double target_iou,
+                                  const std::vector<EvaluatedQuery>& rows);
+
+// One point of a curve / one bin of a factor: GT-mask queries whose factor lies in [lo, hi).
+struct FactorBin {
+  std::string factor;           // "inplane_sweep_deg", "inplane_deg", "off_axis_deg", "size_px", ...
+  std::string label;            // "22.5", "0-20", ...
+  double lo = 0, hi = 0;
+  int num_queries = 0;
+  double top1_accuracy = 0, top5_accuracy = 0, ar_mssd = 0, ar_mspd = 0;
 };
 
 struct RealImageResult {
@@ -85,13 +137,28 @@ struct SpeedResult {
 };
 
 struct ModelEvaluationReport {
-  std::map<std::string, std::vector<ConditionMetrics>> sets;  // object set -> conditions (gt first)
+  // object set -> (distribution, condition) rows: per distribution, gt first, then the degraded masks.
+  std::map<std::string, std::vector<ConditionMetrics>> sets;
+  std::vector<EvaluatedQuery> queries;                        // every row (queries.csv)
+  // object set -> the in-plane sweep (one bin per sweep angle) and the factor bins.
+  std::map<std::string, std::vector<FactorBin>> inplane_sweep, factors;
+  // object set -> max - min top-1 accuracy over the sweep angles (percentage points): flat = invariant.
+  std::map<std::string, double> inplane_sweep_range_points;
+  int query_rotations = 1;                                    // what the estimator used
   std::vector<RealImageResult> real_images;
   SpeedResult speed;
   nlohmann::json weights_info;                                // architecture, parameter count, provenance
   nlohmann::json ToJson() const;
   std::string Markdown() const;                               // the tables of docs/MODEL.md
+  std::string QueriesCsv() const;
 };
+
+// The factor bins of a set's GT-mask rows (uniform and upright), and the sweep's bins (one per angle).
+std::vector<FactorBin> FactorBins(const std::vector<EvaluatedQuery>& rows);
+std::vector<FactorBin> SweepBins(const std::vector<EvaluatedQuery>& rows, const std::vector<double>& angles_deg);
+
+// Writes report.md, report.json, queries.csv, mask_iou.png and inplane.png into `dir`.
+void WriteEvaluationFiles(const ModelEvaluationReport& report, const std::string& dir);
 
 // Runs everything; writes the files of options.out_dir if set. Throws naming the file on missing models.
 ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options);
@@ -111,13 +178,14 @@ struct ExampleImage {
 // Throws naming the file when one is missing or malformed.
 ExampleImage LoadExampleImage(const std::string& dir);
 
-// BOP pose errors of an estimate (no symmetries): MSSD (mm and / diameter), MSPD (px, as measured in this
-// image), rotation error (deg), translation error (mm).
+// BOP pose errors of an estimate: MSSD (mm and / diameter), MSPD (px, as measured in this image), minimum over
+// `symmetries` (identity only when empty), rotation error (deg) and translation error (mm) against the GT itself.
 struct PoseErrors {
   double mssd_mm = 0, mssd_rel = 0, mspd_px = 0, rotation_error_deg = 0, translation_error_mm = 0;
 };
 PoseErrors ComputePoseErrors(const Rigid3d& estimate, const Rigid3d& ground_truth, const Eigen::Matrix3Xd& points,
-                             double diameter_mm, const CameraIntrinsics& camera);
+                             double diameter_mm, const CameraIntrinsics& camera,
+                             const std::vector<SymmetryTransform>& symmetries = {});
 
 enum class MaskDegradation { kErode, kDilate, kCut };
 const char* MaskDegradationName(MaskDegradation kind);

@@ -7,6 +7,7 @@
 
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/nn/random_weights_testing.h"
+#include "gigapose/train/evaluation_objects.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
@@ -50,14 +51,17 @@ TEST(MaskIou, CountsIntersectionOverUnion) {
 }
 
 // End to end on random tiny networks (the numbers are meaningless; the structure and bounds are checked).
-TEST(EvaluateModel, ReportsEveryConditionAndWritesItsFiles) {
+TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
   const std::string dir = testing::CreateTestDir();
   ModelEvaluationOptions options;
   options.weights = testing::WriteTinyRandomWeights(JoinPaths(dir, "tiny.gpw"));
   options.models_root = JoinPaths(testing::SharedDir(), "data/models");
-  options.object_sets = {"ycbv", "tless"};
+  options.object_sets = {"ycbv", "lmo=" + JoinPaths(testing::SharedDir(), "data/lmo-mini/models")};
   options.max_objects_per_set = 1;
   options.queries_per_object = 1;
+  options.distributions = {"uniform", "upright"};
+  options.sweep_scenes_per_object = 1;
+  options.sweep_angles_deg = {0, 90};
   options.mask_ious = {0.7};
   options.onboarding.render.level = 0;
   options.example_dir = JoinPaths(testing::SourceDir(), "examples/lmo_obj5");
@@ -66,9 +70,11 @@ TEST(EvaluateModel, ReportsEveryConditionAndWritesItsFiles) {
   const ModelEvaluationReport report = EvaluateModel(options);
   ASSERT_EQ(report.sets.size(), 2u);
   for (const auto& [set, conditions] : report.sets) {
-    ASSERT_EQ(conditions.size(), 2u) << set;
+    ASSERT_EQ(conditions.size(), 4u) << set;  // 2 distributions x (gt, iou_0.70)
+    EXPECT_EQ(conditions[0].distribution, "uniform");
     EXPECT_EQ(conditions[0].condition, "gt");
     EXPECT_EQ(conditions[1].condition, "iou_0.70");
+    EXPECT_EQ(conditions[2].distribution, "upright");
     EXPECT_DOUBLE_EQ(conditions[0].mean_iou, 1.0);
     EXPECT_NEAR(conditions[1].mean_iou, 0.7, 0.05);
     for (const ConditionMetrics& m : conditions) {
@@ -79,15 +85,52 @@ TEST(EvaluateModel, ReportsEveryConditionAndWritesItsFiles) {
       EXPECT_LE(m.ar_mssd, 1);
       for (size_t k = 1; k < m.mssd_recall.size(); ++k) EXPECT_GE(m.mssd_recall[k], m.mssd_recall[k - 1]);
     }
+    ASSERT_EQ(report.inplane_sweep.at(set).size(), 2u) << set;
+    EXPECT_EQ(report.inplane_sweep.at(set)[1].num_queries, 1);
+    EXPECT_FALSE(report.factors.at(set).empty());
+  }
+  // 2 sets x (2 distributions x 2 conditions + 2 sweep angles).
+  EXPECT_EQ(report.queries.size(), 12u);
+  for (const EvaluatedQuery& q : report.queries) {
+    if (q.distribution == "sweep") EXPECT_NEAR(q.inplane_deg, q.sweep_angle_deg, 3.0) << "the sweep sets the angle";
+    if (q.distribution == "upright") EXPECT_LT(q.inplane_deg, 180.0);
+    EXPECT_GE(q.off_axis_deg, 0);
+    EXPECT_GT(q.size_px, 0);
   }
   ASSERT_EQ(report.real_images.size(), 1u);
   EXPECT_EQ(report.speed.num_objects, 2);  // one per set (the example is not timed)
   EXPECT_EQ(report.speed.num_detections, 2);
   EXPECT_GT(report.speed.estimate_ms, 0);
-  for (const char* file : {"queries.csv", "report.json", "report.md", "mask_iou.png"}) {
+  for (const char* file : {"queries.csv", "report.json", "report.md", "mask_iou.png", "inplane.png"}) {
     EXPECT_TRUE(FileExists(JoinPaths(options.out_dir, file))) << file;
   }
-  EXPECT_EQ(ReadJsonFile(JoinPaths(options.out_dir, "report.json"))["sets"]["ycbv"].size(), 2u);
+  EXPECT_EQ(ReadJsonFile(JoinPaths(options.out_dir, "report.json"))["sets"]["ycbv"].size(), 4u);
+}
+
+// A BOP models folder brings its symmetries (from models_eval when models/ lists none): LM-O object 10 (egg box)
+// has a discrete one, so its symmetric GT pose scores zero error.
+TEST(EvaluationObjects, BopFolderTakesTheSymmetriesOfModelsEval) {
+  const ObjectSetSpec spec = ParseObjectSetSpec("lmo=" + JoinPaths(testing::SharedDir(), "data/lmo-mini/models"), "");
+  EXPECT_EQ(spec.kind, "bop");
+  const std::vector<EvalObject> objects = LoadObjectSet(spec);
+  ASSERT_EQ(objects.size(), 8u);
+  const EvalObject* egg_box = nullptr;
+  for (const EvalObject& o : objects) {
+    if (o.name == "obj_000010") egg_box = &o;
+    EXPECT_GT(o.diameter_mm, 50) << o.name;
+  }
+  ASSERT_NE(egg_box, nullptr);
+  ASSERT_EQ(egg_box->symmetries.size(), 2u);
+  const Rigid3d gt(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 800));
+  const SymmetryTransform& s = egg_box->symmetries[1];
+  const Rigid3d symmetric(gt.rotation * s.R, gt.translation + gt.rotation * s.t);
+  const CameraIntrinsics camera(600, 600, 320, 240, 640, 480);
+  const PoseErrors with = ComputePoseErrors(symmetric, gt, egg_box->points, egg_box->diameter_mm, camera,
+                                            egg_box->symmetries);
+  const PoseErrors without = ComputePoseErrors(symmetric, gt, egg_box->points, egg_box->diameter_mm, camera);
+  EXPECT_LT(with.mssd_mm, 1e-6);
+  EXPECT_GT(without.mssd_mm, 50);
+  EXPECT_THROW(ParseObjectSetSpec("kitchen", ""), gigapose::Error);
 }
 
 TEST(EvaluateModel, RejectsMissingInputsBeforeAnyWork) {

@@ -2,14 +2,17 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <random>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/geometry/crop.h"
 #include "gigapose/geometry/rotation.h"
 #include "gigapose/geometry/template_poses.h"
 #include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
 
 namespace gigapose {
 
@@ -57,6 +60,11 @@ std::shared_ptr<const TriangleMesh> CorpusMeshSource::Get(int index) const {
 std::string CorpusMeshSource::Name(int index) const { return entries_.at(index).id; }
 
 void PairSamplerOptions::Check() const {
+  GP_CHECK(inplane_mode == "uniform" || inplane_mode == "upright" || inplane_mode == "fixed")
+      << "PairSamplerOptions.inplane_mode must be uniform, upright or fixed, got '" << inplane_mode << "'";
+  GP_CHECK(upright_scale_deg > 0) << "PairSamplerOptions.upright_scale_deg must be > 0, got " << upright_scale_deg;
+  GP_CHECK(flat_light_probability >= 0 && flat_light_probability <= 1)
+      << "PairSamplerOptions.flat_light_probability must be in [0, 1], got " << flat_light_probability;
   GP_CHECK(width >= 64 && height >= 64) << "PairSamplerOptions: image size " << width << "x" << height << " too small";
   GP_CHECK(fx_min > 0 && fx_min <= fx_max) << "PairSamplerOptions: focal range [" << fx_min << ", " << fx_max
                                            << "] is invalid";
@@ -148,6 +156,15 @@ void PairSampler::Upload(int index) {
   }
 }
 
+void PairSampler::set_inplane_mode(const std::string& mode, double upright_scale_deg, double inplane_deg) {
+  PairSamplerOptions changed = options_;
+  changed.inplane_mode = mode;
+  changed.upright_scale_deg = upright_scale_deg;
+  changed.inplane_deg = inplane_deg;
+  changed.Check();
+  options_ = changed;
+}
+
 bool PairSampler::RenderQueryScene(int object_index, std::mt19937_64& rng, QueryScene* scene) {
   GP_CHECK(object_index >= 0 && object_index < meshes_->size())
       << "PairSampler: object index " << object_index << " out of range [0, " << meshes_->size() << ")";
@@ -167,7 +184,16 @@ bool PairSampler::RenderQueryScene(int object_index, std::mt19937_64& rng, Query
   const double z = fx * diameter / size_px;
   const double u0 = 0.5 * options_.width + uniform(-1, 1) * options_.max_offset_px;
   const double v0 = 0.5 * options_.height + uniform(-1, 1) * options_.max_offset_px;
-  const Rigid3d query_pose(DrawRotation(rng), Eigen::Vector3d((u0 - cx) * z / fx, (v0 - cy) * z / fy, z));
+  Rigid3d query_pose(DrawRotation(rng), Eigen::Vector3d((u0 - cx) * z / fx, (v0 - cy) * z / fy, z));
+  if (options_.inplane_mode != "uniform") {
+    const Rigid3d& nearest = templates_[NearestTemplateIndex(templates_, OnAxisPose(query_pose).rotation)];
+    double angle = options_.inplane_deg * M_PI / 180.0;
+    if (options_.inplane_mode == "upright") {
+      angle = std::exponential_distribution<double>(1.0)(rng) * options_.upright_scale_deg * M_PI / 180.0;
+      if (u(rng) < 0.5) angle = -angle;
+    }
+    query_pose = WithInplaneAngleAlongRay(query_pose, nearest, angle);
+  }
   std::vector<RenderInstance> instances = {{object_index, query_pose}};
 
   // Occluders between the camera and the object, overlapping its silhouette.
@@ -191,7 +217,8 @@ bool PairSampler::RenderQueryScene(int object_index, std::mt19937_64& rng, Query
   for (const RenderInstance& instance : instances) Upload(instance.mesh_id);
   RenderRequest request;
   request.full_masks = true;
-  renderer_->set_lighting(Lighting::kShaded);
+  scene->flat_light = options_.flat_light_probability > 0 && u(rng) < options_.flat_light_probability;
+  renderer_->set_lighting(scene->flat_light ? Lighting::kFlat : Lighting::kShaded);
   const RenderResult query = renderer_->Render(instances, camera, request);
   const int visible = cv::countNonZero(query.visible_masks[0]);
   const int full = cv::countNonZero(query.full_masks[0]);
@@ -271,6 +298,116 @@ void PairQueueOptions::Check() const {
   GP_CHECK(capacity >= 1) << "PairQueueOptions.capacity must be >= 1, got " << capacity;
 }
 
+namespace {
+
+constexpr char kPairMagic[8] = {'G', 'P', 'P', 'A', 'I', 'R', '0', '1'};
+
+class ByteWriter {
+ public:
+  template <typename T>
+  void Put(const T& v) {
+    const char* p = reinterpret_cast<const char*>(&v);
+    bytes.insert(bytes.end(), p, p + sizeof(T));
+  }
+  void PutPng(const cv::Mat& image) {
+    std::vector<uchar> png;
+    GP_CHECK(cv::imencode(".png", image, png)) << "cannot encode a pair image";
+    Put<uint32_t>(static_cast<uint32_t>(png.size()));
+    bytes.insert(bytes.end(), png.begin(), png.end());
+  }
+  std::vector<char> bytes;
+};
+
+class ByteReader {
+ public:
+  ByteReader(const std::vector<char>& bytes, const std::string& path) : bytes_(bytes), path_(path) {}
+  template <typename T>
+  T Get() {
+    GP_CHECK(pos_ + sizeof(T) <= bytes_.size()) << "pair file '" << path_ << "' is truncated";
+    T v;
+    std::memcpy(&v, bytes_.data() + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return v;
+  }
+  cv::Mat GetPng(int flags) {
+    const uint32_t n = Get<uint32_t>();
+    GP_CHECK(pos_ + n <= bytes_.size()) << "pair file '" << path_ << "' is truncated";
+    const cv::Mat data(1, static_cast<int>(n), CV_8U, const_cast<char*>(bytes_.data() + pos_));
+    pos_ += n;
+    cv::Mat image = cv::imdecode(data, flags);
+    GP_CHECK(!image.empty()) << "pair file '" << path_ << "' holds a corrupt image";
+    return image;
+  }
+  bool done() const { return pos_ == bytes_.size(); }
+
+ private:
+  const std::vector<char>& bytes_;
+  const std::string& path_;
+  size_t pos_ = 0;
+};
+
+}  // namespace
+
+void WritePairFile(const std::string& path, const TrainingPair& pair) {
+  ByteWriter w;
+  for (char ch : kPairMagic) w.Put(ch);
+  w.Put<uint64_t>(pair.seed);
+  w.Put<int32_t>(pair.object_index);
+  w.Put<int32_t>(pair.template_index);
+  w.Put<double>(pair.relative_scale);
+  w.Put<double>(pair.inplane_angle);
+  w.Put<double>(pair.visible_fraction);
+  w.Put<int32_t>(pair.num_occluders);
+  w.Put<int32_t>(pair.attempts);
+  const PatchCorrespondences& c = pair.correspondences;
+  w.Put<int32_t>(static_cast<int32_t>(c.query_patches.size()));
+  w.Put<int32_t>(c.num_valid);
+  for (size_t k = 0; k < c.query_patches.size(); ++k) {
+    w.Put<int16_t>(static_cast<int16_t>(c.query_patches[k].x()));
+    w.Put<int16_t>(static_cast<int16_t>(c.query_patches[k].y()));
+    w.Put<int16_t>(static_cast<int16_t>(c.template_patches[k].x()));
+    w.Put<int16_t>(static_cast<int16_t>(c.template_patches[k].y()));
+  }
+  cv::Mat bgr;
+  cv::cvtColor(pair.query_rgb, bgr, cv::COLOR_RGB2BGR);
+  w.PutPng(bgr);
+  w.PutPng(pair.query_mask);
+  cv::cvtColor(pair.template_rgb, bgr, cv::COLOR_RGB2BGR);
+  w.PutPng(bgr);
+  w.PutPng(pair.template_mask);
+  WriteBinaryFile(path, w.bytes.data(), w.bytes.size());
+}
+
+TrainingPair ReadPairFile(const std::string& path) {
+  const std::vector<char> bytes = ReadBinaryFile(path);
+  ByteReader r(bytes, path);
+  for (char ch : kPairMagic) GP_CHECK(r.Get<char>() == ch) << "'" << path << "' is not a gigapose pair file";
+  TrainingPair pair;
+  pair.seed = r.Get<uint64_t>();
+  pair.object_index = r.Get<int32_t>();
+  pair.template_index = r.Get<int32_t>();
+  pair.relative_scale = r.Get<double>();
+  pair.inplane_angle = r.Get<double>();
+  pair.visible_fraction = r.Get<double>();
+  pair.num_occluders = r.Get<int32_t>();
+  pair.attempts = r.Get<int32_t>();
+  const int32_t n = r.Get<int32_t>();
+  GP_CHECK(n >= 0 && n <= 4096) << "pair file '" << path << "' has " << n << " correspondence slots";
+  PatchCorrespondences& c = pair.correspondences;
+  c.num_valid = r.Get<int32_t>();
+  for (int32_t k = 0; k < n; ++k) {
+    const int qx = r.Get<int16_t>(), qy = r.Get<int16_t>(), tx = r.Get<int16_t>(), ty = r.Get<int16_t>();
+    c.query_patches.emplace_back(qx, qy);
+    c.template_patches.emplace_back(tx, ty);
+  }
+  cv::cvtColor(r.GetPng(cv::IMREAD_COLOR), pair.query_rgb, cv::COLOR_BGR2RGB);
+  pair.query_mask = r.GetPng(cv::IMREAD_GRAYSCALE);
+  cv::cvtColor(r.GetPng(cv::IMREAD_COLOR), pair.template_rgb, cv::COLOR_BGR2RGB);
+  pair.template_mask = r.GetPng(cv::IMREAD_GRAYSCALE);
+  GP_CHECK(r.done()) << "pair file '" << path << "' has trailing bytes";
+  return pair;
+}
+
 PairQueue::PairQueue(std::shared_ptr<const MeshSource> meshes, const PairSamplerOptions& sampler_options,
                      const PairQueueOptions& queue_options, uint64_t seed, uint64_t first_index)
     : meshes_(std::move(meshes)),
@@ -282,6 +419,7 @@ PairQueue::PairQueue(std::shared_ptr<const MeshSource> meshes, const PairSampler
       start_(std::chrono::steady_clock::now()) {
   sampler_options_.Check();
   queue_options_.Check();
+  if (!queue_options_.cache_dir.empty()) CreateDirs(queue_options_.cache_dir);
   for (int i = 0; i < queue_options_.num_workers; ++i) workers_.emplace_back([this] { Work(); });
 }
 
@@ -296,15 +434,7 @@ PairQueue::~PairQueue() {
 }
 
 void PairQueue::Work() {
-  std::unique_ptr<PairSampler> sampler;
-  try {
-    sampler = std::make_unique<PairSampler>(meshes_, sampler_options_);
-  } catch (...) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (!error_) error_ = std::current_exception();
-    produced_.notify_all();
-    return;
-  }
+  std::unique_ptr<PairSampler> sampler;  // created on first need (a fully cached stream renders nothing)
   while (true) {
     uint64_t index;
     {
@@ -316,10 +446,24 @@ void PairQueue::Work() {
       index = next_to_draw_++;
     }
     try {
-      TrainingPair pair = sampler->Sample(SampleSeed(seed_, index));
+      const std::string cached = queue_options_.cache_dir.empty()
+                                     ? std::string()
+                                     : JoinPaths(queue_options_.cache_dir, std::to_string(index) + ".pair");
+      TrainingPair pair;
+      const bool hit = !cached.empty() && FileExists(cached);
+      if (hit) {
+        pair = ReadPairFile(cached);
+        GP_CHECK(pair.seed == SampleSeed(seed_, index))
+            << "pair cache '" << cached << "' belongs to another stream (seed " << pair.seed << ")";
+      } else {
+        if (!sampler) sampler = std::make_unique<PairSampler>(meshes_, sampler_options_);
+        pair = sampler->Sample(SampleSeed(seed_, index));
+        if (!cached.empty()) WritePairFile(cached, pair);
+      }
       std::lock_guard<std::mutex> lock(mutex_);
       ready_.emplace(index, std::move(pair));
       ++produced_count_;
+      cache_hits_ += hit;
     } catch (...) {
       std::lock_guard<std::mutex> lock(mutex_);
       if (!error_) error_ = std::current_exception();
@@ -343,6 +487,11 @@ TrainingPair PairQueue::Next() {
 uint64_t PairQueue::next_index() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return next_to_return_;
+}
+
+uint64_t PairQueue::cache_hits() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return cache_hits_;
 }
 
 double PairQueue::SamplesPerSecond() const {

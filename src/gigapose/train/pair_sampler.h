@@ -94,6 +94,15 @@ struct PairSamplerOptions {
   int max_attempts = 20;                 // redraws before giving up (throws)
   bool color_augmentation = true;        // §9.4 list on the query image
   ColorAugmentationOptions augmentation;
+  // The query's in-plane angle about the ray to its centre, relative to its nearest template along that ray
+  // (geometry/template_poses.h InplaneAngleAlongRay): "uniform" (a uniformly random rotation: training, as the
+  // reference), "upright" (a signed Laplace(0, upright_scale_deg) angle: near the templates' in-plane angle, as
+  // real test poses are; LM-O test poses: median 11 deg, 70 % under 20 deg, 90 % under 45 deg), or "fixed"
+  // (exactly inplane_deg: the evaluation's in-plane sweep of one scene).
+  std::string inplane_mode = "uniform";
+  double upright_scale_deg = 16.0;
+  double inplane_deg = 0.0;
+  double flat_light_probability = 0.0;   // chance of a FLAT (template-like) query light instead of SHADED
   Eigen::Vector3f light_direction = Eigen::Vector3f(0.3f, 0.5f, 1.0f);  // SHADED query light (camera frame)
   float ambient = 0.35f, light_intensity = 0.75f;
   int template_level = 1;                // 162 templates (template_config.level_templates)
@@ -128,6 +137,7 @@ struct QueryScene {
   Rigid3d cam_from_obj;     // ground truth, mm
   double visible_fraction = 1;
   int num_occluders = 0;
+  bool flat_light = false;
 };
 
 // Draws pairs with its own renderer (create and use it on one thread: the EGL context is per thread).
@@ -141,6 +151,8 @@ class PairSampler {
   // (min_visible_pixels, min_visible_fraction): the caller redraws.
   bool RenderQueryScene(int object_index, std::mt19937_64& rng, QueryScene* scene);
   const PairSamplerOptions& options() const { return options_; }
+  // Changes the query in-plane distribution (PairSamplerOptions inplane_mode, upright_scale_deg, inplane_deg).
+  void set_inplane_mode(const std::string& mode, double upright_scale_deg, double inplane_deg);
 
  private:
   void Upload(int index);
@@ -157,8 +169,19 @@ uint64_t SampleSeed(uint64_t seed, uint64_t index);
 struct PairQueueOptions {
   int num_workers = 1;   // generator threads, each with its own renderer
   int capacity = 32;     // pairs generated ahead of the consumer
+  // Optional on-disk cache of the stream (one file per sample index, see WritePairFile): a sample found there
+  // is read instead of rendered, a rendered one is written. The caller must give a folder per stream (the
+  // trainer appends a hash of everything that determines the pairs), so that runs of several candidates on
+  // the same data stream render it once.
+  std::string cache_dir;
   void Check() const;
 };
+
+// One pair as the cache stores it: what training consumes (both crops and masks as PNG, the GT
+// correspondences, scale, in-plane angle) and the sample's identity; CropView and template_points are not
+// stored (a pair read back has them empty). Throws naming the file on a short or corrupt file.
+void WritePairFile(const std::string& path, const TrainingPair& pair);
+TrainingPair ReadPairFile(const std::string& path);
 
 // Background generation: workers draw samples first_index, first_index + 1, ... in parallel; Next() returns
 // them in index order (blocking). Worker exceptions are rethrown by Next().
@@ -171,6 +194,7 @@ class PairQueue {
   uint64_t next_index() const;
   // Pairs produced per second of wall time since the start.
   double SamplesPerSecond() const;
+  uint64_t cache_hits() const;  // pairs read from queue_options.cache_dir
 
  private:
   void Work();
@@ -185,6 +209,7 @@ class PairQueue {
   uint64_t produced_count_ = 0;
   bool stop_ = false;
   std::exception_ptr error_;
+  uint64_t cache_hits_ = 0;
   std::vector<std::thread> workers_;
   std::chrono::steady_clock::time_point start_;
 };

@@ -9,6 +9,7 @@
 #include <set>
 #include <sstream>
 #include <thread>
+#include <tuple>
 
 #include <ATen/autocast_mode.h>
 
@@ -148,6 +149,7 @@ json ToJson(const TrainOptions& o) {
   j["init_weights"] = o.init_weights;
   j["init_weights_keep_random"] = o.init_weights_keep_random;
   j["train_ae"] = o.train_ae;
+  j["ae_train_prefixes"] = o.ae_train_prefixes;
   j["train_ist"] = o.train_ist;
   j["batch_size"] = o.batch_size;
   j["steps"] = o.steps;
@@ -177,8 +179,10 @@ json ToJson(const TrainOptions& o) {
                   {"min_visible_fraction", s.min_visible_fraction}, {"min_visible_pixels", s.min_visible_pixels},
                   {"min_correspondences", s.min_correspondences}, {"max_attempts", s.max_attempts},
                   {"color_augmentation", s.color_augmentation}, {"template_level", s.template_level},
-                  {"template_distance_mm", s.template_distance_mm}, {"max_uploaded_meshes", s.max_uploaded_meshes}};
-  j["queue"] = {{"num_workers", o.queue.num_workers}, {"capacity", o.queue.capacity}};
+                  {"template_distance_mm", s.template_distance_mm}, {"max_uploaded_meshes", s.max_uploaded_meshes},
+                  {"inplane_mode", s.inplane_mode}, {"upright_scale_deg", s.upright_scale_deg},
+                  {"inplane_deg", s.inplane_deg}, {"flat_light_probability", s.flat_light_probability}};
+  j["queue"] = {{"num_workers", o.queue.num_workers}, {"capacity", o.queue.capacity}, {"cache_dir", o.queue.cache_dir}};
   j["loss"] = {{"tau", o.loss.tau}, {"scale_clamp_min", o.loss.scale_clamp_min},
                {"inplane_eps", o.loss.inplane_eps}, {"warmup_steps", o.loss.warmup_steps},
                {"inplane_norm_weight", o.loss.inplane_norm_weight}};
@@ -196,8 +200,10 @@ TrainOptions TrainOptionsFromJson(const json& j) {
   f.Get("ae_preset", &o.ae_preset);
   if (const json* a = f.Sub("architecture")) o.architecture = *a;
   f.Get("init_weights", &o.init_weights);
+  o.init_weights = ExpandUser(o.init_weights);
   f.Get("init_weights_keep_random", &o.init_weights_keep_random);
   f.Get("train_ae", &o.train_ae);
+  f.Get("ae_train_prefixes", &o.ae_train_prefixes);
   f.Get("train_ist", &o.train_ist);
   f.Get("batch_size", &o.batch_size);
   f.Get("steps", &o.steps);
@@ -247,12 +253,18 @@ TrainOptions TrainOptionsFromJson(const json& j) {
     g.Get("template_level", &s.template_level);
     g.Get("template_distance_mm", &s.template_distance_mm);
     g.Get("max_uploaded_meshes", &s.max_uploaded_meshes);
+    g.Get("inplane_mode", &s.inplane_mode);
+    g.Get("upright_scale_deg", &s.upright_scale_deg);
+    g.Get("inplane_deg", &s.inplane_deg);
+    g.Get("flat_light_probability", &s.flat_light_probability);
     g.Finish();
   }
   if (const json* c = f.Sub("queue")) {
     JsonFields g(*c, "train.queue");
     g.Get("num_workers", &o.queue.num_workers);
     g.Get("capacity", &o.queue.capacity);
+    g.Get("cache_dir", &o.queue.cache_dir);
+    o.queue.cache_dir = ExpandUser(o.queue.cache_dir);
     g.Finish();
   }
   if (const json* c = f.Sub("loss")) {
@@ -383,7 +395,9 @@ Trainer::Trainer(const TrainOptions& options, const std::string& run_dir, bool r
     ist_->InitRandom();
   }
   if (!options_.init_weights.empty()) {
-    std::map<std::string, torch::Tensor> tensors = ReadWeightFile(options_.init_weights).tensors;
+    const WeightFile init = ReadWeightFile(options_.init_weights);
+    std::map<std::string, torch::Tensor> tensors = init.tensors;
+    init_provenance_ = {{"file", options_.init_weights}, {"hash", init.hash}, {"provenance", init.provenance}};
     // Tensors under a keep_random prefix are replaced by this run's random init before loading.
     std::map<std::string, torch::Tensor> random;
     if (ae_) random.merge(ModuleTensors(*ae_, "ae."));
@@ -399,13 +413,37 @@ Trainer::Trainer(const TrainOptions& options, const std::string& run_dir, bool r
       GP_LOG(INFO) << "init_weights: " << kept << " tensors under '" << prefix << "' keep their random init";
     }
     std::set<std::string> consumed;
-    if (ae_) LoadModuleTensors(*ae_, tensors, "ae.", options_.init_weights, &consumed);
-    if (ist_) LoadModuleTensors(*ist_, tensors, "ist.", options_.init_weights, &consumed);
+    for (auto [module, prefix, held] : {std::make_tuple(static_cast<torch::nn::Module*>(ae_.get()), "ae.",
+                                                        init.architecture.has_ae),
+                                        std::make_tuple(static_cast<torch::nn::Module*>(ist_.get()), "ist.",
+                                                        init.architecture.has_ist)}) {
+      if (!module) continue;
+      if (held) {
+        LoadModuleTensors(*module, tensors, prefix, options_.init_weights, &consumed);
+      } else {
+        GP_LOG(INFO) << "init_weights: '" << options_.init_weights << "' holds no " << prefix
+                     << "* network; it keeps its random init";
+      }
+    }
+  }
+  if (ae_ && !options_.ae_train_prefixes.empty()) {
+    int trained = 0;
+    for (auto& item : ae_->named_parameters(true)) {
+      bool on = false;
+      for (const std::string& prefix : options_.ae_train_prefixes) on = on || item.key().rfind(prefix, 0) == 0;
+      item.value().set_requires_grad(on);
+      trained += on;
+    }
+    GP_CHECK(trained > 0) << "train option ae_train_prefixes selects no F_ae parameter";
   }
   using torch::optim::AdamW;
   using torch::optim::AdamWOptions;
   if (ae_ && options_.train_ae) {
-    optim_ae_ = std::make_unique<AdamW>(ae_->parameters(), AdamWOptions(options_.lr_ae).weight_decay(options_.weight_decay));
+    std::vector<torch::Tensor> params;
+    for (const torch::Tensor& p : ae_->parameters()) {
+      if (p.requires_grad()) params.push_back(p);
+    }
+    optim_ae_ = std::make_unique<AdamW>(params, AdamWOptions(options_.lr_ae).weight_decay(options_.weight_decay));
   }
   if (ist_ && options_.train_ist) {
     optim_ist_ =
@@ -552,10 +590,19 @@ StepStats Trainer::Evaluate(const TrainingBatch& batch) {
   return Forward(batch, /*backward=*/false);
 }
 
+std::string DataStreamKey(const TrainOptions& options) {
+  const json full = ToJson(options);
+  json stream;
+  for (const char* key : {"mesh_source", "corpus", "corpus_holdout", "sampler", "seed"}) stream[key] = full[key];
+  return "stream_" + HashBytes(stream.dump().data(), stream.dump().size());
+}
+
 TrainingBatch Trainer::NextBatch() {
   if (!queue_) {
     if (!meshes_) meshes_ = MakeMeshSource(options_);
-    queue_ = std::make_unique<PairQueue>(meshes_, options_.sampler, options_.queue, options_.seed, next_sample_);
+    PairQueueOptions queue = options_.queue;
+    if (!queue.cache_dir.empty()) queue.cache_dir = JoinPaths(queue.cache_dir, DataStreamKey(options_));
+    queue_ = std::make_unique<PairQueue>(meshes_, options_.sampler, queue, options_.seed, next_sample_);
   }
   std::vector<TrainingPair> pairs;
   for (int i = 0; i < options_.batch_size; ++i) pairs.push_back(queue_->Next());
@@ -607,11 +654,14 @@ void Trainer::LoadCheckpoint(const std::string& dir) {
   generator.set_state(rng_state);
 }
 
-void Trainer::SaveWeights(const std::string& path, const std::string& inference_dtype) {
+void Trainer::SaveWeights(const std::string& path, const WeightRecommendations& recommendations) {
+  const std::string& inference_dtype = recommendations.inference_dtype;
   WeightFile weights;
   weights.architecture = architecture_;
   weights.provenance = {{"trainer", "gigapose train"}, {"step", step_}, {"options", ToJson(options_)}};
   if (!inference_dtype.empty()) weights.provenance["inference_dtype"] = inference_dtype;
+  if (recommendations.query_rotations > 0) weights.provenance["query_rotations"] = recommendations.query_rotations;
+  if (!init_provenance_.is_null()) weights.provenance["init_weights"] = init_provenance_;
   if (ae_) for (auto& item : ModuleTensors(*ae_, "ae.")) weights.tensors.insert(item);
   if (ist_) for (auto& item : ModuleTensors(*ist_, "ist.")) weights.tensors.insert(item);
   WriteWeightFile(path, weights);
@@ -693,7 +743,8 @@ int64_t Trainer::Run() {
   csv.close();
   if (step_ > start) WriteTrainingPlot(run_dir_);
   if (queue_) {
-    GP_LOG(INFO) << "data generation: " << queue_->SamplesPerSecond() << " pairs/s";
+    GP_LOG(INFO) << "data generation: " << queue_->SamplesPerSecond() << " pairs/s (" << queue_->cache_hits()
+                 << " read from the pair cache)";
   }
   return step_ - start;
 }

@@ -43,10 +43,15 @@ struct TrainOptions {
   // Networks.
   std::string ae_preset = "vit_s";     // AeNetArchitecture::Preset name (official: vit_l); "architecture" overrides
   nlohmann::json architecture;         // optional NetworkArchitecture JSON (network_architecture.h)
-  std::string init_weights;            // optional weight file to start from (else random init)
+  std::string init_weights;            // optional weight file to start from (else random init); a network the
+                                       // file does not hold (e.g. F_ist of an F_ae-only file) keeps its random init
   std::vector<std::string> init_weights_keep_random;  // tensor-name prefixes ("ist.regressor.inplane_predictor.")
                                                       // that keep their random init instead (restart a head)
   bool train_ae = true;                // InfoNCE term (reference trains both)
+  // F_ae parameters that are trained (name prefixes without "ae.", e.g. {"proj."} = trunk frozen, or
+  // {"trunk.block_11_", "trunk.block_12_", "proj."} = fine-tuned from block 11); empty = all (the reference).
+  // The others keep their initial values (no gradient is computed for them).
+  std::vector<std::string> ae_train_prefixes;
   bool train_ist = true;               // scale + in-plane terms
   // Optimisation (§9.6).
   int batch_size = 12;                 // machine.batch_size: 12 pairs per GPU per step
@@ -93,6 +98,12 @@ struct StepStats {
   double lr_ae = 0, lr_ist = 0;
 };
 
+// What a weight file recommends to the commands that run it (measured with the model):
+struct WeightRecommendations {
+  std::string inference_dtype;  // "bf16" / "fp32" (NetworkOptions::force_fp32 overrides); empty = none
+  int query_rotations = 0;      // PoseEstimatorOptions::query_rotations = 0 follows it; 0 = none (1 crop)
+};
+
 // A collated batch: tensors on CPU, float32 CLIP-normalised images.
 struct TrainingBatch {
   torch::Tensor template_images, query_images;  // B x 3 x 224 x 224
@@ -115,9 +126,8 @@ class Trainer {
   // Loss on a batch without updating anything (eval mode off: same BN mode as training).
   StepStats Evaluate(const TrainingBatch& batch);
   void SaveCheckpoint();
-  // `inference_dtype` ("bf16" / "fp32", empty = none) is stored as the file's precision recommendation
-  // (nn/gigapose_networks.h NetworkOptions::force_fp32).
-  void SaveWeights(const std::string& path, const std::string& inference_dtype = "");
+  // The recommendations are stored in the file's provenance (what the model was measured with).
+  void SaveWeights(const std::string& path, const WeightRecommendations& recommendations = {});
   // Validation on options.validation (appends to <run>/val.csv); throws if models_dir is empty.
   ValidationReport RunValidation();
 
@@ -144,6 +154,7 @@ class Trainer {
   std::vector<TriangleMesh> validation_meshes_;
   int64_t step_ = 0;
   uint64_t next_sample_ = 0;
+  nlohmann::json init_provenance_;  // file, hash and provenance of options.init_weights (null: none)
 };
 
 // Splits the corpus into training meshes and `holdout` held-out meshes: a fixed shuffle (seed 2024, the
@@ -153,6 +164,11 @@ struct CorpusSplit {
   std::vector<CorpusEntry> train, holdout;
 };
 CorpusSplit SplitCorpus(const std::vector<CorpusEntry>& entries, int holdout);
+
+// The name of the pair-cache folder of the options' data stream (queue.cache_dir/<key>): a hash of everything
+// that determines the pairs (mesh source, corpus, hold-out, sampler options, seed), so candidates trained on the
+// same stream share it and any other stream gets its own.
+std::string DataStreamKey(const TrainOptions& options);
 
 // Builds the mesh source named by options.mesh_source (for "corpus": the training part of SplitCorpus).
 std::shared_ptr<const MeshSource> MakeMeshSource(const TrainOptions& options);

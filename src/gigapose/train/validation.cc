@@ -147,7 +147,8 @@ ValidationReport Validate(AeNetworkImpl& ae, IstNet& ist, const std::vector<Tria
       const LocalSimilarityReport retrieval = bank.Search(query_view, PatchMaskFromImageMask(pair.query_mask, 16));
       if (!retrieval.candidates.empty()) {
         const int best = retrieval.candidates[0].template_id;
-        const double error = ViewingAngleDeg(template_poses[best].rotation, pair.query.cam_from_obj.rotation);
+        // Along the rays to the object centres, as eval-model measures it (template_poses.h).
+        const double error = ViewingAngleAlongRayDeg(template_poses[best], pair.query.cam_from_obj);
         view_errors.push_back(error);
         ok20 += error <= 20.0;
         ok40 += error <= 40.0;

@@ -1,10 +1,14 @@
 #include "gigapose/util/file.h"
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <thread>
+
+#include <unistd.h>
 
 #include "gigapose/util/check.h"
 
@@ -28,7 +32,9 @@ std::string ReadTextFile(const std::string& path) {
 }
 
 void WriteBinaryFile(const std::string& path, const void* data, size_t size) {
-  const std::string tmp = path + ".tmp";
+  // A temporary name per process and thread, so that concurrent writers of one path never share it.
+  const std::string tmp = path + ".tmp" + std::to_string(::getpid()) + "_" +
+                          std::to_string(std::hash<std::thread::id>()(std::this_thread::get_id()) % 1000000);
   {
     std::ofstream file(tmp, std::ios::binary | std::ios::trunc);
     GP_CHECK(file.good()) << "cannot write file '" << path << "'";
@@ -75,6 +81,13 @@ void CreateDirs(const std::string& path) {
   GP_CHECK(file != nullptr) << "directory '" << path << "' is not writable";
   std::fclose(file);
   std::remove(probe.c_str());
+}
+
+std::string ExpandUser(const std::string& path) {
+  if (path != "~" && path.rfind("~/", 0) != 0) return path;
+  const char* home = std::getenv("HOME");
+  GP_CHECK(home != nullptr) << "cannot expand '" << path << "': HOME is not set";
+  return std::string(home) + path.substr(1);
 }
 
 std::string JoinPaths(const std::string& a, const std::string& b) { return (fs::path(a) / b).string(); }

@@ -13,7 +13,7 @@ namespace gigapose {
 // Reads a whole file into memory.
 std::vector<char> ReadBinaryFile(const std::string& path);
 std::string ReadTextFile(const std::string& path);
-// Writes atomically: to path + ".tmp", then renames, so no partial file is left that looks complete.
+// Writes atomically: to a temporary file beside it (unique per process and thread), then renames, so no partial file is left that looks complete.
 void WriteBinaryFile(const std::string& path, const void* data, size_t size);
 void WriteTextFile(const std::string& path, const std::string& text);
 
@@ -25,6 +25,8 @@ bool DirExists(const std::string& path);
 // Creates the directory and its parents; throws if it cannot be created or is not writable.
 void CreateDirs(const std::string& path);
 std::string JoinPaths(const std::string& a, const std::string& b);
+// "~/x" -> "$HOME/x" (other paths unchanged): for paths in JSON configs.
+std::string ExpandUser(const std::string& path);
 
 // FNV-1a 64-bit hash of a file's bytes, as 16 hex digits (used to tie banks to meshes and weights).
 std::string HashFile(const std::string& path);
