@@ -32,3 +32,10 @@ set(GIGAPOSE_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
 
 add_subdirectory(src/gigapose)
 add_subdirectory(apps)
+
+if(GIGAPOSE_TESTS_ENABLED)
+  # The in-repository fixtures (testdata/) against the ../shared files they were made from (testdata/README.md);
+  # reported skipped (exit 77) without ../shared or python3-torch.
+  add_test(NAME testdata/make_subsets_check COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/testdata/make_subsets.py --check)
+  set_tests_properties(testdata/make_subsets_check PROPERTIES SKIP_RETURN_CODE 77 LABELS testdata)
+endif()

@@ -10,9 +10,11 @@
 namespace gigapose {
 namespace {
 
-std::string LmoDir() { return JoinPaths(testing::SharedDir(), "data/lmo-mini"); }
+// ../shared/data/lmo-mini: one real LM-O image with its official BOP files (too large for the repository).
+std::string LmoDir() { return testing::SharedPath("data/lmo-mini"); }
 
 TEST(BopDataset, ReadsLmoMini) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/lmo-mini");
   const BopDataset dataset(LmoDir());
   EXPECT_EQ(dataset.SceneIds(), std::vector<int>{2});
   const BopCameraInfo camera = dataset.CameraInfo();

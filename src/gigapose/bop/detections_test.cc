@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "gigapose/bop/bop_dataset.h"
 #include "gigapose/util/check.h"
@@ -35,15 +36,34 @@ TEST(CocoRle, CompressedStringAsPycocotools) {
   EXPECT_THROW(RleCountsFromString("T"), Error);  // truncated
 }
 
+void ExpectRleRoundTrip(const cv::Mat& mask) {
+  const CocoRle rle = EncodeRle(mask);
+  EXPECT_EQ(RleArea(rle), cv::countNonZero(mask));
+  EXPECT_EQ(RleCountsFromString(RleCountsToString(rle.counts)), rle.counts);
+  EXPECT_EQ(cv::countNonZero(DecodeRle(rle) != (mask > 0) / 255), 0);
+}
+
+// The repository's LM-O example mask (examples/lmo_obj5: the visible mask of object 5 in LM-O scene 2, image 3).
+TEST(CocoRle, RoundTripsTheExampleMask) {
+  const cv::Mat mask =
+      cv::imread(JoinPaths(testing::SourceDir(), "examples/lmo_obj5/mask_visib_000003_000001.png"), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(mask.empty());
+  ASSERT_GT(cv::countNonZero(mask), 0);
+  ExpectRleRoundTrip(mask);
+}
+
+// Every GT instance's visible mask of the lmo-mini image.
 TEST(CocoRle, RoundTripsRealMasks) {
-  const BopDataset dataset(JoinPaths(testing::SharedDir(), "data/lmo-mini"));
-  for (int gt_id = 0; gt_id < 8; ++gt_id) {
-    const cv::Mat mask = dataset.ReadMask(2, 3, gt_id, true);
-    const CocoRle rle = EncodeRle(mask);
-    EXPECT_EQ(RleArea(rle), cv::countNonZero(mask));
-    const std::vector<uint32_t> counts = RleCountsFromString(RleCountsToString(rle.counts));
-    EXPECT_EQ(counts, rle.counts);
-    EXPECT_EQ(cv::countNonZero(DecodeRle(rle) != (mask > 0) / 255), 0) << gt_id;
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/lmo-mini");
+  const BopDataset dataset(testing::SharedPath("data/lmo-mini"));
+  const auto targets = dataset.ReadTargets();
+  ASSERT_FALSE(targets.empty());
+  const int scene = targets[0].scene_id, image = targets[0].im_id;
+  const int num_gt = static_cast<int>(dataset.ImageGt(scene, image).size());
+  ASSERT_GT(num_gt, 0);
+  for (int gt_id = 0; gt_id < num_gt; ++gt_id) {
+    SCOPED_TRACE("gt " + std::to_string(gt_id));
+    ExpectRleRoundTrip(dataset.ReadMask(scene, image, gt_id, true));
   }
 }
 

@@ -1,5 +1,7 @@
 #include "gigapose/bop/results_csv.h"
 
+#include <sstream>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -95,10 +97,18 @@ TEST(ResultsCsv, BadInputNamesFileLineAndValue) {
   EXPECT_THROW(ReadBopResults("/nonexistent/results.csv"), Error);
 }
 
+// A real BOP submission's rows for LM-O scene 2 / image 3 (../shared/data/lmo-mini/results).
 TEST(ResultsCsv, ReadsTheRealSubmission) {
-  const BopResults r =
-      ReadBopResults(JoinPaths(testing::SharedDir(), "data/lmo-mini/results/cnos-fastsammegapose_lmo-test.csv"));
-  EXPECT_EQ(r.estimates.size(), 9u);
+  const std::string relative = "data/lmo-mini/results/cnos-fastsammegapose_lmo-test.csv";
+  GIGAPOSE_SKIP_WITHOUT_SHARED(relative);
+  const std::string path = testing::SharedPath(relative);
+  const BopResults r = ReadBopResults(path);
+  // One estimate per non-empty line after the header.
+  size_t lines = 0;
+  std::istringstream text(ReadTextFile(path));
+  for (std::string line; std::getline(text, line);) lines += line.find_first_not_of(" \t\r") != std::string::npos;
+  EXPECT_EQ(r.estimates.size(), lines - (r.has_header ? 1 : 0));
+  EXPECT_FALSE(r.estimates.empty());
   for (const BopEstimate& e : r.estimates) {
     EXPECT_EQ(e.scene_id, 2);
     EXPECT_EQ(e.im_id, 3);

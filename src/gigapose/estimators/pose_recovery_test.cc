@@ -25,8 +25,9 @@ Rigid3d Pose4(const std::vector<float>& v, size_t index) {
   return Rigid3d::FromMatrix(m);
 }
 
+// testdata/reference/ransac_pose.pt: a byte-for-byte copy of the official fixture (testdata/README.md).
 struct Fixture {
-  PtFixture fx = PtFixture::Load(testing::SharedDir() + "/fixtures/reference/ransac_pose.pt");
+  PtFixture fx = PtFixture::Load(testing::TestDataPath("reference/ransac_pose.pt"));
   std::vector<float> tK = fx.Get("in.template_K").AsFloat(), tMs = fx.Get("in.template_Ms").AsFloat(),
                      tposes = fx.Get("in.template_poses").AsFloat(), qK = fx.Get("in.tar_K").AsFloat(),
                      qM = fx.Get("in.tar_M").AsFloat(), pred = fx.Get("pose.pred_poses").AsFloat(),
@@ -34,7 +35,17 @@ struct Fixture {
                      sorted_M = fx.Get("sorted.M").AsFloat();
   std::vector<int64_t> labels = fx.Get("in.tar_label").AsInt64(), sorted_ids = fx.Get("sorted.id_src").AsInt64();
   int num_views = static_cast<int>(fx.Get("in.template_poses").shape[1]);
+  // Detections x candidates x correspondence slots.
+  int B = static_cast<int>(fx.Get("in.src_pts").shape[0]);
+  int K = static_cast<int>(fx.Get("in.src_pts").shape[1]);
+  int S = static_cast<int>(fx.Get("in.src_pts").shape[2]);
 };
+
+// The template object centre in pixels, K_T t_T / z (the template boxes are centred on it).
+Eigen::Vector2d TemplateCentre(const Fixture& f, int obj, size_t tv) {
+  const Eigen::Vector3d c = Mat3(f.tK, obj) * Pose4(f.tposes, tv).translation;
+  return c.head<2>() / c.z();
+}
 
 void ExpectPose(const Rigid3d& p, const std::vector<float>& pred, size_t index) {
   const Rigid3d ref = Pose4(pred, index);
@@ -44,18 +55,21 @@ void ExpectPose(const Rigid3d& p, const std::vector<float>& pred, size_t index) 
 
 TEST(PoseRecovery, ParityWithReferenceFixture) {
   Fixture f;
-  for (int b = 0; b < 2; ++b) {
+  ASSERT_EQ(f.fx.Get("pose.pred_poses").shape, (std::vector<int64_t>{f.B, f.K, 4, 4}));
+  for (int b = 0; b < f.B; ++b) {
+    SCOPED_TRACE("detection " + std::to_string(b));
     const int obj = static_cast<int>(f.labels[b] - 1);
-    for (int k = 0; k < 5; ++k) {
-      const int view = static_cast<int>(f.sorted_ids[b * 5 + k]);
+    for (int k = 0; k < f.K; ++k) {
+      const int view = static_cast<int>(f.sorted_ids[b * f.K + k]);
       const size_t tv = static_cast<size_t>(obj) * f.num_views + view;
-      const PoseRecoveryReport r = RecoverPoseFromSimilarity(Mat3(f.sorted_M, b * 5 + k), Pose4(f.tposes, tv),
+      const PoseRecoveryReport r = RecoverPoseFromSimilarity(Mat3(f.sorted_M, b * f.K + k), Pose4(f.tposes, tv),
                                                              Mat3(f.tMs, tv), Mat3(f.tK, obj), Mat3(f.qM, b),
                                                              Mat3(f.qK, b));
-      ExpectPose(r.cam_from_obj, f.pred, b * 5 + k);
-      EXPECT_NEAR(r.template_center.x(), 320.0, 1e-9);
-      EXPECT_NEAR(r.template_center.y(), 240.0, 1e-9);
-      if (k == 0) {
+      ExpectPose(r.cam_from_obj, f.pred, b * f.K + k);
+      const Eigen::Vector2d centre = TemplateCentre(f, obj, tv);
+      EXPECT_NEAR(r.template_center.x(), centre.x(), 1e-6);
+      EXPECT_NEAR(r.template_center.y(), centre.y(), 1e-6);
+      if (k == 0) {  // the candidate GigaPose keeps
         for (int i = 0; i < 9; ++i) EXPECT_NEAR(r.cam_from_obj.rotation(i / 3, i % 3), f.final_R[b * 9 + i], 1e-5);
         for (int i = 0; i < 3; ++i) EXPECT_NEAR(r.cam_from_obj.translation(i), f.final_t[b * 3 + i], 1e-3);
       }
@@ -69,7 +83,9 @@ TEST(CoarsePose, EndToEndParityWithReferenceFixture) {
   const auto id_src = f.fx.Get("in.id_src").AsInt64();
   const auto scale = f.fx.Get("in.relScale").AsFloat(), inplane = f.fx.Get("in.relInplane").AsFloat();
   const auto sorted_scores = f.fx.Get("sorted.scores").AsFloat();
-  for (int b = 0; b < 2; ++b) {
+  const int S = f.S;
+  for (int b = 0; b < f.B; ++b) {
+    SCOPED_TRACE("detection " + std::to_string(b));
     const int obj = static_cast<int>(f.labels[b] - 1);
     TemplateSetGeometry tset;
     tset.K = Mat3(f.tK, obj);
@@ -78,32 +94,32 @@ TEST(CoarsePose, EndToEndParityWithReferenceFixture) {
       tset.crop_from_image.push_back(Mat3(f.tMs, static_cast<size_t>(obj) * f.num_views + v));
     }
     std::vector<CoarseCandidate> cands;
-    for (int k = 0; k < 5; ++k) {
+    for (int k = 0; k < f.K; ++k) {
       RetrievalCandidate rc;
-      rc.template_id = static_cast<int>(id_src[b * 5 + k]);
-      const size_t base = (static_cast<size_t>(b) * 5 + k) * 256;
-      for (size_t i = 0; i < 512; ++i) {
+      rc.template_id = static_cast<int>(id_src[b * f.K + k]);
+      const size_t base = (static_cast<size_t>(b) * f.K + k) * S;
+      for (size_t i = 0; i < 2 * static_cast<size_t>(S); ++i) {
         rc.template_pts.push_back(static_cast<int>(src[2 * base + i]));
         rc.query_pts.push_back(static_cast<int>(tar[2 * base + i]));
       }
-      cands.push_back(MakeCoarseCandidate(rc, std::vector<float>(scale.begin() + base, scale.begin() + base + 256),
+      cands.push_back(MakeCoarseCandidate(rc, std::vector<float>(scale.begin() + base, scale.begin() + base + S),
                                           std::vector<float>(inplane.begin() + 2 * base,
-                                                             inplane.begin() + 2 * base + 512)));
+                                                             inplane.begin() + 2 * base + 2 * S)));
     }
     const CoarsePoseReport rep = EstimateCoarsePose(cands, tset, Mat3(f.qM, b), Mat3(f.qK, b));
-    ASSERT_EQ(rep.hypotheses.size(), 5u);
-    for (int k = 0; k < 5; ++k) {
-      EXPECT_EQ(rep.hypotheses[k].template_id, f.sorted_ids[b * 5 + k]);
-      EXPECT_NEAR(rep.hypotheses[k].score, sorted_scores[b * 5 + k], 1e-7);
-      ExpectPose(rep.hypotheses[k].cam_from_obj, f.pred, b * 5 + k);
+    ASSERT_EQ(static_cast<int>(rep.hypotheses.size()), f.K);
+    for (int k = 0; k < f.K; ++k) {
+      EXPECT_EQ(rep.hypotheses[k].template_id, f.sorted_ids[b * f.K + k]);
+      EXPECT_NEAR(rep.hypotheses[k].score, sorted_scores[b * f.K + k], 1e-7);
+      ExpectPose(rep.hypotheses[k].cam_from_obj, f.pred, b * f.K + k);
     }
     // The ablation variants run through the same entry point: Kabsch gives sorted, valid hypotheses;
     // kPnp without template depth is a clear error.
     CoarsePoseOptions kabsch;
     kabsch.ransac.method = CorrespondenceMethod::kTwoCorrespondenceKabsch;
     const CoarsePoseReport rk = EstimateCoarsePose(cands, tset, Mat3(f.qM, b), Mat3(f.qK, b), kabsch);
-    ASSERT_EQ(rk.hypotheses.size(), 5u);
-    for (int k = 0; k < 5; ++k) {
+    ASSERT_EQ(static_cast<int>(rk.hypotheses.size()), f.K);
+    for (int k = 0; k < f.K; ++k) {
       EXPECT_GT(rk.hypotheses[k].num_inliers, 10);
       EXPECT_GT(rk.hypotheses[k].cam_from_obj.translation.z(), 0);
       if (k > 0) {

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <random>
+#include <set>
 
 #include "gigapose/nn/pt_fixture.h"
 #include "gigapose/util/check.h"
@@ -12,9 +13,8 @@
 namespace gigapose {
 namespace {
 
-PtFixture LoadRansacFixture() {
-  return PtFixture::Load(testing::SharedDir() + "/fixtures/reference/ransac_pose.pt");
-}
+// testdata/reference/ransac_pose.pt: a byte-for-byte copy of the official fixture (testdata/README.md).
+PtFixture LoadRansacFixture() { return PtFixture::Load(testing::TestDataPath("reference/ransac_pose.pt")); }
 
 // Rows [row * S, (row + 1) * S) of the fixture's flattened [.., S, 2] / [.., S] tensors.
 CandidateCorrespondences Slice(const PtFixture& fx, const std::string& prefix, int row, int S,
@@ -74,48 +74,68 @@ TEST(Ransac, ParityWithReferenceFixture) {
   const auto sorted_M = fx.Get("sorted.M").AsFloat();
   const auto sorted_failed = fx.Get("sorted.idx_failed").AsInt64();
   const auto id_src = fx.Get("in.id_src").AsInt64();
-  for (int b = 0; b < 2; ++b) {
+  // Detections x candidates x correspondence slots, from the fixture.
+  const std::vector<int64_t>& shape = fx.Get("in.src_pts").shape;
+  ASSERT_EQ(shape.size(), 4u);
+  const int B = static_cast<int>(shape[0]), K = static_cast<int>(shape[1]), S = static_cast<int>(shape[2]);
+  ASSERT_EQ(fx.Get("in.id_src").shape, (std::vector<int64_t>{B, K}));
+  ASSERT_EQ(fx.Get("sorted.order").shape, (std::vector<int64_t>{B, K}));
+  for (int b = 0; b < B; ++b) {
+    SCOPED_TRACE("detection " + std::to_string(b));
     std::vector<RansacReport> reports;
-    for (int k = 0; k < 5; ++k) {
-      const int row = b * 5 + k;
-      const auto corr = Slice(fx, "in.", row, 256, "in.relScale", "in.relInplane");
+    for (int k = 0; k < K; ++k) {
+      const int row = b * K + k;
+      const auto corr = Slice(fx, "in.", row, S, "in.relScale", "in.relInplane");
       const RansacReport r = EstimateSimilarityRansac(corr, options);
       ExpectReportMatches(r, fx, "ransac.M", "ransac.idx_failed", "ransac.src_pts", "ransac.tar_pts", "ransac.scores",
-                          row, 256);
+                          row, S);
       EXPECT_EQ(r.num_inliers, num_inliers[row]);
       EXPECT_NEAR(r.score(), cand_score[row], 1e-7);
       reports.push_back(r);
     }
     const auto perm = OrderCandidatesByScore(reports);
-    for (int k = 0; k < 5; ++k) {
-      EXPECT_EQ(perm[k], order[b * 5 + k]);
+    ASSERT_EQ(static_cast<int>(perm.size()), K);
+    for (int k = 0; k < K; ++k) {
+      EXPECT_EQ(perm[k], order[b * K + k]);
       const RansacReport& r = reports[perm[k]];
-      EXPECT_NEAR(r.score(), sorted_scores[b * 5 + k], 1e-7);
-      EXPECT_EQ(id_src[b * 5 + perm[k]], sorted_ids[b * 5 + k]);
-      EXPECT_EQ(r.failed, sorted_failed[b * 5 + k] != 0);
+      EXPECT_NEAR(r.score(), sorted_scores[b * K + k], 1e-7);
+      EXPECT_EQ(id_src[b * K + perm[k]], sorted_ids[b * K + k]);
+      EXPECT_EQ(r.failed, sorted_failed[b * K + k] != 0);
       for (int i = 0; i < 9; ++i)
-        EXPECT_NEAR(r.query_crop_from_template_crop(i / 3, i % 3), sorted_M[(b * 5 + k) * 9 + i], 1e-5);
+        EXPECT_NEAR(r.query_crop_from_template_crop(i / 3, i % 3), sorted_M[(b * K + k) * 9 + i], 1e-5);
     }
   }
 }
 
+// Every hand-made row of the fixture (README: no valid correspondence, exactly one, four with an outlier).
 TEST(Ransac, EdgeRowsMatchReference) {
   const PtFixture fx = LoadRansacFixture();
-  for (int row = 0; row < 3; ++row) {
-    const auto corr = Slice(fx, "edge.", row, 6, "edge.relScale", "edge.relInplane");
+  const std::vector<int64_t>& shape = fx.Get("edge.src_pts").shape;
+  ASSERT_EQ(shape.size(), 3u);
+  const int rows = static_cast<int>(shape[0]), S = static_cast<int>(shape[1]);
+  std::set<int> valid_counts;
+  for (int row = 0; row < rows; ++row) {
+    SCOPED_TRACE("edge row " + std::to_string(row));
+    const auto corr = Slice(fx, "edge.", row, S, "edge.relScale", "edge.relInplane");
+    int num_valid = 0;
+    for (int i = 0; i < S; ++i) {
+      num_valid += corr.template_pts[2 * i] >= 0 && corr.template_pts[2 * i + 1] >= 0 && corr.query_pts[2 * i] >= 0 &&
+                   corr.query_pts[2 * i + 1] >= 0;
+    }
+    valid_counts.insert(num_valid);
     const RansacReport r = EstimateSimilarityRansac(corr);
     ExpectReportMatches(r, fx, "edge.M", "edge.idx_failed", "edge.out_src_pts", "edge.out_tar_pts", "edge.out_scores",
-                        row, 6);
-    if (row == 0) {
-      EXPECT_EQ(r.num_valid, 0);
+                        row, S);
+    EXPECT_EQ(r.num_valid, num_valid);
+    if (num_valid == 0) {  // M stays the identity and the row does not count as failed
       EXPECT_FALSE(r.failed);
       EXPECT_TRUE(r.query_crop_from_template_crop.isIdentity());
     }
-    if (row == 1) {
-      EXPECT_EQ(r.num_valid, 1);
+    if (num_valid == 1) {  // the single hypothesis has no other correspondence to agree with it
       EXPECT_TRUE(r.failed);
     }
   }
+  EXPECT_TRUE(valid_counts.count(0) && valid_counts.count(1)) << "the fixture's edge rows cover 0 and 1 correspondence";
 }
 
 // Similarity in patch units that maps integer patches to integer patches: 90 deg rotation, scale `s`.

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <iostream>
 #include <memory>
+#include <set>
+#include <utility>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -18,7 +20,9 @@
 namespace gigapose {
 namespace {
 
-std::string LmoDir() { return JoinPaths(testing::SharedDir(), "data/lmo-mini"); }
+// The real LM-O image of ../shared/data/lmo-mini (too large for the repository): these tests skip without it.
+constexpr const char* kLmo = "data/lmo-mini";
+std::string LmoDir() { return testing::SharedPath(kLmo); }
 
 struct RenderSetup {
   explicit RenderSetup(const BopDataset& dataset) : dataset_(dataset) {}
@@ -43,19 +47,26 @@ struct RenderSetup {
 };
 
 TEST(Bop19VsdRender, GroundTruthScoresOne) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kLmo);
   const BopDataset dataset(LmoDir());
   const auto infos = dataset.ModelsInfo(true);
   const auto targets = dataset.ReadTargets("test_targets_bop19_im3_all.json");
+  ASSERT_FALSE(targets.empty());
+  // Every GT instance of every target image, as an estimate.
+  std::set<std::pair<int, int>> images;
+  for (const BopTarget& t : targets) images.insert({t.scene_id, t.im_id});
   std::vector<BopEstimate> estimates;
-  for (const BopGtInstance& gt : dataset.ImageGt(2, 3)) {
-    BopEstimate e;
-    e.scene_id = 2;
-    e.im_id = 3;
-    e.obj_id = gt.obj_id;
-    e.R = gt.R;
-    e.t = gt.t;
-    e.time = 0.5;
-    estimates.push_back(e);
+  for (const auto& [scene_id, im_id] : images) {
+    for (const BopGtInstance& gt : dataset.ImageGt(scene_id, im_id)) {
+      BopEstimate e;
+      e.scene_id = scene_id;
+      e.im_id = im_id;
+      e.obj_id = gt.obj_id;
+      e.R = gt.R;
+      e.t = gt.t;
+      e.time = 0.5;
+      estimates.push_back(e);
+    }
   }
   RenderSetup setup(dataset);
   const Bop19Report report = EvaluateBop19(dataset, targets, estimates, infos, setup.Points(), setup.Depth());
@@ -67,6 +78,7 @@ TEST(Bop19VsdRender, GroundTruthScoresOne) {
 }
 
 TEST(Bop19VsdRender, MegaPoseMatchesReferenceVsd) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kLmo);
   const BopDataset dataset(LmoDir());
   const auto infos = dataset.ModelsInfo(true);
   const auto targets = dataset.ReadTargets("test_targets_bop19_im3_all.json");
@@ -82,16 +94,19 @@ TEST(Bop19VsdRender, MegaPoseMatchesReferenceVsd) {
   std::map<int, const EstimateErrors*> vsd;
   for (const EstimateErrors& e : report.metrics.at(BopErrorType::kVsd).errors) vsd[e.obj_id] = &e;
   double max_diff = 0;
+  ASSERT_EQ(ref["per_target"].size(), targets.size());
   for (const nlohmann::json& t : ref["per_target"]) {
     const int obj = t["obj_id"];
     ASSERT_TRUE(vsd.count(obj));
     const std::vector<double>& ours = vsd[obj]->errors.begin()->second;
-    for (int k = 0; k < 10; ++k) {
+    ASSERT_EQ(ours.size(), t["vsd"].size()) << "obj " << obj;
+    for (size_t k = 0; k < ours.size(); ++k) {
       EXPECT_NEAR(ours[k], t["vsd"][k].get<double>(), 0.01) << "obj " << obj << " tau " << k;
       max_diff = std::max(max_diff, std::abs(ours[k] - t["vsd"][k].get<double>()));
     }
   }
-  std::cout << "max |VSD - reference| over 8 targets x 10 taus: " << max_diff << "\n";
+  std::cout << "max |VSD - reference| over " << ref["per_target"].size() << " targets x every tau: " << max_diff
+            << "\n";
   EXPECT_NEAR(report.metrics.at(BopErrorType::kVsd).ar, ref["bop_pixel_centre"]["AR_VSD"].get<double>(), 0.01);
 }
 

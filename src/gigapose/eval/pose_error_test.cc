@@ -16,7 +16,8 @@
 namespace gigapose {
 namespace {
 
-std::string FixtureDir() { return JoinPaths(testing::SharedDir(), "fixtures/bop_metrics"); }
+// testdata/bop_metrics: a byte-for-byte copy of ../shared/fixtures/bop_metrics (testdata/README.md).
+std::string FixtureDir() { return testing::TestDataPath("bop_metrics"); }
 
 Eigen::Matrix3d M3(const nlohmann::json& v) {
   Eigen::Matrix3d m;
@@ -64,12 +65,14 @@ TEST(Symmetries, MatchFixture) {
 TEST(PoseErrors, MatchFixtureEveryCase) {
   const auto infos = ReadModelsInfo(JoinPaths(FixtureDir(), "models/models_info.json"));
   const nlohmann::json json = ReadJsonFile(JoinPaths(FixtureDir(), "pose_errors.json"));
-  const std::vector<double> mssd_th = BopArange(0.05, 0.51, 0.05), mspd_th = BopArange(5, 51, 5);
+  // The thresholds the fixture lists (equal to BopArange's: BopArange.MatchesNumpy).
+  const std::vector<double> mssd_th = json["mssd_thresholds"].get<std::vector<double>>();
+  const std::vector<double> mspd_th = json["mspd_thresholds"].get<std::vector<double>>();
   std::map<int, Eigen::Matrix3Xd> pts;
   std::map<int, std::vector<SymmetryTransform>> syms;
-  for (int obj : {1, 2}) {
+  for (const auto& [obj, info] : infos) {
     pts[obj] = Points(obj);
-    syms[obj] = GetSymmetryTransformations(infos.at(obj), 0.01);
+    syms[obj] = GetSymmetryTransformations(info, json["max_sym_disc_step"].get<double>());
   }
   const std::vector<SymmetryTransform> identity(1);
   int cases = 0;
@@ -81,6 +84,7 @@ TEST(PoseErrors, MatchFixtureEveryCase) {
     const double diameter = c["diameter"];
     const int width = c["width"];
     const nlohmann::json& x = c["expected"];
+    ASSERT_TRUE(pts.count(obj)) << id << ": object " << obj << " is not in models_info.json";
     EXPECT_EQ(static_cast<int>(syms[obj].size()), x["n_syms"].get<int>()) << id;
     const double mssd = Mssd(Re, te, Rg, tg, pts[obj], syms[obj]);
     const double mspd = Mspd(Re, te, Rg, tg, K, pts[obj], syms[obj]);
@@ -104,13 +108,18 @@ TEST(PoseErrors, MatchFixtureEveryCase) {
     }
     const double mspd_scaled = (640.0 / width) * mspd;
     ExpectRel(mspd_scaled, x["mspd_times_640_over_width"], 1e-9, id + " mspd scaled");
-    for (int k = 0; k < 10; ++k) {
+    ASSERT_EQ(x["mssd_correct"].size(), mssd_th.size()) << id;
+    ASSERT_EQ(x["mspd_correct"].size(), mspd_th.size()) << id;
+    for (size_t k = 0; k < mssd_th.size(); ++k) {
       EXPECT_EQ(pipeline / diameter < mssd_th[k], x["mssd_correct"][k].get<bool>()) << id << " th " << k;
+    }
+    for (size_t k = 0; k < mspd_th.size(); ++k) {
       EXPECT_EQ(mspd_scaled < mspd_th[k], x["mspd_correct"][k].get<bool>()) << id << " th " << k;
     }
     ++cases;
   }
-  EXPECT_EQ(cases, 42);
+  EXPECT_EQ(cases, static_cast<int>(json["cases"].size()));
+  EXPECT_GT(cases, 0);
 }
 
 cv::Mat DecodeFixtureDepth(const std::string& name) {
@@ -148,7 +157,8 @@ TEST(Vsd, MatchesFixtureEveryCase) {
     const VsdReport rt = Vsd(test, est, gt, K, diameter, tlinear);
     const bool overlap = OverlappingSphereProjections(0.5 * diameter, V3(c["t_est"]), V3(c["t_gt"]));
     EXPECT_EQ(overlap, x["sphere_projections_overlap"].get<bool>()) << id;
-    for (int k = 0; k < 10; ++k) {
+    ASSERT_EQ(r.errors.size(), options.taus.size()) << id;
+    for (size_t k = 0; k < options.taus.size(); ++k) {
       EXPECT_EQ(r.count_dist_ge_tau[k], x["count_dist_ge_tau"][k].get<int>()) << id << " tau " << k;
       EXPECT_NEAR(r.errors[k], x["vsd_step"][k].get<double>(), 1e-12) << id << " tau " << k;
       EXPECT_NEAR(rt.errors[k], x["vsd_tlinear"][k].get<double>(), 1e-12) << id << " tau " << k;
@@ -156,7 +166,8 @@ TEST(Vsd, MatchesFixtureEveryCase) {
     }
     ++cases;
   }
-  EXPECT_EQ(cases, 15);
+  EXPECT_EQ(cases, static_cast<int>(json["cases"].size()));
+  EXPECT_GT(cases, 0);
 }
 
 TEST(Vsd, RejectsSizeMismatch) {

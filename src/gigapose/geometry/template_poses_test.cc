@@ -32,7 +32,7 @@ TEST(TemplatePoses, ObjectOriginOnOpticalAxisAt400mm) {
 // every official pose has one of ours within 1e-6 rad and vice versa (one-to-one).
 TEST(TemplatePoses, MatchOfficialLevel1Poses) {
   const nlohmann::json fixture =
-      ReadJsonFile(JoinPaths(testing::SharedDir(), "fixtures/reference/template_poses_level1.json"));
+      ReadJsonFile(testing::TestDataPath("reference/template_poses_level1.json"));
   const auto& official = fixture["obj_poses_level1_raw"];
   ASSERT_EQ(official.size(), 162u);
   const std::vector<Rigid3d> ours = TemplatePoses(1, 1000.0);

@@ -6,6 +6,9 @@
 #include <cstring>
 #include <ctime>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "gigapose/mesh/assimp_io.h"
@@ -312,38 +315,58 @@ TEST(MeshIo, SaveMeshPlyRoundTrip) {
 
 // --- Real files.
 
+// The element count a PLY header declares ("element <name> N"; the header is ASCII in both formats).
+int64_t PlyHeaderCount(const std::string& path, const std::string& element) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  while (std::getline(in, line) && line.rfind("end_header", 0) != 0) {
+    std::istringstream words(line);
+    std::string keyword, name;
+    int64_t count = -1;
+    if (words >> keyword >> name >> count && keyword == "element" && name == element) return count;
+  }
+  ADD_FAILURE() << path << " declares no element " << element;
+  return -1;
+}
+
+// The repository's LM-O example (examples/lmo_obj5: the official BOP models/ mesh of object 5, and its
+// models_info entry in example.json).
 TEST(MeshIoReal, LmoAsciiPlyLoadsFast) {
-  const std::string path = JoinPaths(testing::SharedDir(), "data/lmo-mini/models/obj_000005.ply");
+  const std::string dir = JoinPaths(testing::SourceDir(), "examples/lmo_obj5");
+  const std::string path = JoinPaths(dir, "obj_000005.ply");
   // CPU time, not wall time: the test machine's cores are shared.
   const std::clock_t start = std::clock();
   MeshLoadReport report;
   const TriangleMesh mesh = LoadMesh(path, MeshLoadOptions(), &report);
   const double seconds = double(std::clock() - start) / CLOCKS_PER_SEC;
-  EXPECT_EQ(mesh.vertices.size(), 22831u);
-  EXPECT_EQ(mesh.faces.size(), 45666u);
+  EXPECT_EQ(static_cast<int64_t>(mesh.vertices.size()), PlyHeaderCount(path, "vertex"));
+  EXPECT_EQ(static_cast<int64_t>(mesh.faces.size()), PlyHeaderCount(path, "face"));
   EXPECT_TRUE(mesh.HasColors());
   EXPECT_TRUE(mesh.HasNormals());
   EXPECT_FALSE(report.normals_computed);
   EXPECT_LT(seconds, 0.5) << "LoadMesh of the 2.5 MB ASCII PLY took " << seconds << " s";
   std::printf("LoadMesh(%s): %.3f s CPU\n", path.c_str(), seconds);
-  const ModelInfo info = ReadModelsInfo(JoinPaths(testing::SharedDir(), "data/lmo-mini/models/models_info.json")).at(5);
-  EXPECT_NEAR(report.diameter_mm, info.diameter, 1e-3);
+  const nlohmann::json example = ReadJsonFile(JoinPaths(dir, "example.json"));
+  EXPECT_NEAR(report.diameter_mm, example.at("model_info").at("diameter").get<double>(), 1e-3);
   EXPECT_TRUE(report.warnings.empty());
 }
 
 TEST(MeshIoReal, LmoBinaryPlyLoads) {
-  const std::string path = JoinPaths(testing::SharedDir(), "data/lmo-mini/models_eval/obj_000005.ply");
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/lmo-mini/models_eval");
+  const std::string dir = testing::SharedPath("data/lmo-mini/models_eval");
+  const std::string path = JoinPaths(dir, "obj_000005.ply");
   MeshLoadReport report;
   const TriangleMesh mesh = LoadMesh(path, MeshLoadOptions(), &report);
-  EXPECT_EQ(mesh.vertices.size(), 9342u);
-  EXPECT_EQ(mesh.faces.size(), 18688u);
-  const ModelInfo info =
-      ReadModelsInfo(JoinPaths(testing::SharedDir(), "data/lmo-mini/models_eval/models_info.json")).at(5);
+  EXPECT_EQ(static_cast<int64_t>(mesh.vertices.size()), PlyHeaderCount(path, "vertex"));
+  EXPECT_EQ(static_cast<int64_t>(mesh.faces.size()), PlyHeaderCount(path, "face"));
+  const ModelInfo info = ReadModelsInfo(JoinPaths(dir, "models_info.json")).at(5);
   EXPECT_NEAR(report.diameter_mm, info.diameter, 0.2);
 }
 
 TEST(MeshIoReal, YcbObjInMetresWithTexture) {
-  const std::string path = JoinPaths(testing::SharedDir(), "data/models/ycbv/002_master_chef_can/textured.obj");
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/models/ycbv");
+  const std::string dir = testing::SharedPath("data/models/ycbv");
+  const std::string path = JoinPaths(dir, "002_master_chef_can/textured.obj");
   MeshLoadOptions options;
   options.units = MeshUnits::kMetres;
   MeshLoadReport report;
@@ -355,7 +378,9 @@ TEST(MeshIoReal, YcbObjInMetresWithTexture) {
   ASSERT_NE(textured, nullptr);
   EXPECT_EQ(std::filesystem::path(textured->texture_path).filename(), "texture_map.jpg");  // trailing space trimmed
   EXPECT_EQ(textured->texture.type(), CV_8UC3);
-  EXPECT_NEAR(report.diameter_mm, 172, 3);
+  // models_info.json of the folder: obj_id 1 is 002_master_chef_can, diameter computed from these vertices.
+  const ModelInfo info = ReadModelsInfo(JoinPaths(dir, "models_info.json")).at(1);
+  EXPECT_NEAR(report.diameter_mm, info.diameter, 0.01 * info.diameter);
   EXPECT_TRUE(report.warnings.empty());
   // The same file with kAuto breaks the unit rule.
   MeshLoadOptions auto_options;
@@ -367,7 +392,8 @@ TEST(MeshIoReal, YcbObjInMetresWithTexture) {
 }
 
 TEST(MeshIoReal, TlessStlMatchesModelsInfo) {
-  const std::string dir = JoinPaths(testing::SharedDir(), "data/models/tless");
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/models/tless");
+  const std::string dir = testing::SharedPath("data/models/tless");
   const TriangleMesh mesh = LoadMesh(JoinPaths(dir, "obj_000002.stl"));
   const ModelInfo expected = ReadModelsInfo(JoinPaths(dir, "models_info.json")).at(2);
   const ModelInfo computed = ComputeModelInfo(mesh);

@@ -6,6 +6,8 @@
 #include <ctime>
 #include <random>
 
+#include <nlohmann/json.hpp>
+
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/mesh/ply_io.h"
 #include "gigapose/util/check.h"
@@ -84,9 +86,9 @@ TEST(MeshDiameter, FastOnLargeSphere) {
 }
 
 TEST(ModelInfo, FixtureModelsMatchBopToolkitDiameters) {
-  const std::string dir = JoinPaths(testing::SharedDir(), "fixtures/bop_metrics/models");
+  const std::string dir = testing::TestDataPath("bop_metrics/models");
   const std::map<int, ModelInfo> expected = ReadModelsInfo(JoinPaths(dir, "models_info.json"));
-  ASSERT_EQ(expected.size(), 2u);
+  ASSERT_FALSE(expected.empty());
   for (const auto& [obj_id, info] : expected) {
     char name[32];
     std::snprintf(name, sizeof(name), "obj_%06d.ply", obj_id);
@@ -99,18 +101,40 @@ TEST(ModelInfo, FixtureModelsMatchBopToolkitDiameters) {
   }
 }
 
-TEST(ModelInfo, LmoModelsMatchModelsInfo) {
-  const std::string root = JoinPaths(testing::SharedDir(), "data/lmo-mini");
-  // models/ (ASCII): models_info rounding; models_eval/ (binary, resampled): within 0.2 mm.
+// The repository's LM-O example: the official BOP models/ (ASCII) mesh of object 5 against its models_info entry
+// (example.json), within models_info's rounding.
+TEST(ModelInfo, LmoModelMatchesModelsInfo) {
+  const std::string dir = JoinPaths(testing::SourceDir(), "examples/lmo_obj5");
+  const nlohmann::json example = ReadJsonFile(JoinPaths(dir, "example.json"));
+  const nlohmann::json& info = example.at("model_info");
+  const ModelInfo computed = ComputeModelInfo(LoadMesh(JoinPaths(dir, "obj_000005.ply")));
+  EXPECT_NEAR(computed.diameter, info.at("diameter").get<double>(), 1e-3);
+  const Eigen::Vector3d min(info.at("min_x").get<double>(), info.at("min_y").get<double>(),
+                            info.at("min_z").get<double>());
+  const Eigen::Vector3d size(info.at("size_x").get<double>(), info.at("size_y").get<double>(),
+                             info.at("size_z").get<double>());
+  EXPECT_LT((computed.min - min).cwiseAbs().maxCoeff(), 1e-3);
+  EXPECT_LT((computed.size - size).cwiseAbs().maxCoeff(), 1e-3);
+}
+
+// Every object of lmo-mini, both model sets: models/ (ASCII) within models_info's rounding, models_eval/ (binary,
+// resampled) within 0.2 mm of the same diameter.
+TEST(ModelInfo, LmoMiniModelsMatchModelsInfo) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/lmo-mini");
+  const std::string root = testing::SharedPath("data/lmo-mini");
   for (const auto& [folder, tolerance] : std::vector<std::pair<std::string, double>>{{"models", 1e-3},
                                                                                       {"models_eval", 0.2}}) {
     const std::map<int, ModelInfo> expected = ReadModelsInfo(JoinPaths(root, folder + "/models_info.json"));
-    const TriangleMesh mesh = LoadMesh(JoinPaths(root, folder + "/obj_000005.ply"));
-    const ModelInfo computed = ComputeModelInfo(mesh);
-    EXPECT_NEAR(computed.diameter, expected.at(5).diameter, tolerance) << folder;
-    if (folder == "models") {
-      EXPECT_LT((computed.min - expected.at(5).min).cwiseAbs().maxCoeff(), 1e-3);
-      EXPECT_LT((computed.size - expected.at(5).size).cwiseAbs().maxCoeff(), 1e-3);
+    ASSERT_FALSE(expected.empty()) << folder;
+    for (const auto& [obj_id, info] : expected) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "obj_%06d.ply", obj_id);
+      const ModelInfo computed = ComputeModelInfo(LoadMesh(JoinPaths(root, folder + "/" + name)));
+      EXPECT_NEAR(computed.diameter, info.diameter, tolerance) << folder << "/" << name;
+      if (folder == "models") {
+        EXPECT_LT((computed.min - info.min).cwiseAbs().maxCoeff(), 1e-3) << name;
+        EXPECT_LT((computed.size - info.size).cwiseAbs().maxCoeff(), 1e-3) << name;
+      }
     }
   }
 }

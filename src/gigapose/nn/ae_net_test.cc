@@ -34,10 +34,13 @@ AeNetArchitecture FixtureArchitecture(const std::map<std::string, torch::Tensor>
   return a;
 }
 
+// The official DINOv2 fixture (vit_small_config.pt) is 5 MB, 2.1 MB of it weights: too large for the repository
+// (testdata/README.md), so these tests need ../shared. The architecture, batch and image size come from the file.
 class AeNetFixture : public ::testing::Test {
  protected:
   void SetUp() override {
-    fixture_ = LoadTensorDict(gigapose::testing::SharedDir() + "/fixtures/reference/vit_small_config.pt");
+    GIGAPOSE_SKIP_WITHOUT_SHARED(kFixture);
+    fixture_ = LoadTensorDict(gigapose::testing::SharedPath(kFixture));
     arch_ = FixtureArchitecture(fixture_);
     net_ = DinoVisionTransformer(arch_);
     std::set<std::string> consumed;
@@ -45,56 +48,65 @@ class AeNetFixture : public ::testing::Test {
     size_t n_state = 0;
     for (const auto& item : fixture_) n_state += item.first.rfind("state.", 0) == 0;
     EXPECT_EQ(consumed.size(), n_state) << "every state.* tensor of the fixture is a module tensor";
+    EXPECT_EQ(n_state, ExpectedTensors(arch_).size()) << "the fixture holds every tensor of its architecture";
     net_->eval();
+    const torch::Tensor input = fixture_.at("input");
+    batch_ = input.size(0);
+    height_ = input.size(2);
+    width_ = input.size(3);
   }
+  static constexpr const char* kFixture = "fixtures/reference/vit_small_config.pt";
   std::map<std::string, torch::Tensor> fixture_;
   AeNetArchitecture arch_;
   DinoVisionTransformer net_{nullptr};
+  int64_t batch_ = 0, height_ = 0, width_ = 0;
 };
 
 TEST_F(AeNetFixture, MatchesOfficialDinoV2OnEveryOutput) {
-  EXPECT_EQ(arch_.embed_dim, 96);
-  EXPECT_EQ(arch_.depth, 3);
   torch::NoGradGuard no_grad;
   const torch::Tensor input = fixture_.at("input");
-  EXPECT_LE(MaxAbsDiff(net_->InterpolatePosEncoding(224, 224), fixture_.at("pos_embed_interp")), kTolerance);
+  const int64_t grid_h = height_ / arch_.patch_size, grid_w = width_ / arch_.patch_size;
+  EXPECT_LE(MaxAbsDiff(net_->InterpolatePosEncoding(height_, width_), fixture_.at("pos_embed_interp")), kTolerance);
   EXPECT_LE(MaxAbsDiff(net_->PrepareTokens(input), fixture_.at("prepared_tokens")), kTolerance);
   const VitFeatures out = net_->ForwardFeatures(input, /*with_norm=*/true, /*with_blocks=*/true);
-  ASSERT_EQ(out.block_outputs.size(), 3u);
-  for (int i = 0; i < 3; ++i) {
+  ASSERT_EQ(static_cast<int>(out.block_outputs.size()), arch_.depth);
+  for (int i = 0; i < arch_.depth; ++i) {
     EXPECT_LE(MaxAbsDiff(out.block_outputs[i], fixture_.at("block_outputs." + std::to_string(i))), kTolerance)
         << "block " << i;
   }
+  EXPECT_FALSE(fixture_.count("block_outputs." + std::to_string(arch_.depth))) << "more blocks than cfg.depth";
   EXPECT_LE(MaxAbsDiff(out.x_prenorm, fixture_.at("x_prenorm")), kTolerance);
   EXPECT_LE(MaxAbsDiff(out.x_prenorm.slice(1, 1), fixture_.at("x_prenorm_patch")), kTolerance);
   EXPECT_LE(MaxAbsDiff(out.x_norm.slice(1, 1), fixture_.at("x_norm_patchtokens")), kTolerance);
   EXPECT_LE(MaxAbsDiff(out.x_norm.select(1, 0), fixture_.at("x_norm_clstoken")), kTolerance);
   const torch::Tensor features = net_->AeFeatures(input);
+  EXPECT_EQ(features.sizes(), (std::vector<int64_t>{batch_, arch_.embed_dim, grid_h, grid_w}));
   EXPECT_LE(MaxAbsDiff(features, fixture_.at("ae_features")), kTolerance);
   // Unit norm per patch.
-  EXPECT_LE(MaxAbsDiff(features.norm(2, 1), torch::ones({2, 16, 16})), 1e-5);
+  EXPECT_LE(MaxAbsDiff(features.norm(2, 1), torch::ones({batch_, grid_h, grid_w})), 1e-5);
 }
 
 TEST_F(AeNetFixture, PositionalTableIsExactAndCachedPerSize) {
   torch::NoGradGuard no_grad;
-  const torch::Tensor a = net_->InterpolatePosEncoding(224, 224);
+  const torch::Tensor a = net_->InterpolatePosEncoding(height_, width_);
   // The fixture says LibTorch's scale-factor bicubic reproduces the table exactly.
   EXPECT_EQ(MaxAbsDiff(a, fixture_.at("pos_embed_interp")), 0.0);
-  const torch::Tensor b = net_->InterpolatePosEncoding(224, 224);
+  const torch::Tensor b = net_->InterpolatePosEncoding(height_, width_);
   EXPECT_EQ(a.data_ptr(), b.data_ptr()) << "the second call must return the cached table";
-  const torch::Tensor c = net_->InterpolatePosEncoding(112, 112);
-  EXPECT_EQ(c.size(1), 1 + 8 * 8);
+  const int64_t half = height_ / 2 / arch_.patch_size * arch_.patch_size;  // another multiple of the patch size
+  const torch::Tensor c = net_->InterpolatePosEncoding(half, half);
+  EXPECT_EQ(c.size(1), 1 + (half / arch_.patch_size) * (half / arch_.patch_size));
   // At the pre-training size the table is returned unchanged.
-  EXPECT_EQ(net_->InterpolatePosEncoding(518, 518).data_ptr(), net_->pos_embed.data_ptr());
+  EXPECT_EQ(net_->InterpolatePosEncoding(arch_.img_size, arch_.img_size).data_ptr(), net_->pos_embed.data_ptr());
   net_->ClearCache();
-  EXPECT_NE(net_->InterpolatePosEncoding(224, 224).data_ptr(), a.data_ptr());
+  EXPECT_NE(net_->InterpolatePosEncoding(height_, width_).data_ptr(), a.data_ptr());
 }
 
 TEST_F(AeNetFixture, RejectsBadInputShapes) {
   torch::NoGradGuard no_grad;
-  EXPECT_THROW(net_->AeFeatures(torch::zeros({1, 4, 224, 224})), Error);
-  EXPECT_THROW(net_->AeFeatures(torch::zeros({1, 3, 225, 224})), Error);
-  EXPECT_THROW(net_->AeFeatures(torch::zeros({3, 224, 224})), Error);
+  EXPECT_THROW(net_->AeFeatures(torch::zeros({1, 4, height_, width_})), Error);
+  EXPECT_THROW(net_->AeFeatures(torch::zeros({1, 3, height_ + 1, width_})), Error);
+  EXPECT_THROW(net_->AeFeatures(torch::zeros({3, height_, width_})), Error);
 }
 
 void ExpectModuleMatchesSpecs(torch::nn::Module& module, const std::vector<TensorSpec>& specs) {
@@ -125,7 +137,8 @@ TEST(AeNetArchitecture, ExpectedTensorsMatchTheModule) {
   torch::NoGradGuard no_grad;
   net->InitRandom();
   net->eval();
-  EXPECT_EQ(net->AeFeatures(torch::randn({1, 3, 224, 224})).sizes(), (std::vector<int64_t>{1, 96, 16, 16}));
+  EXPECT_EQ(net->AeFeatures(torch::randn({1, 3, 224, 224})).sizes(),
+            (std::vector<int64_t>{1, swiglu.embed_dim, 224 / swiglu.patch_size, 224 / swiglu.patch_size}));
 }
 
 TEST(AeNetArchitecture, PresetsAndFlops) {
@@ -134,7 +147,7 @@ TEST(AeNetArchitecture, PresetsAndFlops) {
   EXPECT_EQ(l.pos_grid(), 37);
   // The official checkpoint listing counts the float elements of ViT-L/14 + the official ISTNet.
   const nlohmann::json keys =
-      ReadJsonFile(gigapose::testing::SharedDir() + "/fixtures/reference/gigapose_checkpoint_keys.json");
+      ReadJsonFile(gigapose::testing::TestDataPath("reference/gigapose_checkpoint_keys.json"));
   EXPECT_EQ(NumParameters(l) + NumParameters(IstNetArchitecture{}), keys.at("num_float_elements").get<int64_t>());
   // Every ae_net.dinov2_model.* key of the official listing, in order, with its shape and dtype.
   const std::vector<TensorSpec> specs = ExpectedTensors(l);

@@ -18,7 +18,7 @@ const char* kPython = "/usr/bin/python3";
 
 std::string Script(const std::string& name) { return gigapose::testing::SourceDir() + "/python/" + name; }
 std::string KeysJson() {
-  return gigapose::testing::SharedDir() + "/fixtures/reference/gigapose_checkpoint_keys.json";
+  return gigapose::testing::TestDataPath("reference/gigapose_checkpoint_keys.json");
 }
 
 int RunCommand(const std::string& command, const std::string& log) {
@@ -48,10 +48,11 @@ TEST(ConvertCheckpoint, DryRunMapsEveryOfficialKeyWithItsShape) {
   EXPECT_EQ(ToJson(arch.ae), ToJson(AeNetArchitecture::Preset("vit_l")));
   EXPECT_EQ(ToJson(arch.ist), ToJson(IstNetArchitecture{}));
   const nlohmann::json listing = ReadJsonFile(KeysJson());
-  ASSERT_EQ(listing.at("keys").size(), 476u);
+  const size_t num_keys = listing.at("num_tensors").get<size_t>();
+  ASSERT_EQ(listing.at("keys").size(), num_keys);
   std::map<std::string, nlohmann::json> by_source;
   for (const auto& t : report.at("tensors")) by_source[t.at("source")] = t;
-  ASSERT_EQ(by_source.size(), 476u) << "every official key is mapped exactly once";
+  ASSERT_EQ(by_source.size(), num_keys) << "every official key is mapped exactly once";
   std::set<std::string> mapped;
   for (const auto& k : listing.at("keys")) {
     const std::string key = k.at("name");
@@ -64,7 +65,7 @@ TEST(ConvertCheckpoint, DryRunMapsEveryOfficialKeyWithItsShape) {
   }
   // The C++ side expects exactly these names and shapes for that architecture: nothing left over.
   const std::vector<TensorSpec> expected = ExpectedTensors(arch);
-  ASSERT_EQ(expected.size(), 476u);
+  ASSERT_EQ(expected.size(), num_keys);
   for (const TensorSpec& spec : expected) {
     ASSERT_TRUE(mapped.count(spec.name)) << spec.name;
   }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
 #include <cstdio>
 #include <random>
 
@@ -29,76 +30,129 @@ double MaxAbsDiff(const std::vector<float>& a, const std::vector<float>& b) {
   return m;
 }
 
-// A weight file made of the two reference fixtures' networks (tiny ViT + reduced ISTNet).
-class NetworksFixture : public ::testing::Test {
+Features ToFeatures(const torch::Tensor& t) {
+  Features f;
+  f.n = static_cast<int>(t.size(0));
+  f.c = static_cast<int>(t.size(1));
+  f.h = static_cast<int>(t.size(2));
+  f.w = static_cast<int>(t.size(3));
+  f.data = ToVector(t);
+  return f;
+}
+
+int64_t Scalar(const std::map<std::string, torch::Tensor>& f, const std::string& key) {
+  return f.at(key).item<int64_t>();
+}
+
+// The architectures of the reference fixtures, from their cfg.* entries.
+IstNetArchitecture IstArchitectureOf(const std::map<std::string, torch::Tensor>& f) {
+  IstNetArchitecture a;
+  a.input_dim = Scalar(f, "cfg.input_dim");
+  a.input_size = Scalar(f, "cfg.input_size");
+  a.initial_dim = Scalar(f, "cfg.initial_dim");
+  a.block_dims.clear();
+  const torch::Tensor dims = f.at("cfg.block_dims");
+  for (int64_t i = 0; i < dims.numel(); ++i) a.block_dims.push_back(dims[i].item<int64_t>());
+  a.descriptor_size = Scalar(f, "cfg.descriptor_size");
+  a.hidden_dim = Scalar(f, "cfg.hidden_dim");
+  a.use_tanh_act = Scalar(f, "cfg.use_tanh_act") != 0;
+  a.normalize_output = Scalar(f, "cfg.normalize_output") != 0;
+  a.bn_eps = f.at("cfg.bn_eps").item<double>();
+  EXPECT_EQ(Scalar(f, "cfg.n_heads"), 0);
+  return a;
+}
+
+AeNetArchitecture AeArchitectureOf(const std::map<std::string, torch::Tensor>& f) {
+  AeNetArchitecture a;
+  a.img_size = Scalar(f, "cfg.img_size");
+  a.patch_size = Scalar(f, "cfg.patch_size");
+  a.embed_dim = Scalar(f, "cfg.embed_dim");
+  a.depth = Scalar(f, "cfg.depth");
+  a.num_heads = Scalar(f, "cfg.num_heads");
+  a.ffn_hidden = Scalar(f, "cfg.ffn_hidden");
+  a.layerscale = f.at("cfg.init_values").item<double>() > 0;
+  a.layernorm_eps = f.at("cfg.layernorm_eps").item<double>();
+  a.interpolate_offset = f.at("cfg.interpolate_offset").item<double>();
+  a.num_register_tokens = Scalar(f, "cfg.num_register_tokens");
+  a.qkv_bias = Scalar(f, "cfg.qkv_bias") != 0;
+  return a;
+}
+
+// An F_ist-only weight file made of the ISTNet reference fixture, on the in-repository subset
+// (testdata/reference/ist_net_subset.pt) and, when ../shared holds it, the full official file.
+class IstNetworksFixture : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
-    const std::string ref = gigapose::testing::SharedDir() + "/fixtures/reference/";
-    vit_ = LoadTensorDict(ref + "vit_small_config.pt");
-    ist_ = LoadTensorDict(ref + "ist_net.pt");
+    const std::string path = gigapose::testing::FixturePath(GetParam(), "reference/ist_net_subset.pt", kShared);
+    if (path.empty()) GTEST_SKIP() << gigapose::testing::MissingSharedMessage(kShared);
+    ist_ = LoadTensorDict(path);
     WeightFile w;
-    w.architecture.ae = AeNetArchitecture::Preset("vit_tiny");
-    IstNetArchitecture& i = w.architecture.ist;
-    i.initial_dim = 16, i.block_dims = {16, 24, 32, 64}, i.descriptor_size = 32, i.hidden_dim = 32;
-    for (auto& item : testing::StateTensors(vit_, "ae.")) w.tensors.insert(item);
+    w.architecture.has_ae = false;
+    w.architecture.ist = IstArchitectureOf(ist_);
     for (auto& item : testing::StateTensors(ist_, "ist.")) w.tensors.insert(item);
-    w.provenance = {{"source", "fixtures/reference"}};
+    w.provenance = {{"source", path}};
     path_ = gigapose::testing::CreateTestDir() + "/fixture.gpw";
     WriteWeightFile(path_, w);
   }
-  std::map<std::string, torch::Tensor> vit_, ist_;
+  static constexpr const char* kShared = "fixtures/reference/ist_net.pt";
+  std::map<std::string, torch::Tensor> ist_;
   std::string path_;
 };
 
-TEST_F(NetworksFixture, MatchesTheOfficialNetworksThroughTheFacade) {
+TEST_P(IstNetworksFixture, MatchesTheOfficialIstNetThroughTheFacade) {
   const auto nets = GigaPoseNetworks::Load(path_, NetworkOptions{});
-  EXPECT_EQ(nets->ae_dim(), 96);
-  EXPECT_EQ(nets->ist_dim(), 32);
+  EXPECT_FALSE(nets->has_ae());
+  EXPECT_EQ(nets->ist_dim(), ist_.at("features").size(1));
   EXPECT_EQ(nets->weights_hash(), HashFile(path_));
-  const std::vector<float> vit_input = ToVector(vit_.at("input"));
-  const Features ae = nets->AeFeatures(vit_input.data(), 2);
-  EXPECT_EQ(ae.n, 2);
-  EXPECT_EQ(ae.c, 96);
-  EXPECT_EQ(ae.h, 16);
-  EXPECT_LE(MaxAbsDiff(ae.data, ToVector(vit_.at("ae_features"))), kTolerance);
+  // features[i] is the backbone output of input[i] (the subset holds the input of image 0 only).
+  const torch::Tensor input = ist_.at("input");
+  const int n = static_cast<int>(input.size(0));
+  const std::vector<float> ist_input = ToVector(input);
+  const Features ist = nets->IstFeatures(ist_input.data(), n);
+  EXPECT_EQ(ist.n, n);
+  EXPECT_EQ(ist.c, ist_.at("features").size(1));
+  EXPECT_EQ(ist.h, ist_.at("features").size(2));
+  EXPECT_EQ(ist.w, ist_.at("features").size(3));
+  EXPECT_LE(MaxAbsDiff(ist.data, ToVector(ist_.at("features").slice(0, 0, n))), kTolerance);
 
-  const std::vector<float> ist_input = ToVector(ist_.at("input"));
-  const Features ist = nets->IstFeatures(ist_input.data(), 2);
-  EXPECT_LE(MaxAbsDiff(ist.data, ToVector(ist_.at("features"))), kTolerance);
-
-  // Pairs b: template = input[src_img_index[b]], query = input[tar_img_index[b]].
+  // Pairs b: template = features[src_img_index[b]], query = features[tar_img_index[b]]; every slot of every row.
+  const Features maps = ToFeatures(ist_.at("features"));
   const torch::Tensor src_idx = ist_.at("pairs.src_img_index"), tar_idx = ist_.at("pairs.tar_img_index");
   const torch::Tensor src_pts = ist_.at("pairs.src_pts"), tar_pts = ist_.at("pairs.tar_pts");
+  const int64_t rows = src_pts.size(0), slots = src_pts.size(1);
   std::vector<PatchPair> pairs;
-  for (int b = 0; b < 2; ++b) {
-    for (int n = 0; n < 12; ++n) {
+  int expected_empty = 0;
+  for (int64_t b = 0; b < rows; ++b) {
+    for (int64_t s = 0; s < slots; ++s) {
       PatchPair p;
       p.query_index = static_cast<int>(tar_idx[b].item<int64_t>());
       p.template_index = static_cast<int>(src_idx[b].item<int64_t>());
-      p.query_x = static_cast<int>(tar_pts[b][n][0].item<int64_t>());
-      p.query_y = static_cast<int>(tar_pts[b][n][1].item<int64_t>());
-      p.template_x = static_cast<int>(src_pts[b][n][0].item<int64_t>());
-      p.template_y = static_cast<int>(src_pts[b][n][1].item<int64_t>());
+      p.query_x = static_cast<int>(tar_pts[b][s][0].item<int64_t>());
+      p.query_y = static_cast<int>(tar_pts[b][s][1].item<int64_t>());
+      p.template_x = static_cast<int>(src_pts[b][s][0].item<int64_t>());
+      p.template_y = static_cast<int>(src_pts[b][s][1].item<int64_t>());
+      expected_empty += std::min({p.query_x, p.query_y, p.template_x, p.template_y}) < 0;
       pairs.push_back(p);
     }
   }
-  const std::vector<Regression> r = nets->RegressInference(ist, ist, pairs);
-  ASSERT_EQ(r.size(), 24u);
+  const std::vector<Regression> r = nets->RegressInference(maps, maps, pairs);
+  ASSERT_EQ(r.size(), static_cast<size_t>(rows * slots));
   const torch::Tensor scale = ist_.at("inference.scale"), cos_sin = ist_.at("inference.cos_sin");
   int empty = 0;
-  for (int b = 0; b < 2; ++b) {
-    for (int n = 0; n < 12; ++n) {
-      const Regression& o = r[b * 12 + n];
-      EXPECT_NEAR(o.scale, scale[b][n].item<float>(), kTolerance);
-      EXPECT_NEAR(o.cos, cos_sin[b][n][0].item<float>(), kTolerance);
-      EXPECT_NEAR(o.sin, cos_sin[b][n][1].item<float>(), kTolerance);
+  for (int64_t b = 0; b < rows; ++b) {
+    for (int64_t s = 0; s < slots; ++s) {
+      const Regression& o = r[b * slots + s];
+      EXPECT_NEAR(o.scale, scale[b][s].item<float>(), kTolerance);
+      EXPECT_NEAR(o.cos, cos_sin[b][s][0].item<float>(), kTolerance);
+      EXPECT_NEAR(o.sin, cos_sin[b][s][1].item<float>(), kTolerance);
       empty += o.scale == -1000.f;
     }
   }
-  EXPECT_EQ(empty, 4);
+  EXPECT_EQ(empty, expected_empty);
+  EXPECT_GT(expected_empty, 0) << "the fixture has empty slots";
 }
 
-TEST_F(NetworksFixture, SaveThenLoadGivesIdenticalOutputs) {
+TEST_P(IstNetworksFixture, SaveThenLoadGivesIdenticalOutputs) {
   NetworkOptions options;
   options.batch_size = 1;
   const auto nets = GigaPoseNetworks::Load(path_, options);
@@ -106,15 +160,77 @@ TEST_F(NetworksFixture, SaveThenLoadGivesIdenticalOutputs) {
   const std::string hash = nets->Save(copy, {{"note", "re-saved"}});
   const auto again = GigaPoseNetworks::Load(copy, NetworkOptions{});
   EXPECT_EQ(again->weights_hash(), hash);
-  const std::vector<float> input = ToVector(vit_.at("input"));
-  // batch_size 1 (two passes) and 8 (one pass) agree.
-  EXPECT_LE(MaxAbsDiff(nets->AeFeatures(input.data(), 2).data, again->AeFeatures(input.data(), 2).data), 1e-6);
+  // The fixture's images and their mirror images: batch_size 1 (one pass per image) and 8 (one pass) agree.
+  const torch::Tensor images = torch::cat({ist_.at("input"), ist_.at("input").flip(-1)});
+  const int n = static_cast<int>(images.size(0));
+  const std::vector<float> input = ToVector(images);
   // (oneDNN may pick another convolution algorithm per batch size: equal to float rounding.)
-  EXPECT_LE(MaxAbsDiff(nets->IstFeatures(input.data(), 2).data, again->IstFeatures(input.data(), 2).data), 1e-5);
+  EXPECT_LE(MaxAbsDiff(nets->IstFeatures(input.data(), n).data, again->IstFeatures(input.data(), n).data), 1e-5);
 }
 
-TEST_F(NetworksFixture, RejectsBadInputsAndDevices) {
+INSTANTIATE_TEST_SUITE_P(Fixtures, IstNetworksFixture, ::testing::ValuesIn(gigapose::testing::FixtureSources()),
+                         [](const auto& info) { return info.param; });
+
+// An F_ae-only weight file made of the DINOv2 reference fixture. That fixture (5 MB, 2.1 MB of weights) is not in
+// the repository (testdata/README.md): these tests need ../shared.
+class VitNetworksFixture : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    GIGAPOSE_SKIP_WITHOUT_SHARED(kShared);
+    vit_ = LoadTensorDict(gigapose::testing::SharedPath(kShared));
+    WeightFile w;
+    w.architecture.has_ist = false;
+    w.architecture.ae = AeArchitectureOf(vit_);
+    for (auto& item : testing::StateTensors(vit_, "ae.")) w.tensors.insert(item);
+    w.provenance = {{"source", kShared}};
+    path_ = gigapose::testing::CreateTestDir() + "/fixture.gpw";
+    WriteWeightFile(path_, w);
+  }
+  static constexpr const char* kShared = "fixtures/reference/vit_small_config.pt";
+  std::map<std::string, torch::Tensor> vit_;
+  std::string path_;
+};
+
+TEST_F(VitNetworksFixture, MatchesTheOfficialDinoV2ThroughTheFacade) {
   const auto nets = GigaPoseNetworks::Load(path_, NetworkOptions{});
+  EXPECT_FALSE(nets->has_ist());
+  const torch::Tensor expected = vit_.at("ae_features");
+  EXPECT_EQ(nets->ae_dim(), expected.size(1));
+  EXPECT_EQ(nets->weights_hash(), HashFile(path_));
+  const torch::Tensor input = vit_.at("input");
+  const int n = static_cast<int>(input.size(0));
+  const std::vector<float> vit_input = ToVector(input);
+  const Features ae = nets->AeFeatures(vit_input.data(), n);
+  EXPECT_EQ(ae.n, n);
+  EXPECT_EQ(ae.c, expected.size(1));
+  EXPECT_EQ(ae.h, expected.size(2));
+  EXPECT_EQ(ae.w, expected.size(3));
+  EXPECT_LE(MaxAbsDiff(ae.data, ToVector(expected)), kTolerance);
+}
+
+TEST_F(VitNetworksFixture, SaveThenLoadGivesIdenticalOutputs) {
+  NetworkOptions options;
+  options.batch_size = 1;
+  const auto nets = GigaPoseNetworks::Load(path_, options);
+  const std::string copy = gigapose::testing::CreateTestDir() + "/copy.gpw";
+  const std::string hash = nets->Save(copy, {{"note", "re-saved"}});
+  const auto again = GigaPoseNetworks::Load(copy, NetworkOptions{});
+  EXPECT_EQ(again->weights_hash(), hash);
+  const torch::Tensor images = vit_.at("input");
+  const int n = static_cast<int>(images.size(0));
+  const std::vector<float> input = ToVector(images);
+  // batch_size 1 (one pass per image) and 8 (one pass) agree.
+  EXPECT_LE(MaxAbsDiff(nets->AeFeatures(input.data(), n).data, again->AeFeatures(input.data(), n).data), 1e-6);
+}
+
+// Input and option checks of the facade, on random weights (no fixture needed).
+TEST(GigaPoseNetworks, RejectsBadInputsAndDevices) {
+  NetworkArchitecture a;
+  a.ae = AeNetArchitecture::Preset("vit_tiny");
+  a.ist.initial_dim = 8, a.ist.block_dims = {8, 8, 16, 16}, a.ist.descriptor_size = 8, a.ist.hidden_dim = 8;
+  const std::string path = gigapose::testing::CreateTestDir() + "/random.gpw";
+  GigaPoseNetworks::CreateRandom(a, NetworkOptions{}, 3)->Save(path, nlohmann::json{{"source", "test"}});
+  const auto nets = GigaPoseNetworks::Load(path, NetworkOptions{});
   EXPECT_THROW(nets->AeFeatures({cv::Mat::zeros(200, 224, CV_32FC3)}), Error);
   EXPECT_THROW(nets->IstFeatures({cv::Mat::zeros(224, 224, CV_32FC4)}), Error);
   EXPECT_THROW(nets->AeFeatures(nullptr, 1), Error);
@@ -133,7 +249,7 @@ TEST_F(NetworksFixture, RejectsBadInputsAndDevices) {
   cuda.device = "cuda";
   if (!torch::cuda::is_available()) {
     try {
-      GigaPoseNetworks::Load(path_, cuda);
+      GigaPoseNetworks::Load(path, cuda);
       ADD_FAILURE() << "cuda without CUDA must throw";
     } catch (const Error& e) {
       EXPECT_NE(std::string(e.what()).find("CUDA is not available in this build"), std::string::npos) << e.what();
@@ -141,10 +257,10 @@ TEST_F(NetworksFixture, RejectsBadInputsAndDevices) {
   }
   NetworkOptions bad;
   bad.device = "tpu";
-  EXPECT_THROW(GigaPoseNetworks::Load(path_, bad), Error);
+  EXPECT_THROW(GigaPoseNetworks::Load(path, bad), Error);
   bad = NetworkOptions{};
   bad.batch_size = 0;
-  EXPECT_THROW(GigaPoseNetworks::Load(path_, bad), Error);
+  EXPECT_THROW(GigaPoseNetworks::Load(path, bad), Error);
 }
 
 // fp32 vs bf16 agreement of random-init ViT-S/14 patch features on two N(0, 1) images.

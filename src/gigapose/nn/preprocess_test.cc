@@ -11,46 +11,71 @@
 namespace gigapose {
 namespace {
 
-// 4 x H x W float CHW fixture tensor -> H x W CV_32FC4.
-cv::Mat ChwToMat(const FixtureTensor& t) {
+// The value of element i of a crop fixture tensor: float32 as stored by the official fixture, or, in the
+// in-repository subset, a uint8 k standing for k / denominator (make_subsets.py checked that this float32 division
+// gives back the official float32 bit for bit).
+float FixtureValue(const FixtureTensor& t, size_t i, float denominator) {
+  return t.dtype == "uint8" ? static_cast<float>(t.values[i]) / denominator : static_cast<float>(t.values[i]);
+}
+
+// C x H x W CHW fixture tensor -> H x W CV_32FC(C).
+cv::Mat ChwToMat(const FixtureTensor& t, float denominator) {
   EXPECT_EQ(t.shape.size(), 3u);
   const int c = static_cast<int>(t.shape[0]), h = static_cast<int>(t.shape[1]), w = static_cast<int>(t.shape[2]);
-  EXPECT_EQ(c, 4);
-  cv::Mat out(h, w, CV_32FC4);
+  cv::Mat out(h, w, CV_32FC(c));
   for (int y = 0; y < h; ++y) {
     for (int x = 0; x < w; ++x) {
-      for (int k = 0; k < 4; ++k) {
-        out.ptr<float>(y)[x * 4 + k] = static_cast<float>(t.values[(static_cast<size_t>(k) * h + y) * w + x]);
+      for (int k = 0; k < c; ++k) {
+        out.ptr<float>(y)[x * c + k] = FixtureValue(t, (static_cast<size_t>(k) * h + y) * w + x, denominator);
       }
     }
   }
   return out;
 }
 
-TEST(Preprocess, CropResizePadIsBitExactWithTheOfficialCrop) {
-  const PtFixture f = PtFixture::Load(gigapose::testing::SharedDir() + "/fixtures/reference/crop.pt");
+// On the in-repository subset (testdata/reference/crop_subset.pt: the three images, channel R only) and, when
+// ../shared holds it, the full official fixture (four channels). Sizes, channels and count come from the file.
+class CropFixture : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(CropFixture, CropResizePadIsBitExactWithTheOfficialCrop) {
+  const std::string shared = "fixtures/reference/crop.pt";
+  const std::string path = gigapose::testing::FixturePath(GetParam(), "reference/crop_subset.pt", shared);
+  if (path.empty()) GTEST_SKIP() << gigapose::testing::MissingSharedMessage(shared);
+  const PtFixture f = PtFixture::Load(path);
+  const float denominator =
+      f.Has("subset.uint8_denominator") ? static_cast<float>(f.Get("subset.uint8_denominator").scalar()) : 1.f;
   const std::vector<int64_t> boxes = f.Get("boxes").AsInt64();
   const FixtureTensor& images_out = f.Get("images_out");
   const FixtureTensor& matrices = f.Get("M");
   const int target = static_cast<int>(f.Get("cfg.target_size").scalar());
-  ASSERT_EQ(target, 224);
-  for (int i = 0; i < 3; ++i) {
+  ASSERT_EQ(images_out.shape.size(), 4u);
+  const int num_images = static_cast<int>(f.Get("boxes").shape[0]);
+  const int channels = static_cast<int>(images_out.shape[1]);
+  ASSERT_EQ(images_out.shape[0], num_images);
+  ASSERT_EQ(images_out.shape[2], target);
+  ASSERT_EQ(images_out.shape[3], target);
+  ASSERT_EQ(matrices.shape[0], num_images);
+  EXPECT_FALSE(f.Has("image_" + std::to_string(num_images))) << "more images than boxes";
+  for (int i = 0; i < num_images; ++i) {
     SCOPED_TRACE("image_" + std::to_string(i));
-    const cv::Mat image = ChwToMat(f.Get("image_" + std::to_string(i)));
+    const FixtureTensor& input = f.Get("image_" + std::to_string(i));
+    ASSERT_EQ(input.shape[0], channels);
+    const cv::Mat image = ChwToMat(input, denominator);
     const BoxXyxy box{static_cast<int>(boxes[4 * i]), static_cast<int>(boxes[4 * i + 1]),
                       static_cast<int>(boxes[4 * i + 2]), static_cast<int>(boxes[4 * i + 3])};
     const CropTransform t = ComputeCropResizePad(box, target);
     EXPECT_EQ(t.scale, static_cast<float>(matrices.values[i * 9])) << "s must equal the reference M[0][0] exactly";
     const cv::Mat crop = ApplyCropResizePad(image, t);
-    ASSERT_EQ(crop.type(), CV_32FC4);
-    ASSERT_EQ(crop.rows, 224);
-    ASSERT_EQ(crop.cols, 224);
+    ASSERT_EQ(crop.type(), CV_32FC(channels));
+    ASSERT_EQ(crop.rows, target);
+    ASSERT_EQ(crop.cols, target);
     int64_t mismatches = 0;
-    for (int y = 0; y < 224; ++y) {
-      for (int x = 0; x < 224; ++x) {
-        for (int k = 0; k < 4; ++k) {
-          const float expected = static_cast<float>(images_out.values[((static_cast<size_t>(i) * 4 + k) * 224 + y) * 224 + x]);
-          mismatches += crop.ptr<float>(y)[x * 4 + k] != expected;
+    for (int y = 0; y < target; ++y) {
+      for (int x = 0; x < target; ++x) {
+        for (int k = 0; k < channels; ++k) {
+          const float expected =
+              FixtureValue(images_out, ((static_cast<size_t>(i) * channels + k) * target + y) * target + x, denominator);
+          mismatches += crop.ptr<float>(y)[x * channels + k] != expected;
         }
       }
     }
@@ -62,6 +87,9 @@ TEST(Preprocess, CropResizePadIsBitExactWithTheOfficialCrop) {
     }
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Fixtures, CropFixture, ::testing::ValuesIn(gigapose::testing::FixtureSources()),
+                         [](const auto& info) { return info.param; });
 
 TEST(Preprocess, MaskedRgbaAndClipNormalisation) {
   cv::Mat rgb(2, 3, CV_8UC3, cv::Scalar(255, 0, 51));

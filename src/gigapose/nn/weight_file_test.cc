@@ -153,7 +153,7 @@ TEST(WeightFile, RejectsWrongFormatVersionMetaAndCorruptFiles) {
   EXPECT_NE(ReadError(dir + "/garbage.gpw").find("garbage.gpw"), std::string::npos);
   EXPECT_NE(ReadError(dir + "/absent.gpw").find("absent.gpw"), std::string::npos);
   // A plain tensor dict (e.g. a fixture) is not a weight file.
-  EXPECT_NE(ReadError(gigapose::testing::SharedDir() + "/fixtures/reference/crop.pt").find("'format'"),
+  EXPECT_NE(ReadError(gigapose::testing::TestDataPath("reference/crop_subset.pt")).find("'format'"),
             std::string::npos);
 }
 

@@ -130,17 +130,43 @@ TEST(LocalSimilarity, RejectsBadShapes) {
   EXPECT_THROW(bank.Search(FeatureMapsView{pr.query.data(), 1, 8, 14}, pr.qmask), Error);
 }
 
-TEST(LocalSimilarity, ParityWithReferenceFixture) {
-  const PtFixture fx = PtFixture::Load(testing::SharedDir() + "/fixtures/reference/matching.pt");
+// On the in-repository subset (testdata/reference/matching_subset.pt: both detections; per object the retrieved and
+// related templates plus a few unrelated ones, `subset.template_ids` naming them; template masks at the 16 x 16
+// pixels the official nearest reduction reads) and, when ../shared holds it, the full official fixture (162
+// templates, 224 x 224 masks). Every size and count comes from the file. Each template's score depends on that
+// template alone, so the subset's top-k is the official top-k as long as it keeps those templates (it does).
+class MatchingFixture : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(MatchingFixture, ParityWithReferenceFixture) {
+  const std::string shared = "fixtures/reference/matching.pt";
+  const std::string path = testing::FixturePath(GetParam(), "reference/matching_subset.pt", shared);
+  if (path.empty()) GTEST_SKIP() << testing::MissingSharedMessage(shared);
+  const PtFixture fx = PtFixture::Load(path);
   const auto labels = fx.Get("labels").AsInt64();
   const FixtureTensor& feats_t = fx.Get("template_feats");
+  ASSERT_EQ(feats_t.shape.size(), 5u);
   const int num_obj = static_cast<int>(feats_t.shape[0]), N = static_cast<int>(feats_t.shape[1]);
-  const int D = static_cast<int>(feats_t.shape[2]);
+  const int D = static_cast<int>(feats_t.shape[2]), grid = static_cast<int>(feats_t.shape[3]);
+  ASSERT_EQ(feats_t.shape[4], grid);
+  const int P = grid * grid;
+  // The template ids of the fixture's rows (all of them, in order, in the official file).
+  std::vector<int64_t> template_ids;
+  if (fx.Has("subset.template_ids")) {
+    template_ids = fx.Get("subset.template_ids").AsInt64();
+    ASSERT_EQ(fx.Get("subset.template_ids").shape, (std::vector<int64_t>{num_obj, N}));
+  } else {
+    for (int o = 0; o < num_obj; ++o)
+      for (int n = 0; n < N; ++n) template_ids.push_back(n);
+  }
   const auto feats = feats_t.AsFloat();
-  const auto bank_masks = fx.Get("template_mask_bank").AsFloat();  // 18x224x224
+  const FixtureTensor& bank_t = fx.Get("template_mask_bank");
+  const int bank_h = static_cast<int>(bank_t.shape[1]), bank_w = static_cast<int>(bank_t.shape[2]);
+  const auto bank_masks = bank_t.AsFloat();
   const auto mask_index = fx.Get("template_mask_index").AsInt64();
+  const FixtureTensor& tar_mask_t = fx.Get("tar_mask");
+  const int mask_h = static_cast<int>(tar_mask_t.shape[1]), mask_w = static_cast<int>(tar_mask_t.shape[2]);
   const auto tar_feat = fx.Get("tar_feat").AsFloat();
-  const auto tar_mask = fx.Get("tar_mask").AsFloat();
+  const auto tar_mask = tar_mask_t.AsFloat();
   const auto id_src = fx.Get("out.id_src").AsInt64();
   const auto score_src = fx.Get("out.score_src").AsFloat();
   const auto score_pts = fx.Get("out.score_pts").AsFloat();
@@ -157,33 +183,40 @@ TEST(LocalSimilarity, ParityWithReferenceFixture) {
   EXPECT_EQ(options.patch_threshold, LocalSimilarityOptions{}.patch_threshold);
   EXPECT_EQ(fx.Get("cfg.image_size").scalar(), options.image_size);
   EXPECT_EQ(fx.Get("cfg.patch_size").scalar(), options.patch_size);
+  EXPECT_EQ(grid, options.image_size / options.patch_size);
+  const int K = options.k;
+  ASSERT_EQ(fx.Get("out.id_src").shape[1], K);
 
   const int B = static_cast<int>(labels.size());
+  ASSERT_EQ(fx.Get("out.id_src").shape[0], B);
   for (int b = 0; b < B; ++b) {
+    SCOPED_TRACE("detection " + std::to_string(b));
     const int obj = static_cast<int>(labels[b] - 1);
     ASSERT_TRUE(obj >= 0 && obj < num_obj);
     std::vector<uint8_t> tmasks;
     for (int n = 0; n < N; ++n) {
-      const auto m = PatchMaskFromImageMask(&bank_masks[mask_index[obj * N + n] * 224 * 224], 224, 224, 16);
-      for (int p = 0; p < kP; ++p) EXPECT_EQ(m[p], src_masks_16[(static_cast<size_t>(b) * N + n) * kP + p]);
+      const auto m = PatchMaskFromImageMask(&bank_masks[mask_index[obj * N + n] * bank_h * bank_w], bank_h, bank_w,
+                                            grid);
+      for (int p = 0; p < P; ++p) EXPECT_EQ(m[p], src_masks_16[(static_cast<size_t>(b) * N + n) * P + p]);
       tmasks.insert(tmasks.end(), m.begin(), m.end());
     }
-    const auto qmask = PatchMaskFromImageMask(&tar_mask[static_cast<size_t>(b) * 224 * 224], 224, 224, 16);
-    for (int p = 0; p < kP; ++p) EXPECT_EQ(qmask[p], tar_mask_16[b * kP + p]);
+    const auto qmask = PatchMaskFromImageMask(&tar_mask[static_cast<size_t>(b) * mask_h * mask_w], mask_h, mask_w, grid);
+    for (int p = 0; p < P; ++p) EXPECT_EQ(qmask[p], tar_mask_16[b * P + p]);
 
-    const FeatureMapsView tv{&feats[static_cast<size_t>(obj) * N * D * kP], N, D, 16};
-    const FeatureMapsView qv{&tar_feat[static_cast<size_t>(b) * D * kP], 1, D, 16};
+    const FeatureMapsView tv{&feats[static_cast<size_t>(obj) * N * D * P], N, D, grid};
+    const FeatureMapsView qv{&tar_feat[static_cast<size_t>(b) * D * P], 1, D, grid};
     const TemplateIndex bank(tv, tmasks, options);
     const auto fast = bank.Search(qv, qmask);
     const auto naive = LocalSimilarityNaive(tv, tmasks, qv, qmask, options);
     for (const auto* rep : {&fast, &naive}) {
-      ASSERT_EQ(rep->candidates.size(), 5u);
-      for (int k = 0; k < 5; ++k) {
+      ASSERT_EQ(static_cast<int>(rep->candidates.size()), K);
+      for (int k = 0; k < K; ++k) {
         const auto& c = rep->candidates[k];
-        EXPECT_EQ(c.template_id, id_src[b * 5 + k]) << "det " << b << " rank " << k;
-        EXPECT_NEAR(c.score, score_src[b * 5 + k], 1e-5);
-        for (int t = 0; t < kP; ++t) {
-          const size_t i = (static_cast<size_t>(b) * 5 + k) * kP + t;
+        ASSERT_TRUE(c.template_id >= 0 && c.template_id < N);
+        EXPECT_EQ(template_ids[static_cast<size_t>(obj) * N + c.template_id], id_src[b * K + k]) << "rank " << k;
+        EXPECT_NEAR(c.score, score_src[b * K + k], 1e-5);
+        for (int t = 0; t < P; ++t) {
+          const size_t i = (static_cast<size_t>(b) * K + k) * P + t;
           EXPECT_NEAR(c.score_pts[t], score_pts[i], 1e-5);
           EXPECT_EQ(c.query_pts[2 * t], tar_pts[2 * i]);
           EXPECT_EQ(c.query_pts[2 * t + 1], tar_pts[2 * i + 1]);
@@ -194,6 +227,9 @@ TEST(LocalSimilarity, ParityWithReferenceFixture) {
     }
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Fixtures, MatchingFixture, ::testing::ValuesIn(testing::FixtureSources()),
+                         [](const auto& info) { return info.param; });
 
 }  // namespace
 }  // namespace gigapose

@@ -12,11 +12,12 @@
 namespace gigapose {
 namespace {
 
-// The reference fixture (../shared/fixtures/reference/losses.pt, README §7): a plain dict str -> Tensor.
+// The reference fixture (testdata/reference/losses.pt, a byte-for-byte copy of ../shared/fixtures/reference/losses.pt,
+// README §7): a plain dict str -> Tensor.
 class LossesFixture : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    const std::string path = JoinPaths(testing::SharedDir(), "fixtures/reference/losses.pt");
+    const std::string path = testing::TestDataPath("reference/losses.pt");
     const std::vector<char> bytes = ReadBinaryFile(path);
     dict_ = new c10::impl::GenericDict(torch::pickle_load(bytes).toGenericDict());
   }

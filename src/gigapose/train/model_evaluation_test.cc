@@ -52,11 +52,13 @@ TEST(MaskIou, CountsIntersectionOverUnion) {
 
 // End to end on random tiny networks (the numbers are meaningless; the structure and bounds are checked).
 TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/models/ycbv");
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/lmo-mini/models");
   const std::string dir = testing::CreateTestDir();
   ModelEvaluationOptions options;
   options.weights = testing::WriteTinyRandomWeights(JoinPaths(dir, "tiny.gpw"));
-  options.models_root = JoinPaths(testing::SharedDir(), "data/models");
-  options.object_sets = {"ycbv", "lmo=" + JoinPaths(testing::SharedDir(), "data/lmo-mini/models")};
+  options.models_root = testing::SharedPath("data/models");
+  options.object_sets = {"ycbv", "lmo=" + testing::SharedPath("data/lmo-mini/models")};
   options.max_objects_per_set = 1;
   options.queries_per_object = 1;
   options.distributions = {"uniform", "upright"};
@@ -110,7 +112,8 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
 // A BOP models folder brings its symmetries (from models_eval when models/ lists none): LM-O object 10 (egg box)
 // has a discrete one, so its symmetric GT pose scores zero error.
 TEST(EvaluationObjects, BopFolderTakesTheSymmetriesOfModelsEval) {
-  const ObjectSetSpec spec = ParseObjectSetSpec("lmo=" + JoinPaths(testing::SharedDir(), "data/lmo-mini/models"), "");
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/lmo-mini/models_eval");
+  const ObjectSetSpec spec = ParseObjectSetSpec("lmo=" + testing::SharedPath("data/lmo-mini/models"), "");
   EXPECT_EQ(spec.kind, "bop");
   const std::vector<EvalObject> objects = LoadObjectSet(spec);
   ASSERT_EQ(objects.size(), 8u);

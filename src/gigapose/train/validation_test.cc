@@ -11,8 +11,9 @@ namespace gigapose {
 namespace {
 
 TEST(Validation, RunsOnHeldOutYcbvModelsWithMetricsInRange) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/models/ycbv");
   ValidationOptions options;
-  options.models_dir = JoinPaths(testing::SharedDir(), "data/models/ycbv");
+  options.models_dir = testing::SharedPath("data/models/ycbv");
   options.max_objects = 1;
   options.queries_per_object = 3;
   const std::vector<TriangleMesh> meshes = LoadValidationMeshes(options);
