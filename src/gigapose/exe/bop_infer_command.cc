@@ -1,13 +1,56 @@
 // gigapose bop-infer: GigaPose coarse inference over a BOP dataset from CNOS-format detections -> BOP results CSV.
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <string>
+#include <vector>
 
+#include "gigapose/bop/gt_detections.h"
 #include "gigapose/exe/cli_io.h"
 #include "gigapose/exe/model_defaults.h"
 #include "gigapose/pipeline/bop_inference.h"
+#include "gigapose/pipeline/estimator_options.h"
 #include "gigapose/util/check.h"
 
 namespace gigapose {
+
+int RunBopGtDetections(int argc, char** argv) {
+  CLI::App app{
+      "Write CNOS-format detections made from a BOP dataset's ground truth: each GT instance of the target images "
+      "(visible fraction above --min-visible) with its visible mask (mask_visib, COCO RLE), tight box, score 1 and "
+      "time 0; bop-infer then measures pose accuracy without detector errors.",
+      "gigapose bop-gt-detections"};
+  std::string dataset_dir, split = "test", targets_path, out;
+  double min_visible = 0.1;
+  app.add_option("--dataset", dataset_dir, "BOP dataset folder")->required();
+  app.add_option("--split", split, "split folder")->capture_default_str();
+  app.add_option("--targets", targets_path, "targets JSON (default test_targets_bop19.json); 'all' = every image");
+  app.add_option("--min-visible", min_visible, "skip instances with visib_fract at or below this")->capture_default_str();
+  app.add_option("--out", out, "detections JSON to write")->required();
+  CLI11_PARSE(app, argc, argv);
+  BopDatasetOptions dataset_options;
+  dataset_options.split = split;
+  const BopDataset dataset(dataset_dir, dataset_options);
+  const std::vector<BopTarget> targets = targets_path == "all" ? std::vector<BopTarget>() : dataset.ReadTargets(targets_path);
+  const std::vector<BopDetection> detections = DetectionsFromGroundTruth(dataset, targets, min_visible);
+  WriteDetections(out, detections);
+  std::printf("{\"detections\": %zu, \"out\": \"%s\"}\n", detections.size(), out.c_str());
+  return 0;
+}
+
+int RunBopMerge(int argc, char** argv) {
+  CLI::App app{
+      "Merge the results CSVs of bop-infer shards (--shard I/N; each with its _MultiHypothesis and _hypotheses "
+      "files) into the files one unsharded run writes; bop-eval then scores the merged CSV.",
+      "gigapose bop-merge"};
+  std::vector<std::string> shards;
+  std::string out;
+  app.add_option("shards", shards, "the shards' results CSVs")->required();
+  app.add_option("--out", out, "merged results CSV")->required();
+  CLI11_PARSE(app, argc, argv);
+  MergeBopResults(shards, out);
+  std::printf("{\"merged\": \"%s\", \"shards\": %zu}\n", out.c_str(), shards.size());
+  return 0;
+}
 
 int RunBopInfer(int argc, char** argv) {
   CLI::App app{
@@ -43,7 +86,27 @@ int RunBopInfer(int argc, char** argv) {
   AddPrecisionFlags(&app, &options.network);
   app.add_flag("--fp32-banks", fp32_banks, "store cached bank features as float32 (default float16)");
   app.add_flag("--no-progress", no_progress, "no progress bars");
+  app.add_option("--refine", options.refine.iterations,
+                 "render-and-match refinement iterations per hypothesis (not in the reference; 0 = off)")
+      ->capture_default_str();
+  app.add_option("--hypotheses", options.refine.hypotheses,
+                 "top coarse hypotheses of each detection refined and verified; the best verification score is the "
+                 "BOP score (1 with --refine 0 = the reference)")
+      ->capture_default_str();
+  app.add_flag("--depth", options.use_depth,
+               "RGB-D: refinement adds ICP onto the image's depth and verification a depth-agreement term (not the "
+               "reference, which is RGB-only; needs --refine or --hypotheses)");
+  std::string shard;
+  app.add_option("--shard", shard, "I/N: do only the images i with i % N == I (0-based), e.g. one array task each");
+  OptionRegistry registry;
+  RegisterOptions(&options.estimator, &registry);
+  RegisterOptions(&options.refine, &registry);
+  AddRegistryFlags(&app, &registry, {"similarity.", "ransac.", "recovery.", "query_rotations", "refine."});
   CLI11_PARSE(app, argc, argv);
+  if (!shard.empty()) {
+    GP_CHECK(std::sscanf(shard.c_str(), "%d/%d", &options.shard_index, &options.shard_count) == 2)
+        << "--shard '" << shard << "' is not I/N";
+  }
 
   if (options.weights.empty()) options.weights = DefaultWeightsPath();
   options.network.device = device;
@@ -57,11 +120,13 @@ int RunBopInfer(int argc, char** argv) {
       "\"images_processed\": %d, \"targets\": %d, \"relabelled_targets\": %d, \"detections\": %d, "
       "\"empty_masks_skipped\": %d, \"estimates\": %d, \"estimates_failed\": %d, \"rows_written\": %d, "
       "\"hypothesis_rows_written\": %d, \"rows_dropped_on_resume\": %d, \"banks\": {\"onboarded\": %d, "
-      "\"loaded\": %d, \"remade\": %d}, \"seconds\": {\"onboarding\": %.2f, \"estimation\": %.2f, \"total\": %.2f}}\n",
+      "\"loaded\": %d, \"remade\": %d}, \"refined_hypotheses\": %d, \"rejected_refinements\": %d, "
+      "\"seconds\": {\"onboarding\": %.2f, \"estimation\": %.2f, \"refinement\": %.2f, \"total\": %.2f}}\n",
       r.csv_path.c_str(), r.multi_csv_path.c_str(), r.images, r.images_skipped, r.images_processed, r.targets,
       r.relabelled_targets, r.detections_read, r.empty_masks, r.estimates, r.estimates_failed, r.rows_written,
       r.hypothesis_rows_written, r.rows_dropped_on_resume, r.banks_onboarded, r.banks_loaded, r.banks_remade,
-      r.onboarding_seconds, r.estimation_seconds, r.total_seconds);
+      r.refined_hypotheses, r.rejected_refinements, r.onboarding_seconds, r.estimation_seconds, r.refinement_seconds,
+      r.total_seconds);
   return 0;
 }
 

@@ -110,4 +110,18 @@ void AddPrecisionFlags(CLI::App* app, NetworkOptions* network) {
                 "run the networks in float32 even if the weight file records bf16 as its precision");
 }
 
+void AddRegistryFlags(CLI::App* app, OptionRegistry* registry, const std::vector<std::string>& prefixes) {
+  for (const OptionRegistry::Entry& entry : registry->entries()) {
+    bool wanted = prefixes.empty();
+    for (const std::string& p : prefixes) wanted = wanted || entry.name.rfind(p, 0) == 0;
+    if (!wanted) continue;
+    const std::string name = entry.name;
+    app->add_option_function<std::string>(
+           "--" + name, [registry, name](const std::string& value) { registry->Set(name, value); },
+           entry.help + " (default: " + entry.get().dump() + ")")
+        ->type_name(entry.type == "bool" ? "BOOL" : entry.type == "int" ? "INT" : entry.type == "float" ? "NUMBER"
+                                                                                                          : "TEXT");
+  }
+}
+
 }  // namespace gigapose

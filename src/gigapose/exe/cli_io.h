@@ -9,6 +9,7 @@
 
 #include "gigapose/geometry/camera.h"
 #include "gigapose/nn/gigapose_networks.h"
+#include "gigapose/util/option_registry.h"
 
 namespace CLI {
 class App;
@@ -36,5 +37,10 @@ cv::Mat ReadMask(const std::string& path);
 // The precision flags of every command that runs the networks: --bf16 and --force-fp32 (a weight file may
 // record bf16 as its measured precision; gigapose_networks.h), bound to `network`, which must outlive parsing.
 void AddPrecisionFlags(CLI::App* app, NetworkOptions* network);
+
+// Every entry of `registry` whose name starts with one of `prefixes` (all when empty) as a flag
+// `--<name> VALUE`, the help ending with the current value as the default. The registry (and its fields) must
+// outlive parsing; a bad value is an error naming the flag.
+void AddRegistryFlags(CLI::App* app, OptionRegistry* registry, const std::vector<std::string>& prefixes = {});
 
 }  // namespace gigapose

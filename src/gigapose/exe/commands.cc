@@ -21,6 +21,8 @@ int RunBopInfer(int, char**);
 int RunEvalModel(int, char**);
 int RunDemo(int, char**);
 int RunConvertTfjs(int, char**);
+int RunBopMerge(int, char**);
+int RunBopGtDetections(int, char**);
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
@@ -31,6 +33,8 @@ const std::vector<Command>& Commands() {
       {"estimate", "6D pose of an onboarded object in an RGB image from a mask/box and intrinsics", RunEstimate},
       {"render-templates", "render the 162 GigaPose templates of a mesh (RGBA, depth, poses.json)", RunRenderTemplates},
       {"bop-infer", "GigaPose over a BOP dataset + CNOS detections -> BOP results CSV (localization, resumable)", RunBopInfer},
+      {"bop-gt-detections", "CNOS-format detections from a BOP dataset's GT visible masks (no detector errors)", RunBopGtDetections},
+      {"bop-merge", "merge the results CSVs of bop-infer shards (--shard I/N) into one", RunBopMerge},
       {"bop-eval", "BOP'19 evaluation (AR, VSD/MSSD/MSPD) of a results CSV on a BOP dataset", RunBopEval},
       {"bench-nets", "benchmark F_ae (DINOv2 ViT) and F_ist: ms/image, GFLOP/s, peak RSS, fp32 vs bf16", RunBenchNets},
       {"eval-model", "held-out metrics of a model: retrieval, in-plane, scale, MSSD/MSPD AR vs mask IoU, LM-O, speed", RunEvalModel},

@@ -16,6 +16,7 @@
 #include "gigapose/pipeline/line_plot.h"
 #include "gigapose/pipeline/pose_estimator.h"
 #include "gigapose/pipeline/pose_refiner.h"
+#include "gigapose/pipeline/report_json.h"
 #include "gigapose/pipeline/synthetic_scene.h"
 #include "gigapose/pipeline/visualization.h"
 #include "gigapose/render/renderer.h"
@@ -35,57 +36,19 @@ void PrintPose(const char* label, const Rigid3d& pose) {
               t.z());
 }
 
-// Estimates, prints and draws one case; returns its JSON summary.
-// With `refiner`, the top pose is also refined (printed as "refined"; the picture shows the refined pose).
-nlohmann::json RunCase(const std::string& title, PoseEstimator& estimator, const TemplateBank& bank,
-                       const TriangleMesh& mesh, double diameter_mm, const cv::Mat& rgb, const cv::Mat& mask,
-                       const CameraIntrinsics& camera, const Rigid3d& gt, const std::string& vis_path,
-                       PoseRefiner* refiner) {
-  Detection detection;
-  detection.mask = mask;
-  EstimateReport report = estimator.Estimate(rgb, detection, camera, bank);
-  std::printf("\n%s\n", title.c_str());
-  nlohmann::json out = {{"case", title}, {"success", report.success}, {"visualization", vis_path}};
-  PrintPose("GT", gt);
-  if (!report.success) {
-    std::printf("  estimate FAILED: %s\n", report.failure_reason.c_str());
-    out["failure_reason"] = report.failure_reason;
-  } else {
-    const PoseHypothesis& top = report.hypotheses[0];
-    PrintPose("estimate", top.cam_from_obj);
-    const PoseErrors e = ComputePoseErrors(top.cam_from_obj, gt, VerticesAsMatrix(mesh), diameter_mm, camera);
-    std::printf("  errors    MSSD %.1f mm (%.3f x diameter %.0f mm), MSPD %.1f px, rotation %.1f deg, "
-                "translation %.1f mm\n",
-                e.mssd_mm, e.mssd_rel, diameter_mm, e.mspd_px, e.rotation_error_deg, e.translation_error_mm);
-    std::printf("  score     %.3f (%d RANSAC inliers of %d correspondences, template %d)\n", top.score,
-                top.num_inliers, top.num_correspondences, top.template_id);
-    out["errors"] = {{"mssd_mm", e.mssd_mm},   {"mssd_rel", e.mssd_rel},
-                     {"mspd_px", e.mspd_px},   {"rotation_deg", e.rotation_error_deg},
-                     {"translation_mm", e.translation_error_mm}};
-    out["score"] = top.score;
-    if (refiner) {
-      const RefinementReport refined = refiner->Refine(report, camera, top.cam_from_obj);
-      PrintPose("refined", refined.cam_from_obj);
-      const PoseErrors r = ComputePoseErrors(refined.cam_from_obj, gt, VerticesAsMatrix(mesh), diameter_mm, camera);
-      std::printf("  errors    MSSD %.1f mm (%.3f x diameter), MSPD %.1f px, rotation %.1f deg, translation %.1f mm "
-                  "(%zu refinement iterations, %.0f ms%s%s)\n",
-                  r.mssd_mm, r.mssd_rel, r.mspd_px, r.rotation_error_deg, r.translation_error_mm,
-                  refined.iterations.size(), refined.total_ms, refined.stop_reason.empty() ? "" : "; ",
-                  refined.stop_reason.c_str());
-      out["refined"] = {{"mssd_mm", r.mssd_mm}, {"mssd_rel", r.mssd_rel}, {"mspd_px", r.mspd_px},
-                        {"rotation_deg", r.rotation_error_deg}, {"translation_mm", r.translation_error_mm},
-                        {"iterations", refined.iterations.size()}, {"ms", refined.total_ms},
-                        {"stop_reason", refined.stop_reason}};
-      report.hypotheses[0].cam_from_obj = refined.cam_from_obj;  // drawn below
-    }
-  }
-  const EstimateTimings& t = report.timings;
-  std::printf("  times     preprocess %.1f ms, F_ae %.1f ms, retrieval %.1f ms, F_ist + heads %.1f ms, "
-              "RANSAC + recovery %.1f ms; total %.1f ms\n",
-              t.preprocess_ms, t.ae_ms, t.retrieval_ms, t.ist_ms, t.ransac_ms, t.total_ms);
-  out["timings_ms"] = {{"preprocess", t.preprocess_ms}, {"f_ae", t.ae_ms},         {"retrieval", t.retrieval_ms},
-                       {"f_ist_heads", t.ist_ms},       {"ransac", t.ransac_ms},   {"total", t.total_ms}};
+nlohmann::json ErrorsJson(const PoseErrors& e) {
+  return {{"mssd_mm", e.mssd_mm}, {"mssd_rel", e.mssd_rel}, {"mspd_px", e.mspd_px},
+          {"rotation_deg", e.rotation_error_deg}, {"translation_mm", e.translation_error_mm}};
+}
 
+void PrintErrors(const PoseErrors& e, double diameter_mm) {
+  std::printf("  errors    MSSD %.1f mm (%.3f x diameter %.0f mm), MSPD %.1f px, rotation %.1f deg, "
+              "translation %.1f mm\n",
+              e.mssd_mm, e.mssd_rel, diameter_mm, e.mspd_px, e.rotation_error_deg, e.translation_error_mm);
+}
+
+void DrawCase(const cv::Mat& rgb, const cv::Mat& mask, const EstimateReport& report, const TemplateBank& bank,
+              const TriangleMesh& mesh, const CameraIntrinsics& camera, const Rigid3d& gt, const std::string& path) {
   RendererOptions render_options;
   render_options.width = rgb.cols;
   render_options.height = rgb.rows;
@@ -98,8 +61,54 @@ nlohmann::json RunCase(const std::string& title, PoseEstimator& estimator, const
     vis.pose_mask = renderer->Render({{0, report.hypotheses[0].cam_from_obj}}, camera).ForegroundMask();
   }
   vis.gt_mask = renderer->Render({{0, gt}}, camera).ForegroundMask();
-  WriteImageRgb(vis_path, DrawEstimate(vis, report, bank));
-  std::printf("  picture   %s\n", vis_path.c_str());
+  WriteImageRgb(path, DrawEstimate(vis, report, bank));
+  std::printf("  picture   %s\n", path.c_str());
+}
+
+// Estimates, prints and draws one case; returns its JSON summary (EstimateJson + "errors", and with `refiner`
+// the refined, verified pose (WithRefinement) and its "refined_errors"; the picture shows the final pose).
+nlohmann::json RunCase(const std::string& title, PoseEstimator& estimator, const TemplateBank& bank,
+                       const TriangleMesh& mesh, double diameter_mm, const cv::Mat& rgb, const cv::Mat& mask,
+                       const CameraIntrinsics& camera, const Rigid3d& gt, const std::string& vis_path,
+                       PoseRefiner* refiner) {
+  Detection detection;
+  detection.mask = mask;
+  EstimateReport report = estimator.Estimate(rgb, detection, camera, bank);
+  std::printf("\n%s\n", title.c_str());
+  nlohmann::json out = EstimateJson(report);
+  out["case"] = title;
+  out["visualization"] = vis_path;
+  PrintPose("GT", gt);
+  const Eigen::Matrix3Xd points = VerticesAsMatrix(mesh);
+  if (!report.success) std::printf("  estimate FAILED: %s\n", report.failure_reason.c_str());
+  if (report.success) {
+    const PoseHypothesis& top = report.hypotheses[0];
+    PrintPose("estimate", top.cam_from_obj);
+    const PoseErrors e = ComputePoseErrors(top.cam_from_obj, gt, points, diameter_mm, camera);
+    PrintErrors(e, diameter_mm);
+    std::printf("  score     %.3f (%d RANSAC inliers of %d correspondences, template %d, query crop %.0f deg)\n",
+                top.score, top.num_inliers, top.num_correspondences, top.template_id, top.query_rotation_deg);
+    out["errors"] = ErrorsJson(e);
+  }
+  if (refiner && !report.hypotheses.empty()) {
+    const MultiHypothesisReport refined = refiner->RefineHypotheses(report, mask, camera);
+    if (const RefinedHypothesis* best = refined.Best()) {
+      out = WithRefinement(out, report, refined);
+      PrintPose("refined", best->cam_from_obj);
+      const PoseErrors r = ComputePoseErrors(best->cam_from_obj, gt, points, diameter_mm, camera);
+      PrintErrors(r, diameter_mm);
+      std::printf("  verified  score %.3f (hypothesis %d of %zu; %.0f ms)\n", best->verification.score,
+                  best->hypothesis, refined.candidates.size(), refined.total_ms);
+      out["refined_errors"] = ErrorsJson(r);
+      report.hypotheses[0].cam_from_obj = best->cam_from_obj;  // drawn below
+    }
+  }
+  const EstimateTimings& t = report.timings;
+  std::printf("  times     preprocess %.1f ms, F_ae %.1f ms, retrieval %.1f ms, F_ist + heads %.1f ms, "
+              "RANSAC + recovery %.1f ms; total %.1f ms (%d query crop%s)\n",
+              t.preprocess_ms, t.ae_ms, t.retrieval_ms, t.ist_ms, t.ransac_ms, t.total_ms, report.query_rotations,
+              report.query_rotations == 1 ? "" : "s");
+  DrawCase(rgb, mask, report, bank, mesh, camera, gt, vis_path);
   return out;
 }
 
@@ -125,11 +134,15 @@ int RunDemo(int argc, char** argv) {
   NetworkOptions network;
   AddPrecisionFlags(&app, &network);
   app.add_option("--threads", threads, "torch threads (0 = all cores)")->capture_default_str();
-  int refine_iterations = 0;
-  app.add_option("--refine", refine_iterations,
+  RefinementOptions refine;
+  refine.iterations = 0;
+  app.add_option("--refine", refine.iterations,
                  "also refine each pose by render-and-match with N iterations (not in the reference); 0 = off")
       ->capture_default_str()
       ->check(CLI::Range(0, 20));
+  app.add_option("--hypotheses", refine.hypotheses, "top coarse hypotheses refined and verified")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 10));
   CLI11_PARSE(app, argc, argv);
 
   if (example_dir.empty()) {
@@ -165,10 +178,8 @@ int RunDemo(int argc, char** argv) {
   if (!crops.empty()) WriteContactSheet(JoinPaths(out, "templates.png"), crops);
 
   std::unique_ptr<PoseRefiner> refiner;
-  if (refine_iterations > 0) {
-    RefinementOptions refine_options;
-    refine_options.iterations = refine_iterations;
-    refiner = std::make_unique<PoseRefiner>(example.mesh, estimator->backend(), refine_options);
+  if (refine.iterations > 0 || refine.hypotheses > 1) {
+    refiner = std::make_unique<PoseRefiner>(example.mesh, estimator->backend(), refine);
   }
   nlohmann::json summary;
   summary["model"] = options.weights;

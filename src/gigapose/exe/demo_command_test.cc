@@ -33,13 +33,16 @@ TEST(DemoCommand, EstimatesTheRealAndTheSyntheticCaseAndWritesThePictures) {
     EXPECT_TRUE(c["success"].get<bool>() ? c.contains("errors") : c.contains("failure_reason")) << c.dump();
     EXPECT_GT(c["timings_ms"]["total"].get<double>(), 0);
   }
-  // --refine: each successful case also reports the refined pose's errors.
+  // --refine: each case with a hypothesis also reports the refined, verified pose and its errors.
   const std::string refined = JoinPaths(dir, "demo_refined");
   ASSERT_EQ(RunCli({"gigapose", "demo", "--weights", weights, "--example", example, "--out", refined, "--level", "0",
                     "--refine", "1"}),
             0);
   for (const nlohmann::json& c : ReadJsonFile(JoinPaths(refined, "demo.json"))["cases"]) {
-    if (c["success"].get<bool>()) EXPECT_TRUE(c.contains("refined")) << c.dump();
+    if (!c["hypotheses"].empty()) {
+      EXPECT_TRUE(c.contains("refined_errors")) << c.dump();
+      EXPECT_TRUE(c.contains("refinement")) << c.dump();
+    }
   }
   EXPECT_EQ(RunCli({"gigapose", "demo", "--weights", weights, "--example", JoinPaths(dir, "missing"), "--out", out}), 1);
   EXPECT_EQ(RunCli({"gigapose", "demo", "--weights", JoinPaths(dir, "missing.gpw"), "--example", example, "--out",

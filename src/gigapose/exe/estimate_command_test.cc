@@ -1,5 +1,7 @@
 // End-to-end CLI test of `gigapose onboard` + `gigapose estimate` on the shipped LM-O example, with small
 // random-initialised networks (the plumbing, file formats and error paths; pose accuracy is tested elsewhere).
+#include <algorithm>
+
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -49,24 +51,44 @@ TEST(EstimateCommand, OnboardThenEstimateTheLmoExample) {
   }
   EXPECT_TRUE(FileExists(vis));
 
-  // With the render-and-match refiner (the mesh comes from the bank's recorded path): the coarse pose and the
-  // refinement's iterations are reported beside the final pose.
+  // With the render-and-match refiner on the top 2 hypotheses (the mesh comes from the bank's recorded path): the
+  // coarse pose, every candidate's iterations and verification terms are reported beside the final pose, whose
+  // score is the best candidate's verification score.
   const std::string refined = JoinPaths(dir, "refined.json");
   const int refined_rc = RunCli({"gigapose", "estimate", "--bank", bank, "--image", Example("rgb_000003.png"),
                                  "--mask", Example("mask_visib_000003_000001.png"), "--camera",
-                                 Example("example.json"), "--weights", weights, "--out", refined, "--refine", "2"});
+                                 Example("example.json"), "--weights", weights, "--out", refined, "--refine", "2",
+                                 "--hypotheses", "2", "--similarity.k", "3"});
   EXPECT_EQ(refined_rc, rc);
-  if (refined_rc == 0) {
-    const nlohmann::json r = ReadJsonFile(refined);
-    EXPECT_TRUE(r.contains("coarse_pose"));
-    ASSERT_TRUE(r.contains("refinement"));
-    EXPECT_GE(r["refinement"]["iterations"].size(), 1u);
-    EXPECT_LE(r["refinement"]["iterations"].size(), 2u);
+  const nlohmann::json r = ReadJsonFile(refined);
+  EXPECT_LE(r["hypotheses"].size(), 3u) << "--similarity.k 3 keeps 3 templates";
+  ASSERT_TRUE(r.contains("refinement"));
+  const nlohmann::json& candidates = r["refinement"]["candidates"];
+  ASSERT_EQ(candidates.size(), std::min<size_t>(2, r["hypotheses"].size()));
+  for (const nlohmann::json& c : candidates) {
+    EXPECT_LE(c["iterations"].size(), 2u);
+    for (const char* term : {"mask_iou", "feature_agreement", "inlier_ratio", "score"}) {
+      EXPECT_TRUE(c["verification"].contains(term)) << term;
+    }
+    EXPECT_GE(c["verification"]["mask_iou"].get<double>(), 0.0);
+    EXPECT_LE(c["verification"]["mask_iou"].get<double>(), 1.0);
+  }
+  const int best = r["refinement"]["best"].get<int>();
+  ASSERT_GE(best, 0);
+  EXPECT_TRUE(r.contains("coarse_pose"));
+  EXPECT_DOUBLE_EQ(r["score"].get<double>(), candidates[best]["verification"]["score"].get<double>());
+  for (const nlohmann::json& c : candidates) {
+    EXPECT_LE(c["verification"]["score"].get<double>(), r["score"].get<double>()) << "the best candidate wins";
   }
   EXPECT_NE(RunCli({"gigapose", "estimate", "--bank", bank, "--image", Example("rgb_000003.png"), "--mask",
                     Example("mask_visib_000003_000001.png"), "--camera", Example("example.json"), "--weights",
                     weights, "--refine", "-1"}),
             0);
+  EXPECT_NE(RunCli({"gigapose", "estimate", "--bank", bank, "--image", Example("rgb_000003.png"), "--mask",
+                    Example("mask_visib_000003_000001.png"), "--camera", Example("example.json"), "--weights",
+                    weights, "--similarity.k", "many"}),
+            0)
+      << "a bad option value is an error";
 
   // Bad input: clear errors, exit code 1.
   EXPECT_EQ(RunCli({"gigapose", "estimate", "--bank", bank, "--image", JoinPaths(dir, "missing.png"), "--mask",

@@ -66,6 +66,10 @@ int RunTrain(int argc, char** argv) {
   app.add_option("--preview-pairs", preview_pairs,
                  "write <out>/pairs_preview.png: the first N training pairs of the options' data stream (query crop | "
                  "template crop, GT patch correspondences as lines, GT scale and in-plane angle) and exit");
+  int64_t generate_pairs = 0;
+  app.add_option("--generate-pairs", generate_pairs,
+                 "render the first N pairs of the config's data stream into its pair cache (queue.cache_dir) and "
+                 "exit: candidates trained on the same stream then read them");
   std::string export_path;
   app.add_option("--export-weights", export_path,
                  "write the weights of the run's latest checkpoint (in --out) to this weight file and exit "
@@ -91,6 +95,13 @@ int RunTrain(int argc, char** argv) {
 
   if (print_defaults) {
     std::printf("%s\n", ToJson(TrainOptions()).dump(2).c_str());
+    return 0;
+  }
+  if (generate_pairs > 0) {
+    GP_CHECK(!config.empty()) << "--generate-pairs needs --config";
+    const int64_t rendered = FillPairCache(ReadTrainOptions(config), generate_pairs);
+    std::printf("{\"pairs\": %lld, \"rendered\": %lld}\n", static_cast<long long>(generate_pairs),
+                static_cast<long long>(rendered));
     return 0;
   }
   if (preview_pairs > 0) {

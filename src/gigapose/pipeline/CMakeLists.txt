@@ -1,6 +1,6 @@
 # The orchestration layer: onboarding -> template bank, PoseEstimator, feature backends, visualisation.
 gigapose_add_library(NAME gigapose_pipeline
-  SRCS bop_inference.cc feature_backend.cc line_plot.cc network_backend.cc onboarding.cc oracle_backend.cc pose_estimator.cc pose_refiner.cc synthetic_scene.cc template_bank.cc
+  SRCS bop_evaluation.cc bop_inference.cc estimator_options.cc feature_backend.cc line_plot.cc network_backend.cc onboarding.cc oracle_backend.cc pose_estimator.cc pose_refiner.cc report_json.cc synthetic_scene.cc template_bank.cc
        visualization.cc
   PUBLIC_LINK_LIBS gigapose_estimators gigapose_retrieval gigapose_eval gigapose_nn gigapose_render gigapose_mesh
                    gigapose_geometry gigapose_util ${OpenCV_LIBS})

@@ -26,6 +26,15 @@
 //    is redone. Both CSVs are first rewritten to the rows of the complete images, so nothing is lost or duplicated.
 //    An existing --out that is not a BOP results CSV is an error (never overwritten).
 //  * detections with an empty mask are skipped with a warning (counted in the report).
+//  * refinement (not in the reference; refine.iterations > 0 or refine.hypotheses > 1): each estimated detection's
+//    top refine.hypotheses poses are refined and verified (pose_refiner.h RefineHypotheses; one refiner, i.e. mesh
+//    and renderer, per object); the detection's pose is the best verified one and its score the verification
+//    score, which then ranks the detections of a target. The MultiHypothesis CSV holds the verified candidates
+//    (best first). The time includes the refinement.
+//  * <out>_hypotheses.csv: one row per written hypothesis: the template id, the query rotation, the coarse
+//    GigaPose score, the retrieval score, inliers / correspondences and, when verified, the verification terms.
+//  * sharding: with shard_count N > 1 this run does only the images whose index in the (scene_id, im_id) order of
+//    the targets is = shard_index (mod N); MergeBopResults joins the shards' CSVs into what one run writes.
 
 #include <functional>
 #include <memory>
@@ -39,6 +48,8 @@
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/pipeline/feature_backend.h"
 #include "gigapose/pipeline/onboarding.h"
+#include "gigapose/pipeline/pose_estimator.h"
+#include "gigapose/pipeline/pose_refiner.h"
 
 namespace gigapose {
 
@@ -55,6 +66,11 @@ struct BopInferenceOptions {
   bool half_features = true;     // cached banks store features as float16
   int max_detections_per_target = 0;  // 0 = the reference: 16, 32 for a dataset folder named icbin (test.py l.103-113)
   bool show_progress = true;     // progress bar on stderr
+  PoseEstimatorOptions estimator;  // similarity / RANSAC / query rotations (weights, network, onboarding: above)
+  RefinementOptions refine = RefinementOptions::Off();  // iterations 0 and hypotheses 1 = the reference
+  int shard_index = 0, shard_count = 1;  // this run does the images i with i % shard_count == shard_index
+  bool use_depth = false;        // refinement and verification also use the image's depth (RGB-D; not the reference)
+  bool refining() const { return refine.iterations > 0 || refine.hypotheses > 1; }
   void Check() const;
 };
 
@@ -111,11 +127,19 @@ struct BopInferenceReport {
   int rows_dropped_on_resume = 0; // rows of a possibly incomplete last image (and a partial line) dropped
   int banks_onboarded = 0, banks_loaded = 0, banks_remade = 0;
   double onboarding_seconds = 0, estimation_seconds = 0, total_seconds = 0;
+  double refinement_seconds = 0;  // part of estimation_seconds
+  int refined_hypotheses = 0, rejected_refinements = 0;
   std::vector<std::string> warnings;
 };
 
-// "out.csv" -> "out_MultiHypothesis.csv" (any other name: + "_MultiHypothesis.csv").
+// "out.csv" -> "out_MultiHypothesis.csv" / "out_hypotheses.csv" (any other name: + "_MultiHypothesis.csv" / ...).
 std::string MultiHypothesisPath(const std::string& csv_path);
+std::string HypothesesPath(const std::string& csv_path);
+
+// Joins the CSVs of shards (each with its _MultiHypothesis and _hypotheses files) into `out_path` (and its two
+// companions): the rows of every image, in (scene_id, im_id) order, each image's rows in its shard's order, i.e.
+// what one unsharded run writes. Throws naming the file when a shard is missing or two shards hold one image.
+void MergeBopResults(const std::vector<std::string>& shard_csvs, const std::string& out_path);
 
 // Runs the inference. Throws gigapose::Error naming the file / value on bad input: a missing dataset, detections
 // or targets file, a detection or target naming an object without a model, a detection outside the image, a bad

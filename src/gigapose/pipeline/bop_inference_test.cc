@@ -8,6 +8,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <sstream>
 
 #include <opencv2/imgproc.hpp>
 
@@ -19,6 +20,7 @@
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/nn/network_architecture.h"
 #include "gigapose/nn/random_weights_testing.h"
+#include "gigapose/pipeline/bop_evaluation.h"
 #include "gigapose/pipeline/oracle_backend.h"
 #include "gigapose/render/renderer.h"
 #include "gigapose/util/check.h"
@@ -37,7 +39,10 @@ const std::vector<int> kImages = {3, 4, 5};
 const std::vector<int> kDetectedObjects = {5, 8};
 constexpr int kUndetectedObject = 1;  // a target of image 5 without any detection: relabelling
 
-std::string LmoMini() { return JoinPaths(testing::SharedDir(), "data/lmo-mini"); }
+// ../shared/data/lmo-mini (a real LM-O image with its meshes; too large for the repository): every test here
+// builds its dataset from it and skips, naming it, when it is absent.
+constexpr const char* kLmo = "data/lmo-mini";
+std::string LmoMini() { return testing::SharedPath(kLmo); }
 
 // Copies the lmo-mini scene with image 3 repeated as images 4 and 5; writes targets and detections.
 struct Fixture {
@@ -65,8 +70,10 @@ const Fixture& GetFixture() {
     for (const char* name : {"scene_camera.json", "scene_gt.json", "scene_gt_info.json"}) {
       WriteJsonFile(JoinPaths(scene, name), RepeatImage(ReadJsonFile(JoinPaths(src_scene, name))));
     }
+    CreateDirs(JoinPaths(scene, "depth"));
     for (int im : kImages) {
       fs::copy_file(JoinPaths(src_scene, "rgb/000003.png"), JoinPaths(scene, "rgb/" + BopId(im) + ".png"));
+      fs::copy_file(JoinPaths(src_scene, "depth/000003.png"), JoinPaths(scene, "depth/" + BopId(im) + ".png"));
     }
     nlohmann::json targets = nlohmann::json::array();
     for (int im : kImages) {
@@ -193,6 +200,7 @@ const BopInferenceReport& FullRun() {
 }
 
 TEST(BopInference, WritesValidCsvsThatTheEvaluatorScores) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kLmo);
   const BopInferenceReport& report = FullRun();
   EXPECT_EQ(report.images, 3);
   EXPECT_EQ(report.images_processed, 3);
@@ -254,6 +262,7 @@ TEST(BopInference, WritesValidCsvsThatTheEvaluatorScores) {
 }
 
 TEST(BopInference, InterruptedRunsResumeToTheSameRows) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kLmo);
   const BopInferenceReport& full = FullRun();
   BopInferenceOptions options = Options("resumed.csv");
   BopInferenceHooks hooks = OracleHooks();
@@ -292,7 +301,86 @@ TEST(BopInference, InterruptedRunsResumeToTheSameRows) {
   }
 }
 
+// Three shards (images 3 / 4 / 5 of the targets' order) merged give the unsharded run's rows (all but the measured
+// times), for the main, the MultiHypothesis and the hypotheses CSVs; merging twice the same image is an error.
+TEST(BopInference, ShardsMergedEqualOneRun) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kLmo);
+  const BopInferenceReport& full = FullRun();
+  std::vector<std::string> shards;
+  int images = 0;
+  for (int i = 0; i < 3; ++i) {
+    BopInferenceOptions options = Options("shard_" + std::to_string(i) + ".csv");
+    options.shard_index = i;
+    options.shard_count = 3;
+    const BopInferenceReport report = RunBopInference(options, OracleHooks());
+    EXPECT_EQ(report.images, 1) << "shard " << i;
+    images += report.images_processed;
+    shards.push_back(options.out_path);
+  }
+  EXPECT_EQ(images, 3);
+  const std::string merged = JoinPaths(GetFixture().root, "merged.csv");
+  MergeBopResults({shards[2], shards[0], shards[1]}, merged);  // any order
+  EXPECT_EQ(RowsWithoutTime(merged, false), RowsWithoutTime(full.csv_path, false));
+  EXPECT_EQ(RowsWithoutTime(MultiHypothesisPath(merged), true), RowsWithoutTime(full.multi_csv_path, true));
+  EXPECT_EQ(ReadTextFile(HypothesesPath(merged)), ReadTextFile(HypothesesPath(full.csv_path)));
+  EXPECT_THROW(MergeBopResults({shards[0], shards[0]}, merged), gigapose::Error);
+  BopInferenceOptions bad = Options("bad_shard.csv");
+  bad.shard_index = 3;
+  bad.shard_count = 3;
+  EXPECT_THROW(RunBopInference(bad, OracleHooks()), gigapose::Error);
+}
+
+// Multi-hypothesis refinement and verification (RGB, then RGB-D with the lmo-mini depth): every kept detection
+// writes its verified candidates, best first, with the verification score as its BOP score; the hypotheses CSV
+// holds the verification terms; the oracle's refined poses still score like the coarse ones (they start right).
+TEST(BopInference, RefinedMultiHypothesisRunsWithAndWithoutDepth) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kLmo);
+  const BopInferenceReport& coarse = FullRun();
+  for (const bool depth : {false, true}) {
+    BopInferenceOptions options = Options(depth ? "refined_rgbd.csv" : "refined_rgb.csv");
+    options.refine.iterations = 2;
+    options.refine.hypotheses = 3;
+    options.use_depth = depth;
+    const BopInferenceReport report = RunBopInference(options, OracleHooks());
+    EXPECT_EQ(report.images_processed, 3);
+    EXPECT_GT(report.refinement_seconds, 0);
+    EXPECT_EQ(report.rows_written, coarse.rows_written);
+    const BopResults multi = ReadBopResults(report.multi_csv_path);
+    EXPECT_LE(multi.estimates.size(), 3u * report.rows_written);
+    EXPECT_GE(multi.estimates.size(), static_cast<size_t>(report.rows_written));
+    // The main row of each (image, object) is the first, best-scored MultiHypothesis row.
+    const BopResults rows = ReadBopResults(report.csv_path);
+    for (const BopEstimate& e : rows.estimates) {
+      double best = -1;
+      for (const BopEstimate& m : multi.estimates) {
+        if (m.im_id == e.im_id && m.obj_id == e.obj_id) best = std::max(best, m.score);
+      }
+      EXPECT_DOUBLE_EQ(e.score, best) << "image " << e.im_id << " obj " << e.obj_id;
+      EXPECT_GE(e.score, 0);
+      EXPECT_LE(e.score, 1);
+    }
+    std::istringstream side(ReadTextFile(HypothesesPath(report.csv_path)));
+    std::string header, line;
+    std::getline(side, header);
+    EXPECT_NE(header.find("verification_score"), std::string::npos);
+    int lines = 0;
+    while (std::getline(side, line)) {
+      ++lines;
+      const size_t fields = std::count(line.begin(), line.end(), ',') + 1;
+      EXPECT_EQ(fields, std::count(header.begin(), header.end(), ',') + 1u) << line;
+      EXPECT_EQ(line.find(",,"), std::string::npos) << "verified rows fill every field: " << line;
+    }
+    EXPECT_EQ(lines, static_cast<int>(multi.estimates.size()));
+    BopEvaluationRequest request;
+    request.dataset_dir = GetFixture().dataset_dir;
+    request.results_path = report.csv_path;
+    request.options.error_types = {BopErrorType::kMssd, BopErrorType::kMspd};
+    EXPECT_GT(EvaluateBopResultsFile(request)["AR"].get<double>(), 0.5) << (depth ? "RGB-D" : "RGB");
+  }
+}
+
 TEST(BopInference, CachedBankWithOtherFeaturesIsRemade) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kLmo);
   FullRun();
   BopInferenceOptions options = Options("remade.csv");
   options.banks_dir = JoinPaths(GetFixture().root, "banks_other");
@@ -315,6 +403,7 @@ TEST(BopInference, CachedBankWithOtherFeaturesIsRemade) {
 
 // The production path: networks from a weight file (small random-initialised ones: the plumbing, not accuracy).
 TEST(BopInference, NetworkPathWithRandomWeights) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kLmo);
   FullRun();
   const std::string dir = testing::CreateTestDir();
   BopInferenceOptions options = Options("network.csv");
@@ -349,6 +438,7 @@ std::string ErrorOf(const BopInferenceOptions& options) {
 }
 
 TEST(BopInference, BadInputGivesClearErrors) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kLmo);
   BopInferenceOptions options = Options("bad.csv");
   options.detections_path = JoinPaths(GetFixture().root, "no_such_detections.json");
   std::string error = ErrorOf(options);
@@ -385,6 +475,7 @@ TEST(BopInference, BadInputGivesClearErrors) {
 }
 
 TEST(BopInference, MultiHypothesisPath) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kLmo);
   EXPECT_EQ(MultiHypothesisPath("a/b.csv"), "a/b_MultiHypothesis.csv");
   EXPECT_EQ(MultiHypothesisPath("a/b"), "a/b_MultiHypothesis.csv");
 }

@@ -23,10 +23,14 @@
 namespace gigapose {
 namespace {
 
+// The YCB-V meshes of ../shared/data/models/ycbv (33 MB, not in the repository): the OraclePipeline tests skip,
+// naming them, when they are absent.
+constexpr const char* kYcbv = "data/models/ycbv";
+
 TriangleMesh LoadYcbvModel(const std::string& name) {
   MeshLoadOptions options;
   options.units = MeshUnits::kMetres;  // google_16k OBJ files are in metres
-  TriangleMesh mesh = LoadMesh(JoinPaths(testing::SharedDir(), "data/models/ycbv/" + name + "/textured.obj"), options);
+  TriangleMesh mesh = LoadMesh(testing::SharedPath("data/models/ycbv/" + name + "/textured.obj"), options);
   // The BOP ycbv frame is bbox-centred (../shared/data/README.md).
   const Eigen::Vector3f centre = (mesh.MinCorner() + mesh.MaxCorner()) / 2;
   mesh.Transform(1.0f, -centre);
@@ -138,6 +142,7 @@ OracleRun RunTwoObjects(const OracleProtocol& protocol, const char* name) {
 // their perspective differs from the query's (~1-2 m here) and a 2D similarity cannot absorb it (median MSSD
 // ~0.05 d even with the exact rotation); the pass rate is therefore a measured floor, not 95 %.
 TEST(OraclePipeline, RecoversInplaneRotatedTemplateViewpoints) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kYcbv);
   OracleProtocol protocol;
   protocol.at_template_viewpoints = true;
   const OracleRun run = RunTwoObjects(protocol, "template viewpoints, reference");
@@ -153,6 +158,7 @@ TEST(OraclePipeline, RecoversInplaneRotatedTemplateViewpoints) {
 // (up to ~9 deg, median ~5 deg, which alone is MSSD ~0.05 d), and its on-axis approximation adds the off-centre
 // angle; the measured pass rates (docs/BENCHMARKS.md "Geometric chain (oracle)") are the regression floors here.
 TEST(OraclePipeline, RandomPosesReferenceChain) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kYcbv);
   const OracleRun run = RunTwoObjects(OracleProtocol(), "reference, level 1");
   EXPECT_EQ(run.cases, 100);
   EXPECT_GE(run.passed, 40) << "passed " << run.passed << " of " << run.cases;
@@ -161,6 +167,7 @@ TEST(OraclePipeline, RandomPosesReferenceChain) {
 }
 
 TEST(OraclePipeline, RandomPosesWithImprovementsAndLevel2) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kYcbv);
   OracleProtocol protocol;
   protocol.level = 2;
   protocol.improvements = true;
@@ -173,6 +180,7 @@ TEST(OraclePipeline, RandomPosesWithImprovementsAndLevel2) {
 // reference chain: the refiner removes the template discretisation, perspective and on-axis errors that bound the
 // coarse stage above.
 TEST(OraclePipeline, RandomPosesReferenceChainThenRefiner) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED(kYcbv);
   OracleProtocol protocol;
   protocol.refine = true;
   const OracleRun run = RunTwoObjects(protocol, "reference + refiner, level 1");
@@ -184,7 +192,13 @@ TEST(PoseRefiner, RejectsBadOptionsAndReportsWithoutQueryFeatures) {
   const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
   OracleBackend backend(MeshDiameter(mesh.vertices));
   RefinementOptions bad;
-  bad.iterations = 0;
+  bad.iterations = -1;
+  EXPECT_THROW(PoseRefiner(mesh, backend, bad), gigapose::Error);
+  bad = RefinementOptions();
+  bad.hypotheses = 0;
+  EXPECT_THROW(PoseRefiner(mesh, backend, bad), gigapose::Error);
+  bad = RefinementOptions();
+  bad.verification.mask_weight = bad.verification.feature_weight = bad.verification.inlier_weight = 0;
   EXPECT_THROW(PoseRefiner(mesh, backend, bad), gigapose::Error);
   bad = RefinementOptions();
   bad.min_inliers = 3;

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <Eigen/Geometry>
+#include <Eigen/SVD>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -36,8 +37,22 @@ cv::Mat AffineOf(const Eigen::Matrix3d& m) {
 
 }  // namespace
 
+void VerificationOptions::Check() const {
+  GP_CHECK(mask_weight >= 0 && feature_weight >= 0 && inlier_weight >= 0 &&
+           mask_weight + feature_weight + inlier_weight > 0)
+      << "VerificationOptions: weights must be >= 0 and not all 0, got " << mask_weight << ", " << feature_weight
+      << ", " << inlier_weight;
+}
+
+void DepthOptions::Check() const {
+  GP_CHECK(icp_iterations >= 0) << "DepthOptions.icp_iterations must be >= 0, got " << icp_iterations;
+  GP_CHECK(icp_max_distance > 0 && tolerance > 0)
+      << "DepthOptions: icp_max_distance " << icp_max_distance << " and tolerance " << tolerance << " must be > 0";
+}
+
 void RefinementOptions::Check() const {
-  GP_CHECK(iterations >= 1) << "RefinementOptions.iterations must be >= 1, got " << iterations;
+  GP_CHECK(iterations >= 0) << "RefinementOptions.iterations must be >= 0, got " << iterations;
+  GP_CHECK(hypotheses >= 1) << "RefinementOptions.hypotheses must be >= 1, got " << hypotheses;
   GP_CHECK(subdivisions >= 1 && subdivisions <= 7)
       << "RefinementOptions.subdivisions must be in [1, 7], got " << subdivisions;
   GP_CHECK(search_radius >= 0 && search_radius < kGrid)
@@ -49,7 +64,25 @@ void RefinementOptions::Check() const {
   GP_CHECK(min_inliers >= 4) << "RefinementOptions.min_inliers must be >= 4 (PnP), got " << min_inliers;
   GP_CHECK(temperature > 0) << "RefinementOptions.temperature must be > 0, got " << temperature;
   GP_CHECK(converged_mm >= 0) << "RefinementOptions.converged_mm must be >= 0, got " << converged_mm;
+  verification.Check();
+  depth.Check();
 }
+
+// The render of one pose cropped at the sub-patch offsets, with features and located patches.
+struct PoseRefiner::RenderedCrops {
+  bool visible = false;
+  cv::Mat foreground;                  // H x W CV_8U 0/255, the silhouette
+  std::vector<CropInput> crops;        // subdivisions^2, offset 0 in the middle (odd subdivisions)
+  std::vector<Eigen::Vector2d> offsets;
+  std::vector<float> features;         // [crops][D][16][16]
+  std::vector<RenderedPatch> patches;  // every rendered patch with a surface point
+};
+
+// 2D (query image) - 3D (object) matches of the query patches.
+struct PoseRefiner::Matches {
+  std::vector<cv::Point3f> object_points;
+  std::vector<cv::Point2f> image_points;
+};
 
 PoseRefiner::PoseRefiner(const TriangleMesh& mesh, FeatureBackend& backend, const RefinementOptions& options)
     : backend_(backend), options_(options) {
@@ -64,12 +97,11 @@ PoseRefiner::PoseRefiner(const TriangleMesh& mesh, FeatureBackend& backend, cons
 
 PoseRefiner::~PoseRefiner() = default;
 
-RefinementReport PoseRefiner::Refine(const EstimateReport& coarse, const CameraIntrinsics& camera,
-                                     const Rigid3d& initial) {
-  Timer total;
+namespace {
+
+void CheckCoarse(const EstimateReport& coarse, int dim, const CameraIntrinsics& camera) {
   camera.Check();
   GP_CHECK(camera.width > 0 && camera.height > 0) << "PoseRefiner: the camera needs the image size";
-  const int dim = backend_.AeDim();
   GP_CHECK(coarse.query_ae_features.size() == static_cast<size_t>(dim) * kPatches &&
            coarse.query_patch_mask.size() == static_cast<size_t>(kPatches))
       << "PoseRefiner: the coarse report holds no query features of dimension " << dim
@@ -77,155 +109,180 @@ RefinementReport PoseRefiner::Refine(const EstimateReport& coarse, const CameraI
   GP_CHECK(coarse.query_crop_mask.type() == CV_8U && coarse.query_crop_mask.rows == kCrop &&
            coarse.query_crop_mask.cols == kCrop)
       << "PoseRefiner: the coarse report holds no 224x224 query crop mask";
-  const Eigen::Matrix3d image_from_crop = InverseCropTransform(coarse.query_crop_from_image);
-  const cv::Mat K = (cv::Mat_<double>(3, 3) << camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
-  const int n = options_.subdivisions;
-  const double radius_px = kPatch * (options_.search_radius + 0.5);
+}
 
+}  // namespace
+
+PoseRefiner::RenderedCrops PoseRefiner::RenderCrops(const EstimateReport& coarse, const CameraIntrinsics& camera,
+                                                    const Rigid3d& pose, RefinementIteration* timing) {
+  Timer timer;
+  RenderedCrops out;
+  RenderRequest request;
+  request.xyz = true;
+  const RenderResult render = renderer_->Render({{0, pose}}, camera, request);
+  out.foreground = render.ForegroundMask();
+  out.visible = cv::countNonZero(out.foreground) > 0;
+  if (!out.visible) return out;
+  cv::Mat rgb;
+  render.rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
+  rgb.setTo(cv::Scalar::all(0), out.foreground == 0);
+  // Crops of the render at sub-patch offsets d: crop pixel u' = M_Q x - d, so patch centre c of a shifted crop
+  // lies at c + d in the query crop.
+  const int n = options_.subdivisions;
+  for (int sy = 0; sy < n; ++sy) {
+    for (int sx = 0; sx < n; ++sx) {
+      const Eigen::Vector2d d(kPatch * (sx - (n - 1) / 2.0) / n, kPatch * (sy - (n - 1) / 2.0) / n);
+      Eigen::Matrix3d shift = Eigen::Matrix3d::Identity();
+      shift(0, 2) = -d.x();
+      shift(1, 2) = -d.y();
+      const cv::Mat affine = AffineOf(shift * coarse.query_crop_from_image);
+      CropInput crop;
+      cv::warpAffine(rgb, crop.rgb, affine, cv::Size(kCrop, kCrop), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+      cv::Mat mask;
+      cv::warpAffine(out.foreground, mask, affine, cv::Size(kCrop, kCrop), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+      crop.mask = mask / 255;
+      cv::warpAffine(render.xyz, crop.xyz, affine, cv::Size(kCrop, kCrop), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+      crop.rgb.setTo(cv::Scalar::all(0), crop.mask == 0);
+      crop.cam_from_obj = pose;
+      out.crops.push_back(std::move(crop));
+      out.offsets.push_back(d);
+    }
+  }
+  timing->render_ms = timer.ElapsedMs();
+  timer.Restart();
+  out.features = backend_.AeFeatures(out.crops);
+  timing->features_ms = timer.ElapsedMs();
+  for (size_t k = 0; k < out.crops.size(); ++k) {
+    for (int p = 0; p < kPatches; ++p) {
+      RenderedPatch patch;
+      if (!PatchSurfacePoint(out.crops[k].mask, &out.crops[k].xyz, p / kGrid, p % kGrid, &patch.crop_position,
+                             &patch.object_point)) {
+        continue;
+      }
+      patch.crop_position += out.offsets[k];
+      patch.crop = static_cast<int>(k);
+      patch.patch = p;
+      out.patches.push_back(patch);
+    }
+  }
+  return out;
+}
+
+// Each valid query patch -> the most similar rendered patches nearby -> a 2D (image) - 3D (object) match.
+PoseRefiner::Matches PoseRefiner::MatchQueryPatches(const EstimateReport& coarse, const RenderedCrops& crops) const {
+  const int dim = backend_.AeDim();
+  const double radius_px = kPatch * (options_.search_radius + 0.5);
+  const Eigen::Matrix3d image_from_crop = InverseCropTransform(coarse.query_crop_from_image);
+  const float* query = coarse.query_ae_features.data();
+  Matches out;
+  for (int q = 0; q < kPatches; ++q) {
+    if (!coarse.query_patch_mask[q]) continue;
+    Eigen::Vector2d centre;
+    Eigen::Vector3d unused;
+    if (!PatchSurfacePoint(coarse.query_crop_mask, nullptr, q / kGrid, q % kGrid, &centre, &unused)) continue;
+    double best = -2;
+    std::vector<std::pair<double, const RenderedPatch*>> candidates;
+    for (const RenderedPatch& r : crops.patches) {
+      if ((r.crop_position - centre).cwiseAbs().maxCoeff() > radius_px) continue;
+      const float* f = crops.features.data() + static_cast<size_t>(r.crop) * dim * kPatches;
+      double similarity = 0;
+      for (int c = 0; c < dim; ++c) similarity += query[c * kPatches + q] * f[c * kPatches + r.patch];
+      candidates.emplace_back(similarity, &r);
+      best = std::max(best, similarity);
+    }
+    if (candidates.empty() || best < options_.min_similarity) continue;
+    // Soft arg-max: the similarity-weighted mean of the candidates' object points (weights
+    // exp((s - s_best) / temperature)), which interpolates between the sub-patch positions.
+    Eigen::Vector3d point = Eigen::Vector3d::Zero();
+    double weight_sum = 0;
+    for (const auto& [similarity, r] : candidates) {
+      const double w = std::exp((similarity - best) / options_.temperature);
+      if (w < 1e-3) continue;
+      point += w * r->object_point;
+      weight_sum += w;
+    }
+    point /= weight_sum;
+    const Eigen::Vector3d pixel = image_from_crop * Eigen::Vector3d(centre.x(), centre.y(), 1.0);
+    out.image_points.emplace_back(static_cast<float>(pixel.x() / pixel.z()), static_cast<float>(pixel.y() / pixel.z()));
+    out.object_points.emplace_back(static_cast<float>(point.x()), static_cast<float>(point.y()),
+                                   static_cast<float>(point.z()));
+  }
+  return out;
+}
+
+// PnP from the current pose: Levenberg-Marquardt on the matches, then on those within the threshold, three rounds
+// (a local refinement: no minimal-set RANSAC, whose EPnP fits can jump to a mirrored pose). False when too few
+// inliers remain.
+bool PoseRefiner::SolvePnp(const Matches& matches, const CameraIntrinsics& camera, const Rigid3d& pose, Rigid3d* next,
+                           RefinementIteration* step) const {
+  const cv::Mat K = (cv::Mat_<double>(3, 3) << camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
+  const Eigen::Vector3d axis_angle = RotationToAxisAngle(pose.rotation);  // = OpenCV's Rodrigues vector
+  cv::Mat rvec = (cv::Mat_<double>(3, 1) << axis_angle.x(), axis_angle.y(), axis_angle.z());
+  cv::Mat tvec = (cv::Mat_<double>(3, 1) << pose.translation.x(), pose.translation.y(), pose.translation.z());
+  std::vector<cv::Point3f> active_object = matches.object_points;
+  std::vector<cv::Point2f> active_image = matches.image_points;
+  double error_sum = 0;
+  for (int round = 0; round < 3; ++round) {
+    cv::solvePnPRefineLM(active_object, active_image, K, cv::noArray(), rvec, tvec);
+    std::vector<cv::Point2f> reprojected;
+    cv::projectPoints(matches.object_points, rvec, tvec, K, cv::noArray(), reprojected);
+    active_object.clear();
+    active_image.clear();
+    error_sum = 0;
+    for (size_t i = 0; i < matches.object_points.size(); ++i) {
+      const double error = cv::norm(reprojected[i] - matches.image_points[i]);
+      if (error > options_.inlier_threshold_px) continue;
+      active_object.push_back(matches.object_points[i]);
+      active_image.push_back(matches.image_points[i]);
+      error_sum += error;
+    }
+    if (static_cast<int>(active_object.size()) < options_.min_inliers) break;
+  }
+  step->inliers = static_cast<int>(active_object.size());
+  step->mean_inlier_error_px = step->inliers > 0 ? error_sum / step->inliers : 0.0;
+  if (step->inliers < options_.min_inliers || tvec.at<double>(2) <= 0) return false;
+  *next = Rigid3d(AxisAngleToRotation(Eigen::Vector3d(rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2))),
+                  Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)));
+  return true;
+}
+
+RefinementReport PoseRefiner::Refine(const EstimateReport& coarse, const CameraIntrinsics& camera,
+                                     const Rigid3d& initial) {
+  Timer total;
+  CheckCoarse(coarse, backend_.AeDim(), camera);
   RefinementReport report;
   report.cam_from_obj = initial;
   for (int iteration = 0; iteration < options_.iterations; ++iteration) {
     Timer timer;
     RefinementIteration step;
-    const Rigid3d& pose = report.cam_from_obj;
-    RenderRequest request;
-    request.xyz = true;
-    const RenderResult render = renderer_->Render({{0, pose}}, camera, request);
-    const cv::Mat foreground = render.ForegroundMask();
-    if (cv::countNonZero(foreground) == 0) {
+    const Rigid3d pose = report.cam_from_obj;
+    const RenderedCrops crops = RenderCrops(coarse, camera, pose, &step);
+    if (!crops.visible) {
       report.stop_reason = "the object is outside the image at the current pose";
       break;
     }
-    cv::Mat rgb;
-    render.rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
-    rgb.setTo(cv::Scalar::all(0), foreground == 0);
-
-    // Crops of the render at sub-patch offsets d: crop pixel u' = M_Q x - d, so patch centre c of a shifted crop
-    // lies at c + d in the query crop.
-    std::vector<CropInput> crops;
-    std::vector<Eigen::Vector2d> offsets;
-    for (int sy = 0; sy < n; ++sy) {
-      for (int sx = 0; sx < n; ++sx) {
-        const Eigen::Vector2d d(kPatch * (sx - (n - 1) / 2.0) / n, kPatch * (sy - (n - 1) / 2.0) / n);
-        Eigen::Matrix3d shift = Eigen::Matrix3d::Identity();
-        shift(0, 2) = -d.x();
-        shift(1, 2) = -d.y();
-        const cv::Mat affine = AffineOf(shift * coarse.query_crop_from_image);
-        CropInput crop;
-        cv::warpAffine(rgb, crop.rgb, affine, cv::Size(kCrop, kCrop), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-        cv::Mat mask;
-        cv::warpAffine(foreground, mask, affine, cv::Size(kCrop, kCrop), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-        crop.mask = mask / 255;
-        cv::warpAffine(render.xyz, crop.xyz, affine, cv::Size(kCrop, kCrop), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-        crop.rgb.setTo(cv::Scalar::all(0), crop.mask == 0);
-        crop.cam_from_obj = pose;
-        crops.push_back(std::move(crop));
-        offsets.push_back(d);
-      }
-    }
-    const std::vector<float> features = backend_.AeFeatures(crops);
-
-    std::vector<RenderedPatch> rendered;
-    for (size_t k = 0; k < crops.size(); ++k) {
-      for (int p = 0; p < kPatches; ++p) {
-        RenderedPatch patch;
-        if (!PatchSurfacePoint(crops[k].mask, &crops[k].xyz, p / kGrid, p % kGrid, &patch.crop_position,
-                        &patch.object_point)) {
-          continue;
-        }
-        patch.crop_position += offsets[k];
-        patch.crop = static_cast<int>(k);
-        patch.patch = p;
-        rendered.push_back(patch);
-      }
-    }
-
-    // Each valid query patch -> the most similar rendered patch nearby -> a 2D (image) - 3D (object) match.
-    std::vector<cv::Point3f> object_points;
-    std::vector<cv::Point2f> image_points;
-    const float* query = coarse.query_ae_features.data();
-    for (int q = 0; q < kPatches; ++q) {
-      if (!coarse.query_patch_mask[q]) continue;
-      Eigen::Vector2d centre;
-      Eigen::Vector3d unused;
-      if (!PatchSurfacePoint(coarse.query_crop_mask, nullptr, q / kGrid, q % kGrid, &centre, &unused)) continue;
-      double best = -2;
-      std::vector<std::pair<double, const RenderedPatch*>> candidates;
-      for (const RenderedPatch& r : rendered) {
-        if ((r.crop_position - centre).cwiseAbs().maxCoeff() > radius_px) continue;
-        const float* f = features.data() + static_cast<size_t>(r.crop) * dim * kPatches;
-        double similarity = 0;
-        for (int c = 0; c < dim; ++c) similarity += query[c * kPatches + q] * f[c * kPatches + r.patch];
-        candidates.emplace_back(similarity, &r);
-        best = std::max(best, similarity);
-      }
-      if (candidates.empty() || best < options_.min_similarity) continue;
-      // Soft arg-max: the similarity-weighted mean of the candidates' object points (weights
-      // exp((s - s_best) / temperature)), which interpolates between the sub-patch positions.
-      Eigen::Vector3d point = Eigen::Vector3d::Zero();
-      double weight_sum = 0;
-      for (const auto& [similarity, r] : candidates) {
-        const double w = std::exp((similarity - best) / options_.temperature);
-        if (w < 1e-3) continue;
-        point += w * r->object_point;
-        weight_sum += w;
-      }
-      point /= weight_sum;
-      const Eigen::Vector3d pixel = image_from_crop * Eigen::Vector3d(centre.x(), centre.y(), 1.0);
-      image_points.emplace_back(static_cast<float>(pixel.x() / pixel.z()), static_cast<float>(pixel.y() / pixel.z()));
-      object_points.emplace_back(static_cast<float>(point.x()), static_cast<float>(point.y()),
-                                 static_cast<float>(point.z()));
-    }
-    step.matches = static_cast<int>(object_points.size());
-    if (step.matches < options_.min_inliers) {
-      step.ms = timer.ElapsedMs();
+    Timer stage;
+    const Matches matches = MatchQueryPatches(coarse, crops);
+    step.match_ms = stage.ElapsedMs();
+    step.matches = static_cast<int>(matches.object_points.size());
+    Rigid3d next;
+    const bool enough = step.matches >= options_.min_inliers;
+    stage.Restart();
+    const bool solved = enough && SolvePnp(matches, camera, pose, &next, &step);
+    step.pnp_ms = stage.ElapsedMs();
+    step.ms = timer.ElapsedMs();
+    if (!solved) {
       report.iterations.push_back(step);
-      report.stop_reason = "too few matches (" + std::to_string(step.matches) + " < " +
-                           std::to_string(options_.min_inliers) + ")";
+      report.stop_reason = enough ? "too few PnP inliers (" + std::to_string(step.inliers) + " < " +
+                                        std::to_string(options_.min_inliers) + ")"
+                                  : "too few matches (" + std::to_string(step.matches) + " < " +
+                                        std::to_string(options_.min_inliers) + ")";
       break;
     }
-
-    // PnP from the current pose: Levenberg-Marquardt on the matches, then on those within the threshold, three
-    // rounds (a local refinement: no minimal-set RANSAC, whose EPnP fits can jump to a mirrored pose).
-    const Eigen::Vector3d axis_angle = RotationToAxisAngle(pose.rotation);  // = OpenCV's Rodrigues vector
-    cv::Mat rvec = (cv::Mat_<double>(3, 1) << axis_angle.x(), axis_angle.y(), axis_angle.z());
-    cv::Mat tvec = (cv::Mat_<double>(3, 1) << pose.translation.x(), pose.translation.y(), pose.translation.z());
-    std::vector<cv::Point3f> active_object = object_points;
-    std::vector<cv::Point2f> active_image = image_points;
-    double error_sum = 0;
-    for (int round = 0; round < 3; ++round) {
-      cv::solvePnPRefineLM(active_object, active_image, K, cv::noArray(), rvec, tvec);
-      std::vector<cv::Point2f> reprojected;
-      cv::projectPoints(object_points, rvec, tvec, K, cv::noArray(), reprojected);
-      active_object.clear();
-      active_image.clear();
-      error_sum = 0;
-      for (size_t i = 0; i < object_points.size(); ++i) {
-        const double error = cv::norm(reprojected[i] - image_points[i]);
-        if (error > options_.inlier_threshold_px) continue;
-        active_object.push_back(object_points[i]);
-        active_image.push_back(image_points[i]);
-        error_sum += error;
-      }
-      if (static_cast<int>(active_object.size()) < options_.min_inliers) break;
-    }
-    step.inliers = static_cast<int>(active_object.size());
-    step.mean_inlier_error_px = step.inliers > 0 ? error_sum / step.inliers : 0.0;
-    if (step.inliers < options_.min_inliers || tvec.at<double>(2) <= 0) {
-      step.ms = timer.ElapsedMs();
-      report.iterations.push_back(step);
-      report.stop_reason = "too few PnP inliers (" + std::to_string(step.inliers) + " < " +
-                           std::to_string(options_.min_inliers) + ")";
-      break;
-    }
-    const Rigid3d next(
-        AxisAngleToRotation(Eigen::Vector3d(rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2))),
-        Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)));
     // How far the object moved: translation change plus the rotation change at the object's radius.
     const double angle = Eigen::AngleAxisd(next.rotation * pose.rotation.transpose()).angle();
     const double moved = (next.translation - pose.translation).norm() + angle * diameter_mm_ / 2;
     step.accepted = true;
-    step.ms = timer.ElapsedMs();
     report.iterations.push_back(step);
     report.cam_from_obj = next;
     report.refined = true;
@@ -233,6 +290,171 @@ RefinementReport PoseRefiner::Refine(const EstimateReport& coarse, const CameraI
       if (iteration + 1 < options_.iterations) report.stop_reason = "converged";
       break;
     }
+  }
+  report.total_ms = total.ElapsedMs();
+  return report;
+}
+
+Verification PoseRefiner::Verify(const EstimateReport& coarse, const cv::Mat& detection_mask,
+                                 const CameraIntrinsics& camera, const Rigid3d& pose, int inliers,
+                                 const cv::Mat& depth) {
+  Timer timer;
+  const int dim = backend_.AeDim();
+  CheckCoarse(coarse, dim, camera);
+  GP_CHECK(detection_mask.type() == CV_8U && detection_mask.cols == camera.width && detection_mask.rows == camera.height)
+      << "PoseRefiner::Verify: the detection mask must be CV_8U of the image size " << camera.width << "x"
+      << camera.height;
+  Verification v;
+  const RenderResult render = renderer_->Render({{0, pose}}, camera);
+  const cv::Mat silhouette = render.ForegroundMask() > 0, detected = detection_mask > 0;
+  const int inter = cv::countNonZero(silhouette & detected), uni = cv::countNonZero(silhouette | detected);
+  v.mask_iou = uni > 0 ? static_cast<double>(inter) / uni : 0.0;
+  int valid = 0;
+  for (uint8_t m : coarse.query_patch_mask) valid += m != 0;
+  v.inlier_ratio = valid > 0 ? std::min(1.0, static_cast<double>(inliers) / valid) : 0.0;
+  if (inter > 0) {
+    // The render cropped as the query: the same patch grid, so patch q of both crops looks at the same place.
+    const cv::Mat affine = AffineOf(coarse.query_crop_from_image);
+    cv::Mat rgb, mask;
+    render.rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
+    rgb.setTo(cv::Scalar::all(0), silhouette == 0);
+    CropInput crop;
+    cv::warpAffine(rgb, crop.rgb, affine, cv::Size(kCrop, kCrop), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    cv::warpAffine(silhouette, mask, affine, cv::Size(kCrop, kCrop), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+    crop.mask = mask / 255;
+    crop.rgb.setTo(cv::Scalar::all(0), crop.mask == 0);
+    crop.cam_from_obj = pose;
+    if (backend_.NeedsXyz()) {
+      RenderRequest request;
+      request.xyz = true;
+      cv::warpAffine(renderer_->Render({{0, pose}}, camera, request).xyz, crop.xyz, affine, cv::Size(kCrop, kCrop),
+                     cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+    }
+    const std::vector<float> rendered = backend_.AeFeatures({crop});
+    const std::vector<uint8_t> rendered_mask = PatchMaskFromImageMask(crop.mask, kGrid);
+    double sum = 0;
+    const float* query = coarse.query_ae_features.data();
+    for (int q = 0; q < kPatches; ++q) {
+      if (!coarse.query_patch_mask[q] || !rendered_mask[q]) continue;
+      double similarity = 0;
+      for (int c = 0; c < dim; ++c) similarity += query[c * kPatches + q] * rendered[c * kPatches + q];
+      sum += similarity;
+      ++v.rendered_patches;
+    }
+    v.feature_agreement = v.rendered_patches > 0 ? sum / v.rendered_patches : 0.0;
+  }
+  const VerificationOptions& w = options_.verification;
+  double weighted = w.mask_weight * v.mask_iou + w.feature_weight * v.feature_agreement + w.inlier_weight * v.inlier_ratio;
+  double weights = w.mask_weight + w.feature_weight + w.inlier_weight;
+  if (!depth.empty()) {
+    GP_CHECK(depth.type() == CV_32F && depth.size() == detection_mask.size())
+        << "PoseRefiner::Verify: the depth image must be CV_32F (mm) of the image size";
+    // Mask pixels where the query has depth: the render must be there and agree within the tolerance.
+    const double tolerance = options_.depth.tolerance * diameter_mm_;
+    int valid = 0, agree = 0;
+    for (int y = 0; y < depth.rows; ++y) {
+      const float* d = depth.ptr<float>(y);
+      const float* r = render.depth.ptr<float>(y);
+      const uint8_t* m = detected.ptr<uint8_t>(y);
+      for (int x = 0; x < depth.cols; ++x) {
+        if (!m[x] || d[x] <= 0) continue;
+        ++valid;
+        agree += r[x] > 0 && std::abs(r[x] - d[x]) <= tolerance;
+      }
+    }
+    v.depth_agreement = valid > 0 ? static_cast<double>(agree) / valid : 0.0;
+    weighted += w.depth_weight * v.depth_agreement;
+    weights += w.depth_weight;
+  }
+  v.score = weighted / weights;
+  v.ms = timer.ElapsedMs();
+  return v;
+}
+
+Rigid3d PoseRefiner::AlignToDepth(const Rigid3d& initial, const cv::Mat& depth, const cv::Mat& mask,
+                                  const CameraIntrinsics& camera, int* rounds) {
+  GP_CHECK(depth.type() == CV_32F && depth.size() == mask.size())
+      << "PoseRefiner::AlignToDepth: the depth image must be CV_32F (mm) of the mask size";
+  Rigid3d pose = initial;
+  *rounds = 0;
+  const double max_distance = options_.depth.icp_max_distance * diameter_mm_;
+  for (int round = 0; round < options_.depth.icp_iterations; ++round) {
+    const RenderResult render = renderer_->Render({{0, pose}}, camera);
+    // Pixel-wise pairs: the rendered surface point and the query's depth point on the same ray.
+    std::vector<Eigen::Vector3d> source, target;
+    for (int y = 0; y < depth.rows; y += 2) {
+      const float* d = depth.ptr<float>(y);
+      const float* r = render.depth.ptr<float>(y);
+      const uint8_t* m = mask.ptr<uint8_t>(y);
+      for (int x = 0; x < depth.cols; x += 2) {
+        if (!m[x] || d[x] <= 0 || r[x] <= 0 || std::abs(d[x] - r[x]) > max_distance) continue;
+        const Eigen::Vector3d ray((x + 0.5 - camera.cx) / camera.fx, (y + 0.5 - camera.cy) / camera.fy, 1.0);
+        source.push_back(ray * r[x]);
+        target.push_back(ray * d[x]);
+      }
+    }
+    if (source.size() < 50) break;
+    // Kabsch: the rigid motion (camera frame) taking the rendered points onto the depth points.
+    Eigen::Vector3d cs = Eigen::Vector3d::Zero(), ct = Eigen::Vector3d::Zero();
+    for (size_t i = 0; i < source.size(); ++i) cs += source[i], ct += target[i];
+    cs /= source.size();
+    ct /= target.size();
+    Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+    for (size_t i = 0; i < source.size(); ++i) h += (source[i] - cs) * (target[i] - ct).transpose();
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d r = svd.matrixV() * svd.matrixU().transpose();
+    if (r.determinant() < 0) {
+      Eigen::Matrix3d v = svd.matrixV();
+      v.col(2) *= -1;
+      r = v * svd.matrixU().transpose();
+    }
+    const Eigen::Vector3d t = ct - r * cs;
+    pose = Rigid3d(r * pose.rotation, r * pose.translation + t);
+    ++*rounds;
+    if (t.norm() + Eigen::AngleAxisd(r).angle() * diameter_mm_ / 2 < options_.converged_mm) break;
+  }
+  return pose;
+}
+
+MultiHypothesisReport PoseRefiner::RefineHypotheses(const EstimateReport& coarse, const cv::Mat& detection_mask,
+                                                    const CameraIntrinsics& camera, const cv::Mat& depth) {
+  Timer total;
+  MultiHypothesisReport report;
+  const int n = std::min<int>(options_.hypotheses, static_cast<int>(coarse.hypotheses.size()));
+  for (int i = 0; i < n; ++i) {
+    const PoseHypothesis& h = coarse.hypotheses[i];
+    RefinedHypothesis r;
+    r.hypothesis = i;
+    r.coarse_pose = r.cam_from_obj = h.cam_from_obj;
+    r.coarse_verification = r.verification =
+        Verify(coarse, detection_mask, camera, h.cam_from_obj, h.num_inliers, depth);
+    Rigid3d pose = h.cam_from_obj;
+    int inliers = h.num_inliers;
+    bool moved = false;
+    if (options_.iterations > 0) {
+      r.refinement = Refine(coarse, camera, h.cam_from_obj);
+      if (r.refinement.refined) {
+        pose = r.refinement.cam_from_obj;
+        inliers = r.refinement.iterations.empty() ? 0 : r.refinement.iterations.back().inliers;
+        moved = true;
+      }
+    }
+    if (!depth.empty() && options_.depth.icp_iterations > 0) {
+      pose = AlignToDepth(pose, depth, detection_mask, camera, &r.icp_iterations);
+      moved = moved || r.icp_iterations > 0;
+    }
+    if (moved) {
+      const Verification refined = Verify(coarse, detection_mask, camera, pose, inliers, depth);
+      r.rejected = refined.score < r.coarse_verification.score;
+      if (!r.rejected) {
+        r.cam_from_obj = pose;
+        r.verification = refined;
+      }
+    }
+    if (report.best < 0 || r.verification.score > report.candidates[report.best].verification.score) {
+      report.best = static_cast<int>(report.candidates.size());
+    }
+    report.candidates.push_back(std::move(r));
   }
   report.total_ms = total.ElapsedMs();
   return report;

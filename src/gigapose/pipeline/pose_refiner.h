@@ -21,6 +21,17 @@
 //      inlier_threshold_px) on these 2D-3D matches gives the next pose.
 // It stops after `iterations`, when the pose no longer moves, or when too few matches / inliers remain (the
 // last accepted pose is kept).
+//
+// Verification (render-and-compare, Verify): the mesh rendered at a pose is compared with the query: the IoU of
+// its silhouette with the detection mask, the mean F_ae cosine similarity of the query patches with the
+// rendered patches at the same place (the render cropped with M_Q), and the share of the query's valid patches
+// that the refiner's PnP kept as inliers (for a coarse pose: RANSAC inliers / correspondences). Its score is the
+// weighted mean of the three (VerificationOptions), in [0, 1] up to the feature term's sign.
+//
+// Multi-hypothesis refinement (RefineHypotheses): the top `hypotheses` coarse poses are refined, every refined
+// pose is verified, and a refinement whose verification score falls below its coarse pose's is rejected
+// (the coarse pose is kept: a divergent refinement never replaces a better start); the candidate with the best
+// score wins, and that score is the detection's confidence.
 
 #include <memory>
 #include <string>
@@ -35,8 +46,29 @@
 
 namespace gigapose {
 
+struct VerificationOptions {
+  double mask_weight = 1.0;      // silhouette IoU with the detection mask
+  double feature_weight = 1.0;   // mean F_ae cosine of query vs rendered patches
+  double inlier_weight = 1.0;    // refiner (or RANSAC) inliers / valid query patches
+  double depth_weight = 1.0;     // with a query depth image: depth agreement (DepthOptions)
+  void Check() const;
+};
+
+// Optional depth (not in the reference: GigaPose is RGB-only; off unless a depth image is given): after the RGB
+// refinement, `icp_iterations` rounds of projective point-to-point ICP move the rendered surface onto the query's
+// depth points inside the detection mask (pixel-wise pairs, those within `icp_max_distance` x diameter); and
+// verification scores the share of the mask pixels, where both depths exist, that agree within
+// `tolerance` x diameter.
+struct DepthOptions {
+  int icp_iterations = 5;
+  double icp_max_distance = 0.1;  // x object diameter
+  double tolerance = 0.05;        // x object diameter
+  void Check() const;
+};
+
 struct RefinementOptions {
-  int iterations = 3;                 // render-match-PnP rounds
+  int iterations = 3;                 // render-match-PnP rounds (RefineHypotheses: 0 = verify the coarse poses only)
+  int hypotheses = 1;                 // RefineHypotheses: the top coarse hypotheses refined and verified
   int subdivisions = 5;               // sub-patch offsets per axis (1 = the patch grid only)
   int search_radius = 2;              // patches around the query patch searched in the render
   double min_similarity = 0.25;       // cosine similarity of the best candidate of a query patch
@@ -44,7 +76,25 @@ struct RefinementOptions {
   double inlier_threshold_px = 4.0;   // PnP inlier reprojection error, query image pixels
   int min_inliers = 8;                // fewer -> the iteration is rejected and refinement stops
   double converged_mm = 0.05;         // stop when the pose moves less than this (points at the object diameter)
+  VerificationOptions verification;
+  DepthOptions depth;
+  // No refinement and no verification (iterations 0, hypotheses 1): the reference's coarse output.
+  static RefinementOptions Off() {
+    RefinementOptions o;
+    o.iterations = 0;
+    return o;
+  }
   void Check() const;
+};
+
+struct Verification {
+  double mask_iou = 0;            // rendered silhouette vs detection mask, full image
+  double feature_agreement = 0;   // mean cosine over query patches on the rendered object (0 if none)
+  double inlier_ratio = 0;        // inliers / valid query patches
+  int rendered_patches = 0;       // query patches that the render covers
+  double depth_agreement = -1;    // with a depth image: share of mask pixels within tolerance; -1 = no depth
+  double score = 0;               // weighted mean of the terms (the depth term only with a depth image)
+  double ms = 0;
 };
 
 struct RefinementIteration {
@@ -53,6 +103,7 @@ struct RefinementIteration {
   double mean_inlier_error_px = 0;  // their reprojection error at the PnP pose
   bool accepted = false;
   double ms = 0;
+  double render_ms = 0, features_ms = 0, match_ms = 0, pnp_ms = 0;  // its stages (render + crops, F_ae, ...)
 };
 
 struct RefinementReport {
@@ -61,6 +112,23 @@ struct RefinementReport {
   std::string stop_reason;  // why it stopped before `iterations` (empty when it ran them all)
   std::vector<RefinementIteration> iterations;
   double total_ms = 0;
+};
+
+// One refined hypothesis of RefineHypotheses.
+struct RefinedHypothesis {
+  int hypothesis = -1;             // index into the coarse report's hypotheses
+  Rigid3d coarse_pose, cam_from_obj;  // before and after refinement (equal when rejected or not refined)
+  RefinementReport refinement;
+  int icp_iterations = 0;          // depth ICP rounds applied (0 without depth)
+  Verification coarse_verification, verification;  // of coarse_pose and of cam_from_obj
+  bool rejected = false;           // the refined pose scored below the coarse one: cam_from_obj = coarse_pose
+};
+
+struct MultiHypothesisReport {
+  std::vector<RefinedHypothesis> candidates;  // in coarse order
+  int best = -1;                   // index into candidates of the highest verification score, -1 if none
+  double total_ms = 0;
+  const RefinedHypothesis* Best() const { return best >= 0 ? &candidates[best] : nullptr; }
 };
 
 class PoseRefiner {
@@ -74,7 +142,33 @@ class PoseRefiner {
   // (its F_ae features, patch mask and M_Q). `camera` is the query camera, with the image size.
   RefinementReport Refine(const EstimateReport& coarse, const CameraIntrinsics& camera, const Rigid3d& initial);
 
+  // Render-and-compare of `pose` against the query of `coarse`; `detection_mask` is the full-image detection mask
+  // (CV_8U, non-zero = object); `inliers` the refiner's (or RANSAC's) inlier count at that pose.
+  // `depth` (optional): the query's depth image (CV_32F mm, 0 = none), for the depth term.
+  Verification Verify(const EstimateReport& coarse, const cv::Mat& detection_mask, const CameraIntrinsics& camera,
+                      const Rigid3d& pose, int inliers, const cv::Mat& depth = cv::Mat());
+
+  // Refines and verifies the top options.hypotheses hypotheses of `coarse` (options.iterations each; 0 = verify
+  // only) and picks the best (see above). With `depth` (CV_32F mm of the query image), ICP follows the RGB
+  // refinement and verification has its depth term. Returns no candidate when the estimate has no hypothesis.
+  MultiHypothesisReport RefineHypotheses(const EstimateReport& coarse, const cv::Mat& detection_mask,
+                                         const CameraIntrinsics& camera, const cv::Mat& depth = cv::Mat());
+
+  // Projective ICP of the mesh at `pose` onto the depth points inside `mask` (DepthOptions); returns the pose and
+  // sets *rounds to the rounds that moved it.
+  Rigid3d AlignToDepth(const Rigid3d& pose, const cv::Mat& depth, const cv::Mat& mask, const CameraIntrinsics& camera,
+                       int* rounds);
+  const RefinementOptions& options() const { return options_; }
+
  private:
+  struct RenderedCrops;
+  struct Matches;
+  RenderedCrops RenderCrops(const EstimateReport& coarse, const CameraIntrinsics& camera, const Rigid3d& pose,
+                            RefinementIteration* timing);
+  Matches MatchQueryPatches(const EstimateReport& coarse, const RenderedCrops& crops) const;
+  bool SolvePnp(const Matches& matches, const CameraIntrinsics& camera, const Rigid3d& pose, Rigid3d* next,
+                RefinementIteration* step) const;
+
   FeatureBackend& backend_;
   RefinementOptions options_;
   double diameter_mm_ = 0;

@@ -597,6 +597,21 @@ std::string DataStreamKey(const TrainOptions& options) {
   return "stream_" + HashBytes(stream.dump().data(), stream.dump().size());
 }
 
+int64_t FillPairCache(const TrainOptions& options, int64_t count, bool progress) {
+  options.Check();
+  GP_CHECK(!options.queue.cache_dir.empty()) << "FillPairCache: the options have no queue.cache_dir";
+  PairQueueOptions queue = options.queue;
+  queue.cache_dir = JoinPaths(queue.cache_dir, DataStreamKey(options));
+  PairQueue pairs(MakeMeshSource(options), options.sampler, queue, options.seed, 0);
+  ProgressBar bar("filling the pair cache " + queue.cache_dir, static_cast<int>(count), progress);
+  for (int64_t i = 0; i < count; ++i) {
+    pairs.Next();
+    bar.Tick();
+  }
+  bar.Finish();
+  return count - static_cast<int64_t>(pairs.cache_hits());
+}
+
 TrainingBatch Trainer::NextBatch() {
   if (!queue_) {
     if (!meshes_) meshes_ = MakeMeshSource(options_);

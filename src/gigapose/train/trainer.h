@@ -170,6 +170,11 @@ CorpusSplit SplitCorpus(const std::vector<CorpusEntry>& entries, int holdout);
 // same stream share it and any other stream gets its own.
 std::string DataStreamKey(const TrainOptions& options);
 
+// Renders pairs [0, count) of the options' data stream into the pair cache (queue.cache_dir/DataStreamKey),
+// with queue.num_workers threads, without training; pairs already there are kept. Returns the pairs rendered.
+// Candidates trained on the stream afterwards read them instead of rendering.
+int64_t FillPairCache(const TrainOptions& options, int64_t count, bool progress = true);
+
 // Builds the mesh source named by options.mesh_source (for "corpus": the training part of SplitCorpus).
 std::shared_ptr<const MeshSource> MakeMeshSource(const TrainOptions& options);
 // The held-out corpus meshes (options.corpus_holdout of them), loaded, at most `max_meshes`.

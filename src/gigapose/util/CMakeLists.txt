@@ -1,5 +1,5 @@
 gigapose_add_library(NAME gigapose_util
-  SRCS check.cc file.cc half.cc logging.cc progress_bar.cc runtime_env.cc statistics.cc
+  SRCS check.cc file.cc half.cc logging.cc option_registry.cc progress_bar.cc runtime_env.cc statistics.cc
   PUBLIC_LINK_LIBS nlohmann_json::nlohmann_json Threads::Threads)
 
 if(GIGAPOSE_TESTS_ENABLED)

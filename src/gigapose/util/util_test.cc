@@ -6,6 +6,7 @@
 
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
+#include "gigapose/util/option_registry.h"
 #include "gigapose/util/progress_bar.h"
 #include "gigapose/util/statistics.h"
 #include "gigapose/util/testing.h"
@@ -103,6 +104,75 @@ TEST(Statistics, MedianOfOddEvenAndEmpty) {
   EXPECT_DOUBLE_EQ(Median({4, 1, 3, 2}), 2.5);
   EXPECT_DOUBLE_EQ(Median({7}), 7);
   EXPECT_TRUE(std::isnan(Median({})));
+}
+
+}  // namespace
+}  // namespace gigapose
+
+namespace gigapose {
+namespace {
+
+struct Nested {
+  int k = 5;
+  double threshold = 0.5;
+  bool flag = false;
+  std::string method = "one";
+  std::vector<double> values = {1, 2};
+  nlohmann::json blob;
+};
+
+OptionRegistry MakeRegistry(Nested* n) {
+  OptionRegistry r;
+  r.Add("similarity.k", &n->k, "top-K");
+  r.Add("similarity.threshold", &n->threshold, "threshold");
+  r.Add("flag", &n->flag, "a flag");
+  r.Add("ransac.method", &n->method, "method");
+  r.Add("values", &n->values, "a list");
+  r.Add("architecture", &n->blob, "any JSON");
+  return r;
+}
+
+TEST(OptionRegistry, ReadsAndWritesNestedJsonAndFlagText) {
+  Nested n;
+  OptionRegistry r = MakeRegistry(&n);
+  nlohmann::json j = r.ToJson();
+  EXPECT_EQ(j["similarity"]["k"], 5);
+  EXPECT_EQ(j["ransac"]["method"], "one");
+  EXPECT_FALSE(j.contains("architecture")) << "a null json field is omitted";
+  r.FromJson({{"similarity", {{"k", 7}}}, {"flag", true}, {"architecture", {{"ae", {{"type", "resnet"}}}}}}, "cfg");
+  EXPECT_EQ(n.k, 7);
+  EXPECT_DOUBLE_EQ(n.threshold, 0.5) << "missing keys keep their values";
+  EXPECT_TRUE(n.flag);
+  EXPECT_EQ(n.blob["ae"]["type"], "resnet");
+  r.Set("similarity.threshold", "0.25");
+  r.Set("ransac.method", "kabsch");
+  r.Set("values", "3,4.5");
+  EXPECT_DOUBLE_EQ(n.threshold, 0.25);
+  EXPECT_EQ(n.method, "kabsch");
+  EXPECT_EQ(n.values, (std::vector<double>{3, 4.5}));
+  Nested copy;
+  OptionRegistry other = MakeRegistry(&copy);
+  other.FromJson(r.ToJson(), "round trip");
+  EXPECT_EQ(other.ToJson(), r.ToJson());
+}
+
+TEST(OptionRegistry, RejectsUnknownKeysAndWrongTypesNamingThem) {
+  Nested n;
+  OptionRegistry r = MakeRegistry(&n);
+  auto message = [&](const nlohmann::json& j) {
+    try {
+      r.FromJson(j, "config.json");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message({{"similarity", {{"kk", 1}}}}).find("similarity.kk"), std::string::npos);
+  EXPECT_NE(message({{"similarity", {{"k", "five"}}}}).find("similarity.k"), std::string::npos);
+  EXPECT_NE(message({{"ransac", 3}}).find("config.json"), std::string::npos);
+  EXPECT_THROW(r.Set("similarity.k", "many"), Error);
+  EXPECT_THROW(r.Set("nonexistent", "1"), Error);
+  EXPECT_THROW(r.Add("flag", &n.flag, "twice"), Error);
 }
 
 }  // namespace

@@ -1,0 +1,65 @@
+#include "gigapose/pipeline/estimator_options.h"
+
+#include "gigapose/util/check.h"
+
+namespace gigapose {
+
+std::string CorrespondenceMethodName(CorrespondenceMethod method) {
+  switch (method) {
+    case CorrespondenceMethod::kOneCorrespondence: return "one";
+    case CorrespondenceMethod::kTwoCorrespondenceKabsch: return "kabsch";
+    case CorrespondenceMethod::kPnp: return "pnp";
+  }
+  return "?";
+}
+
+CorrespondenceMethod ParseCorrespondenceMethod(const std::string& name) {
+  if (name == "one") return CorrespondenceMethod::kOneCorrespondence;
+  if (name == "kabsch") return CorrespondenceMethod::kTwoCorrespondenceKabsch;
+  if (name == "pnp") return CorrespondenceMethod::kPnp;
+  GP_THROW() << "unknown correspondence method '" << name << "' (one, kabsch, pnp)";
+}
+
+void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
+  r->Add("similarity.k", &o->similarity.k, "templates kept by the retrieval (top-K)");
+  r->Add("similarity.sim_threshold", &o->similarity.sim_threshold, "patch similarities below are set to 0");
+  r->Add("similarity.patch_threshold", &o->similarity.patch_threshold, "cycle-consistency radius (patches)");
+  r->Add("ransac.pixel_threshold", &o->coarse.ransac.pixel_threshold, "RANSAC inlier radius (query-crop pixels)");
+  RansacOptions* ransac = &o->coarse.ransac;
+  r->AddText("ransac.method", [ransac] { return CorrespondenceMethodName(ransac->method); },
+             [ransac](const std::string& s) { ransac->method = ParseCorrespondenceMethod(s); },
+             "one (the reference: one correspondence + predicted scale / rotation), kabsch (two-correspondence "
+             "2D similarity), pnp (EPnP from the template depth)");
+  r->Add("ransac.refine_translation", &o->coarse.ransac.refine_translation,
+         "least-squares translation over the winner's inliers (not in the reference)");
+  r->Add("ransac.max_pair_hypotheses", &o->coarse.ransac.max_pair_hypotheses, "kabsch: pair hypotheses at most");
+  r->Add("recovery.correct_off_axis", &o->coarse.recovery.correct_off_axis,
+         "rotate the recovered pose by the ray to the object (not in the reference)");
+  r->Add("query_rotations", &o->query_rotations,
+         "in-plane rotated query crops (1 = the reference, 0 = the weight file's recommendation)");
+  r->Add("min_correspondences", &o->min_correspondences, "fewer correspondences for the best candidate = failure");
+  r->Add("onboarding.level", &o->onboarding.render.level, "template icosphere level (1 = 162 views, the reference)");
+  r->Add("onboarding.batch_size", &o->onboarding.batch_size, "template crops per network call");
+  r->Add("network.batch_size", &o->network.batch_size, "images per forward pass");
+  r->Add("network.threads", &o->network.num_threads, "torch threads (0 = all cores)");
+}
+
+void RegisterOptions(RefinementOptions* o, OptionRegistry* r, const std::string& p) {
+  r->Add(p + "iterations", &o->iterations, "render-and-match refinement iterations (0 = off, the reference)");
+  r->Add(p + "subdivisions", &o->subdivisions, "sub-patch offsets per axis of the rendered crops");
+  r->Add(p + "search_radius", &o->search_radius, "patches around a query patch searched in the render");
+  r->Add(p + "min_similarity", &o->min_similarity, "cosine similarity a match needs");
+  r->Add(p + "temperature", &o->temperature, "soft arg-max temperature over the candidates");
+  r->Add(p + "inlier_threshold_px", &o->inlier_threshold_px, "PnP inlier reprojection error (image pixels)");
+  r->Add(p + "min_inliers", &o->min_inliers, "fewer inliers reject the iteration");
+  r->Add(p + "converged_mm", &o->converged_mm, "stop when the pose moves less than this (mm)");
+  r->Add(p + "verification.mask_weight", &o->verification.mask_weight, "weight of the silhouette IoU");
+  r->Add(p + "verification.feature_weight", &o->verification.feature_weight, "weight of the F_ae agreement");
+  r->Add(p + "verification.inlier_weight", &o->verification.inlier_weight, "weight of the inlier ratio");
+  r->Add(p + "verification.depth_weight", &o->verification.depth_weight, "weight of the depth agreement (RGB-D)");
+  r->Add(p + "depth.icp_iterations", &o->depth.icp_iterations, "RGB-D: projective ICP rounds after the refinement");
+  r->Add(p + "depth.icp_max_distance", &o->depth.icp_max_distance, "RGB-D: ICP pair distance limit (x diameter)");
+  r->Add(p + "depth.tolerance", &o->depth.tolerance, "RGB-D: depth agreement tolerance (x diameter)");
+}
+
+}  // namespace gigapose
