@@ -32,6 +32,8 @@ set(GIGAPOSE_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
 
 add_subdirectory(src/gigapose)
 add_subdirectory(apps)
+# The Python module (import gigapose; docs/PYTHON.md), built into <build>/python when pybind11 is found.
+add_subdirectory(src/gigapose/python)
 
 if(GIGAPOSE_TESTS_ENABLED)
   # The in-repository fixtures (testdata/) against the ../shared files they were made from (testdata/README.md);

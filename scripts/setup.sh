@@ -7,6 +7,7 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config git
   libtorch-dev                      # LibTorch 1.13 (nn layer only)
   python3-torch                     # Debian's python3 torch: the checkpoint converter (python/)
+  pybind11-dev python3-dev python3-numpy python3-pytest   # the Python module `import gigapose` and its tests (docs/PYTHON.md)
   libopenblas0-pthread libopenblas-pthread-dev   # fast BLAS (Debian's default libblas is the slow reference one)
   libdnnl-dev                                    # oneDNN sgemm for the retrieval (CPU dispatch at run time)
   libopencv-dev                     # image I/O, drawing, solvePnPRansac

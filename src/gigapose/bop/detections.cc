@@ -1,5 +1,8 @@
 #include "gigapose/bop/detections.h"
 
+#include <cmath>
+#include <limits>
+
 #include <nlohmann/json.hpp>
 
 #include "gigapose/util/check.h"
@@ -81,6 +84,10 @@ std::vector<uint32_t> RleCountsFromString(const std::string& text, const std::st
     bool more = true;
     while (more) {
       GP_CHECK(p < text.size()) << context << ": truncated compressed RLE string";
+      // 7 characters carry 35 bits, enough for any 32-bit run or difference of runs (and keep the shifts below
+      // within int64_t).
+      GP_CHECK(k < 7) << context << ": compressed RLE run at character " << p
+                      << " is longer than 7 characters (more than 32 bits)";
       const int64_t c = static_cast<int64_t>(static_cast<unsigned char>(text[p])) - 48;
       GP_CHECK(c >= 0 && c < 64) << context << ": invalid character '" << text[p] << "' in compressed RLE string";
       x |= (c & 0x1f) << (5 * k);
@@ -96,6 +103,41 @@ std::vector<uint32_t> RleCountsFromString(const std::string& text, const std::st
   return counts;
 }
 
+namespace {
+
+// The largest mask side accepted (16384^2 pixels = 256 MiB once decoded; BOP images are at most a few thousand
+// pixels wide): a larger `size` is a corrupt file, not a mask to allocate.
+constexpr int64_t kMaxMaskSide = 16384;
+
+// `v` as an integer in [lo, hi]: a JSON integer, or a number with an integral value (as some writers print 3.0).
+// Throws naming `where` and `field` otherwise (out of range, fractional, not a number).
+int64_t IntegerField(const nlohmann::json& v, const std::string& where, const char* field, int64_t lo, int64_t hi) {
+  bool ok = false;
+  int64_t value = 0;
+  if (v.is_number_unsigned()) {
+    const uint64_t u = v.get<uint64_t>();
+    ok = u <= static_cast<uint64_t>(hi);
+    value = ok ? static_cast<int64_t>(u) : 0;
+  } else if (v.is_number_integer()) {
+    value = v.get<int64_t>();
+    ok = value >= lo && value <= hi;
+  } else if (v.is_number_float()) {
+    const double d = v.get<double>();
+    ok = std::isfinite(d) && d == std::floor(d) && d >= static_cast<double>(lo) && d <= static_cast<double>(hi);
+    value = ok ? static_cast<int64_t>(d) : 0;
+  }
+  GP_CHECK(ok) << where << ": " << field << " must be an integer in [" << lo << ", " << hi << "], got "
+               << v.dump().substr(0, 100);
+  return value;
+}
+
+int IntField(const nlohmann::json& v, const std::string& where, const char* field) {
+  return static_cast<int>(
+      IntegerField(v, where, field, std::numeric_limits<int>::min(), std::numeric_limits<int>::max()));
+}
+
+}  // namespace
+
 DetectionsReadReport ReadDetections(const std::string& path) {
   GP_CHECK(FileExists(path)) << "detections file '" << path << "' does not exist";
   const nlohmann::json json = ReadJsonFile(path);
@@ -107,9 +149,11 @@ DetectionsReadReport ReadDetections(const std::string& path) {
     BopDetection d;
     d.index = static_cast<int>(i);
     try {
-      d.scene_id = entry.at("scene_id").get<int>();
-      d.image_id = entry.contains("image_id") ? entry.at("image_id").get<int>() : entry.at("im_id").get<int>();
-      d.category_id = entry.contains("category_id") ? entry.at("category_id").get<int>() : entry.at("obj_id").get<int>();
+      d.scene_id = IntField(entry.at("scene_id"), where, "scene_id");
+      d.image_id = entry.contains("image_id") ? IntField(entry.at("image_id"), where, "image_id")
+                                              : IntField(entry.at("im_id"), where, "im_id");
+      d.category_id = entry.contains("category_id") ? IntField(entry.at("category_id"), where, "category_id")
+                                                    : IntField(entry.at("obj_id"), where, "obj_id");
       d.score = entry.value("score", 1.0);
       if (entry.contains("time") && entry.at("time").is_number()) d.time = entry.at("time").get<double>();
       if (entry.contains("bbox")) {
@@ -123,17 +167,16 @@ DetectionsReadReport ReadDetections(const std::string& path) {
             << where << ": segmentation must be a COCO RLE {size: [h, w], counts}, got " << seg.dump().substr(0, 200);
         const auto& size = seg.at("size");
         GP_CHECK(size.is_array() && size.size() == 2) << where << ": segmentation size must be [h, w]";
-        d.segmentation.height = size[0].get<int>();
-        d.segmentation.width = size[1].get<int>();
+        d.segmentation.height = static_cast<int>(IntegerField(size[0], where, "segmentation height", 0, kMaxMaskSide));
+        d.segmentation.width = static_cast<int>(IntegerField(size[1], where, "segmentation width", 0, kMaxMaskSide));
         const auto& counts = seg.at("counts");
         if (counts.is_string()) {
           d.segmentation.counts = RleCountsFromString(counts.get<std::string>(), where);
         } else {
           GP_CHECK(counts.is_array()) << where << ": segmentation counts must be a list or a string";
           for (const auto& c : counts) {
-            const int64_t v = c.get<int64_t>();
-            GP_CHECK(v >= 0) << where << ": negative RLE count " << v;
-            d.segmentation.counts.push_back(static_cast<uint32_t>(v));
+            d.segmentation.counts.push_back(
+                static_cast<uint32_t>(IntegerField(c, where, "an RLE count", 0, 0xffffffffLL)));
           }
         }
         int64_t sum = 0;

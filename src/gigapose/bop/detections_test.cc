@@ -111,5 +111,67 @@ TEST(Detections, ReadsBothRleFormsAndWarnsOnEmptyMasks) {
   EXPECT_THROW(ReadDetections(bad), Error);  // runs do not sum to h*w
 }
 
+// Fuzzing regressions (docs/FUZZING.md; the inputs are also in fuzz/corpus/detections/).
+std::string ReadError(const std::string& dir, const std::string& name, const std::string& json) {
+  const std::string path = JoinPaths(dir, name);
+  WriteTextFile(path, json);
+  try {
+    ReadDetections(path);
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr(path));
+    return e.what();
+  }
+  ADD_FAILURE() << name << " was read without an error";
+  return "";
+}
+
+TEST(CocoRle, FuzzCompressedRunLongerThan32BitsIsAnError) {
+  // 15 continuation characters shifted a 5-bit group by 60 and more places (undefined behaviour).
+  try {
+    RleCountsFromString("ooooooooooooooo0", "ctx");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), ::testing::AllOf(::testing::HasSubstr("ctx"), ::testing::HasSubstr("longer than 7")));
+  }
+  // The longest run of a 32-bit count still decodes (7 characters).
+  const std::vector<uint32_t> counts = {0, 0xffffffffu, 0, 0xfffffff0u};
+  EXPECT_EQ(RleCountsFromString(RleCountsToString(counts)), counts);
+}
+
+TEST(Detections, FuzzOutOfRangeNumbersNameTheFieldAndTheFile) {
+  const std::string dir = testing::CreateTestDir();
+  const std::string head = R"([{"scene_id": 1, "image_id": 1, "category_id": 1, )";
+  // A compressed run of 15 characters (undefined shift).
+  EXPECT_THAT(ReadError(dir, "shift.json",
+                        head + R"("segmentation": {"size": [1, 1], "counts": "ooooooooooooooo0"}}])"),
+              ::testing::HasSubstr("longer than 7 characters"));
+  // Ids beyond int: 1e300 was converted with undefined behaviour, 4294967297 silently became 1.
+  EXPECT_THAT(ReadError(dir, "float_id.json", R"([{"scene_id": 1e300, "image_id": 1, "category_id": 1}])"),
+              ::testing::AllOf(::testing::HasSubstr("scene_id"), ::testing::HasSubstr("1e+300")));
+  EXPECT_THAT(ReadError(dir, "big_id.json", R"([{"scene_id": 1, "image_id": 4294967297, "category_id": 1}])"),
+              ::testing::HasSubstr("image_id"));
+  EXPECT_THAT(ReadError(dir, "half_id.json", R"([{"scene_id": 1, "im_id": 1, "obj_id": 2.5}])"),
+              ::testing::HasSubstr("obj_id"));
+  // A negative size with runs that sum to h*w = 0 was accepted (DecodeRle threw later, without the file).
+  EXPECT_THAT(ReadError(dir, "negative.json", head + R"("segmentation": {"size": [-1, 0], "counts": []}}])"),
+              ::testing::HasSubstr("segmentation height"));
+  // A 60000 x 60000 mask in one run was accepted: 3.6 GB once decoded.
+  EXPECT_THAT(ReadError(dir, "huge.json",
+                        head + R"("segmentation": {"size": [60000, 60000], "counts": [3600000000]}}])"),
+              ::testing::HasSubstr("segmentation height"));
+  // A count beyond 32 bits was truncated.
+  EXPECT_THAT(ReadError(dir, "count.json", head + R"("segmentation": {"size": [1, 1], "counts": [4294967297]}}])"),
+              ::testing::HasSubstr("RLE count"));
+  // Integral floats are still ids (as some writers print them).
+  const std::string ok = JoinPaths(dir, "float_ok.json");
+  WriteTextFile(ok, R"([{"scene_id": 2.0, "image_id": 3, "category_id": 5,
+                         "segmentation": {"size": [2, 2.0], "counts": [1, 3]}}])");
+  const DetectionsReadReport r = ReadDetections(ok);
+  ASSERT_EQ(r.detections.size(), 1u);
+  EXPECT_EQ(r.detections[0].scene_id, 2);
+  EXPECT_EQ(r.detections[0].segmentation.width, 2);
+  EXPECT_EQ(RleArea(r.detections[0].segmentation), 3);
+}
+
 }  // namespace
 }  // namespace gigapose

@@ -9,18 +9,6 @@ void CoarsePoseOptions::Check() const {
   if (ransac.method == CorrespondenceMethod::kPnp) pnp.Check();
 }
 
-CoarseCandidate MakeCoarseCandidate(const RetrievalCandidate& retrieval, const std::vector<float>& rel_scale,
-                                    const std::vector<float>& rel_inplane) {
-  CoarseCandidate c;
-  c.template_id = retrieval.template_id;
-  c.correspondences.template_pts = retrieval.template_pts;
-  c.correspondences.query_pts = retrieval.query_pts;
-  c.correspondences.rel_scale = rel_scale;
-  c.correspondences.rel_inplane = rel_inplane;
-  c.correspondences.Check();
-  return c;
-}
-
 CoarsePoseReport EstimateCoarsePose(const std::vector<CoarseCandidate>& candidates,
                                     const TemplateSetGeometry& templates,
                                     const Eigen::Matrix3d& query_crop_from_image, const Eigen::Matrix3d& query_K,
@@ -51,12 +39,12 @@ CoarsePoseReport EstimateCoarsePose(const std::vector<CoarseCandidate>& candidat
     if (pnp) {
       GP_CHECK(!own_crop) << "EstimateCoarsePose: method kPnp does not support rotated query crops";
       TemplateDepthView view{templates.depth[c.template_id], tpose, tcrop, templates.K};
-      h.pnp = EstimatePosePnp(c.correspondences, view, query_crop_from_image, query_K, options.pnp);
+      h.pnp = EstimatePosePnp(c.matches, view, query_crop_from_image, query_K, options.pnp);
       h.num_inliers = h.pnp.num_inliers;
       h.failed = h.pnp.failed;
       h.cam_from_obj = h.pnp.cam_from_obj;
     } else {
-      h.ransac = EstimateSimilarityRansac(c.correspondences, options.ransac);
+      h.ransac = EstimateSimilarityRansac(c.matches, options.ransac);
       h.num_inliers = h.ransac.num_inliers;
       h.failed = h.ransac.failed;
       h.query_crop_from_template_crop = c.detection_crop_from_candidate_crop * h.ransac.query_crop_from_template_crop;

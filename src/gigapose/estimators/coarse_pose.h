@@ -36,18 +36,13 @@ struct TemplateSetGeometry {
 
 struct CoarseCandidate {
   int template_id = -1;
-  CandidateCorrespondences correspondences;
+  std::vector<PatchMatch> matches;  // retrieval's correspondences with the heads' predictions (slot order)
   // The candidate's query points live in a crop of their own (an in-plane rotated query crop, see
   // PoseEstimatorOptions::query_rotations): this 2D similarity maps its pixels to the detection's crop
   // (query_crop_from_image). RANSAC runs in the candidate's crop; its M is mapped by it before the pose
   // recovery. Identity = the reference (one crop). Not supported by kPnp.
   Eigen::Matrix3d detection_crop_from_candidate_crop = Eigen::Matrix3d::Identity();
 };
-
-// Builds the RANSAC input from a retrieval candidate and the ISTNet outputs for it
-// (rel_scale [G^2], rel_inplane [G^2][2]; values in empty slots are ignored).
-CoarseCandidate MakeCoarseCandidate(const RetrievalCandidate& retrieval, const std::vector<float>& rel_scale,
-                                    const std::vector<float>& rel_inplane);
 
 struct CoarsePoseHypothesis {
   int template_id = -1;

@@ -35,25 +35,25 @@ Problem MakeProblem(int valid) {
   for (int k = 0; k < 5; ++k) {
     CoarseCandidate c;
     c.template_id = 10 * k;
-    auto& corr = c.correspondences;
-    corr.template_pts.assign(512, -1);
-    corr.query_pts.assign(512, -1);
-    corr.rel_scale.assign(256, -1000.f);
-    corr.rel_inplane.assign(512, -1000.f);
+    std::vector<bool> used(256, false);
     int n = 0;
     while (n < valid) {
       const int t = slot(rng);
-      if (corr.template_pts[2 * t] != -1) continue;
+      if (used[t]) continue;
+      used[t] = true;
       const int sx = patch(rng), sy = patch(rng);
       const bool outlier = u(rng) < 0.25;
-      corr.query_pts[2 * t] = t % 16, corr.query_pts[2 * t + 1] = t / 16;
-      corr.template_pts[2 * t] = outlier ? sx : std::clamp(t % 16 - 1, 0, 15);
-      corr.template_pts[2 * t + 1] = outlier ? sy : std::clamp(t / 16 + 1, 0, 15);
-      corr.rel_scale[t] = static_cast<float>(outlier ? 0.5 + 1.5 * u(rng) : 1.0 + 0.03 * (u(rng) - 0.5));
-      corr.rel_inplane[2 * t] = 0.9f;
-      corr.rel_inplane[2 * t + 1] = static_cast<float>(outlier ? u(rng) : 0.02 * (u(rng) - 0.5));
+      PatchMatch m;
+      m.query = PatchCell::FromIndex(t);
+      m.templ = outlier ? PatchCell{sx, sy} : PatchCell{std::clamp(t % 16 - 1, 0, 15), std::clamp(t / 16 + 1, 0, 15)};
+      m.scale = static_cast<float>(outlier ? 0.5 + 1.5 * u(rng) : 1.0 + 0.03 * (u(rng) - 0.5));
+      m.cos = 0.9f;
+      m.sin = static_cast<float>(outlier ? u(rng) : 0.02 * (u(rng) - 0.5));
+      c.matches.push_back(m);
       ++n;
     }
+    std::sort(c.matches.begin(), c.matches.end(),
+              [](const PatchMatch& a, const PatchMatch& b) { return a.query.index() < b.query.index(); });
     p.candidates.push_back(std::move(c));
   }
   return p;

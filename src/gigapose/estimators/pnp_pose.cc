@@ -80,22 +80,15 @@ PnpReport EstimatePosePnpFromPixels(const std::vector<Eigen::Vector2d>& template
   return r;
 }
 
-PnpReport EstimatePosePnp(const CandidateCorrespondences& corr, const TemplateDepthView& tmpl,
+PnpReport EstimatePosePnp(const std::vector<PatchMatch>& matches, const TemplateDepthView& tmpl,
                           const Eigen::Matrix3d& query_crop_from_image, const Eigen::Matrix3d& query_K,
                           const PnpOptions& options) {
-  GP_CHECK(corr.template_pts.size() == corr.query_pts.size() && corr.template_pts.size() % 2 == 0)
-      << "EstimatePosePnp: template_pts " << corr.template_pts.size() << " vs query_pts " << corr.query_pts.size();
   std::vector<Eigen::Vector2d> s, q;
-  std::vector<int> slot;
-  for (int i = 0; i < corr.num_slots(); ++i) {
-    if (corr.template_pts[2 * i] == -1) continue;
-    s.emplace_back(corr.template_pts[2 * i] * options.patch_size, corr.template_pts[2 * i + 1] * options.patch_size);
-    q.emplace_back(corr.query_pts[2 * i] * options.patch_size, corr.query_pts[2 * i + 1] * options.patch_size);
-    slot.push_back(i);
+  for (const PatchMatch& m : matches) {
+    s.emplace_back(m.templ.x * options.patch_size, m.templ.y * options.patch_size);
+    q.emplace_back(m.query.x * options.patch_size, m.query.y * options.patch_size);
   }
-  PnpReport r = EstimatePosePnpFromPixels(s, q, tmpl, query_crop_from_image, query_K, options);
-  for (int& i : r.inlier_indices) i = slot[i];
-  return r;
+  return EstimatePosePnpFromPixels(s, q, tmpl, query_crop_from_image, query_K, options);
 }
 
 }  // namespace gigapose

@@ -38,7 +38,7 @@ struct PnpReport {
   int num_inliers = 0;
   bool failed = false;
   std::string reason;
-  std::vector<int> inlier_indices;  // indices into the input correspondences (slots for the patch API)
+  std::vector<int> inlier_indices;  // indices into the input correspondences
 };
 
 struct TemplateDepthView {
@@ -54,8 +54,8 @@ PnpReport EstimatePosePnpFromPixels(const std::vector<Eigen::Vector2d>& template
                                     const TemplateDepthView& tmpl, const Eigen::Matrix3d& query_crop_from_image,
                                     const Eigen::Matrix3d& query_K, const PnpOptions& options = {});
 
-// Slot layout of the 2D RANSAC (rel_* ignored); inlier_indices are slots.
-PnpReport EstimatePosePnp(const CandidateCorrespondences& corr, const TemplateDepthView& tmpl,
+// Patch correspondences (their predictions are not used); inlier_indices index `matches`.
+PnpReport EstimatePosePnp(const std::vector<PatchMatch>& matches, const TemplateDepthView& tmpl,
                           const Eigen::Matrix3d& query_crop_from_image, const Eigen::Matrix3d& query_K,
                           const PnpOptions& options = {});
 

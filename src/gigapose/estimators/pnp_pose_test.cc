@@ -89,14 +89,14 @@ TEST(PnpPose, RobustToOutliers) {
   EXPECT_LT((r.cam_from_obj.translation - s.query_pose.translation).norm(), 20.0);
 }
 
-TEST(PnpPose, PatchSlotsAndFailures) {
+TEST(PnpPose, PatchMatchesAndFailures) {
   const Scene s = MakeScene(10, 3);
   // Patch-level API: points whose template pixel has no depth are skipped -> too few -> failed.
-  CandidateCorrespondences c;
-  c.template_pts = {1, 1, -1, -1, 3, 4};
-  c.query_pts = {2, 2, -1, -1, 5, 6};
-  c.rel_scale = {1, -1000, 1};
-  c.rel_inplane = {1, 0, -1000, -1000, 1, 0};
+  std::vector<PatchMatch> c(2);
+  c[0].templ = {1, 1};
+  c[0].query = {2, 2};
+  c[1].templ = {3, 4};
+  c[1].query = {5, 6};
   const PnpReport r = EstimatePosePnp(c, s.tmpl, s.query_crop, s.query_K);
   EXPECT_TRUE(r.failed);
   EXPECT_FALSE(r.reason.empty());

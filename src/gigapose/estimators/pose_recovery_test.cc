@@ -95,16 +95,21 @@ TEST(CoarsePose, EndToEndParityWithReferenceFixture) {
     }
     std::vector<CoarseCandidate> cands;
     for (int k = 0; k < f.K; ++k) {
-      RetrievalCandidate rc;
-      rc.template_id = static_cast<int>(id_src[b * f.K + k]);
+      CoarseCandidate candidate;
+      candidate.template_id = static_cast<int>(id_src[b * f.K + k]);
       const size_t base = (static_cast<size_t>(b) * f.K + k) * S;
-      for (size_t i = 0; i < 2 * static_cast<size_t>(S); ++i) {
-        rc.template_pts.push_back(static_cast<int>(src[2 * base + i]));
-        rc.query_pts.push_back(static_cast<int>(tar[2 * base + i]));
+      for (int i = 0; i < S; ++i) {  // the slots that are not the official (-1, -1) empty ones, in slot order
+        const size_t j = base + i;
+        if (src[2 * j] == -1) continue;
+        PatchMatch m;
+        m.templ = {static_cast<int>(src[2 * j]), static_cast<int>(src[2 * j + 1])};
+        m.query = {static_cast<int>(tar[2 * j]), static_cast<int>(tar[2 * j + 1])};
+        m.scale = scale[j];
+        m.cos = inplane[2 * j];
+        m.sin = inplane[2 * j + 1];
+        candidate.matches.push_back(m);
       }
-      cands.push_back(MakeCoarseCandidate(rc, std::vector<float>(scale.begin() + base, scale.begin() + base + S),
-                                          std::vector<float>(inplane.begin() + 2 * base,
-                                                             inplane.begin() + 2 * base + 2 * S)));
+      cands.push_back(std::move(candidate));
     }
     const CoarsePoseReport rep = EstimateCoarsePose(cands, tset, Mat3(f.qM, b), Mat3(f.qK, b));
     ASSERT_EQ(static_cast<int>(rep.hypotheses.size()), f.K);

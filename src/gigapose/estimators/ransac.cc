@@ -12,40 +12,23 @@ namespace gigapose {
 namespace {
 
 struct Valid {
-  std::vector<int> slot;
   std::vector<Eigen::Vector2d> src_px, tar_px;  // crop pixels (patch * patch_size)
 };
 
-Valid GatherValid(const CandidateCorrespondences& corr, const RansacOptions& options) {
+Valid GatherValid(const std::vector<PatchMatch>& matches, const RansacOptions& options) {
   Valid v;
-  for (int i = 0; i < corr.num_slots(); ++i) {
-    if (corr.template_pts[2 * i] == -1) continue;  // reference: mask = src_pts[:, 0] != -1
-    v.slot.push_back(i);
-    v.src_px.emplace_back(corr.template_pts[2 * i] * options.patch_size, corr.template_pts[2 * i + 1] * options.patch_size);
-    v.tar_px.emplace_back(corr.query_pts[2 * i] * options.patch_size, corr.query_pts[2 * i + 1] * options.patch_size);
+  for (const PatchMatch& m : matches) {
+    v.src_px.emplace_back(m.templ.x * options.patch_size, m.templ.y * options.patch_size);
+    v.tar_px.emplace_back(m.query.x * options.patch_size, m.query.y * options.patch_size);
   }
   return v;
 }
 
-void PackInliers(const CandidateCorrespondences& corr, RansacReport* r) {
-  const int S = corr.num_slots();
-  r->inlier_template_pts.assign(2 * S, -1);
-  r->inlier_query_pts.assign(2 * S, -1);
-  for (size_t k = 0; k < r->inlier_slots.size(); ++k) {
-    const int i = r->inlier_slots[k];
-    for (int d = 0; d < 2; ++d) {
-      r->inlier_template_pts[2 * k + d] = corr.template_pts[2 * i + d];
-      r->inlier_query_pts[2 * k + d] = corr.query_pts[2 * i + d];
-    }
-  }
-  r->num_inliers = static_cast<int>(r->inlier_slots.size());
-}
-
 // The reference's forward_ in float32, operation order as in ransac.py / lib3d/torch.py
 // (affine_torch: A = R * scale; apply_affine: M[h,0] x + M[h,1] y + M[h,2]; error = ||tar - M src||).
-void OneCorrespondence(const CandidateCorrespondences& corr, const Valid& v, const RansacOptions& options,
+void OneCorrespondence(const std::vector<PatchMatch>& matches, const Valid& v, const RansacOptions& options,
                        RansacReport* r) {
-  const int N = static_cast<int>(v.slot.size());
+  const int N = static_cast<int>(matches.size());
   const float thr = static_cast<float>(options.pixel_threshold);
   std::vector<float> sx(N), sy(N), tx(N), ty(N);
   for (int i = 0; i < N; ++i) {
@@ -57,8 +40,7 @@ void OneCorrespondence(const CandidateCorrespondences& corr, const Valid& v, con
   int best = -1, best_count = -1;
   float bm[6] = {1, 0, 0, 0, 1, 0};
   for (int i = 0; i < N; ++i) {
-    const int slot = v.slot[i];
-    const float scale = corr.rel_scale[slot], c = corr.rel_inplane[2 * slot], s = corr.rel_inplane[2 * slot + 1];
+    const float scale = matches[i].scale, c = matches[i].cos, s = matches[i].sin;
     const float a00 = c * scale, a01 = -s * scale, a10 = s * scale, a11 = c * scale;
     const float ax = a00 * sx[i] + a01 * sy[i] + 0.f, ay = a10 * sx[i] + a11 * sy[i] + 0.f;
     const float t0 = tx[i] - ax, t1 = ty[i] - ay;
@@ -76,25 +58,24 @@ void OneCorrespondence(const CandidateCorrespondences& corr, const Valid& v, con
       std::copy(m, m + 6, bm);
     }
   }
-  r->best_hypothesis = v.slot[best];
+  r->best_hypothesis = best;
   r->query_crop_from_template_crop << bm[0], bm[1], bm[2], bm[3], bm[4], bm[5], 0, 0, 1;
   // Re-evaluate the winner's inlier list (same arithmetic as the count).
-  const int slot = v.slot[best];
-  const float scale = corr.rel_scale[slot], c = corr.rel_inplane[2 * slot], s = corr.rel_inplane[2 * slot + 1];
+  const float scale = matches[best].scale, c = matches[best].cos, s = matches[best].sin;
   const float a00 = c * scale, a01 = -s * scale, a10 = s * scale, a11 = c * scale;
   for (int j = 0; j < N; ++j) {
     if (j == best) continue;
     const float px = a00 * sx[j] + a01 * sy[j] + bm[2], py = a10 * sx[j] + a11 * sy[j] + bm[5];
     const float dx = tx[j] - px, dy = ty[j] - py;
-    if (std::sqrt(dx * dx + dy * dy) <= thr) r->inlier_slots.push_back(v.slot[j]);
+    if (std::sqrt(dx * dx + dy * dy) <= thr) r->inliers.push_back(j);
   }
-  if (options.refine_translation && !r->inlier_slots.empty()) {
-    // Mean residual translation over the winner and its inliers (slots -> indices into v).
+  if (options.refine_translation && !r->inliers.empty()) {
+    // Mean residual translation over the winner and its inliers.
     double sum_x = tx[best] - (a00 * sx[best] + a01 * sy[best]);
     double sum_y = ty[best] - (a10 * sx[best] + a11 * sy[best]);
     int count = 1;
     for (int j = 0; j < N; ++j) {
-      if (j == best || !std::binary_search(r->inlier_slots.begin(), r->inlier_slots.end(), v.slot[j])) continue;
+      if (j == best || !std::binary_search(r->inliers.begin(), r->inliers.end(), j)) continue;
       sum_x += tx[j] - (a00 * sx[j] + a01 * sy[j]);
       sum_y += ty[j] - (a10 * sx[j] + a11 * sy[j]);
       ++count;
@@ -112,7 +93,7 @@ double Residual(const Eigen::Matrix3d& m, const Eigen::Vector2d& s, const Eigen:
 }
 
 void TwoCorrespondence(const Valid& v, const RansacOptions& options, RansacReport* r) {
-  const int N = static_cast<int>(v.slot.size());
+  const int N = static_cast<int>(v.src_px.size());
   std::vector<std::pair<int, int>> pairs;
   const int64_t all = static_cast<int64_t>(N) * (N - 1) / 2;
   if (all <= options.max_pair_hypotheses) {
@@ -158,8 +139,8 @@ void TwoCorrespondence(const Valid& v, const RansacOptions& options, RansacRepor
     if (FitSimilarity2d(s, t, &refined)) best_m = refined;
   }
   r->query_crop_from_template_crop = best_m;
-  r->best_hypothesis = v.slot[best_pair.first];
-  for (int k : inl) r->inlier_slots.push_back(v.slot[k]);
+  r->best_hypothesis = best_pair.first;
+  r->inliers = inl;
   r->failed = best_count == 0;
   if (r->failed) r->reason = "no pair hypothesis has an inlier";
 }
@@ -172,14 +153,6 @@ void RansacOptions::Check() const {
   GP_CHECK(patch_size > 0) << "RansacOptions.patch_size = " << patch_size << " must be > 0";
   GP_CHECK(num_patches > 0) << "RansacOptions.num_patches = " << num_patches << " must be > 0";
   GP_CHECK(max_pair_hypotheses > 0) << "RansacOptions.max_pair_hypotheses = " << max_pair_hypotheses;
-}
-
-void CandidateCorrespondences::Check() const {
-  const size_t S = template_pts.size() / 2;
-  GP_CHECK(template_pts.size() % 2 == 0 && query_pts.size() == template_pts.size() && rel_scale.size() == S &&
-           rel_inplane.size() == 2 * S)
-      << "CandidateCorrespondences: inconsistent sizes template_pts " << template_pts.size() << ", query_pts "
-      << query_pts.size() << ", rel_scale " << rel_scale.size() << ", rel_inplane " << rel_inplane.size();
 }
 
 bool FitSimilarity2d(const std::vector<Eigen::Vector2d>& src, const std::vector<Eigen::Vector2d>& tar,
@@ -206,25 +179,24 @@ bool FitSimilarity2d(const std::vector<Eigen::Vector2d>& src, const std::vector<
   return true;
 }
 
-RansacReport EstimateSimilarityRansac(const CandidateCorrespondences& corr, const RansacOptions& options) {
+RansacReport EstimateSimilarityRansac(const std::vector<PatchMatch>& matches, const RansacOptions& options) {
   options.Check();
-  corr.Check();
   GP_CHECK(options.method != CorrespondenceMethod::kPnp)
       << "EstimateSimilarityRansac: method kPnp estimates a 6D pose, use EstimatePosePnp (pnp_pose.h)";
   RansacReport r;
-  const Valid v = GatherValid(corr, options);
-  r.num_valid = static_cast<int>(v.slot.size());
+  const Valid v = GatherValid(matches, options);
+  r.num_valid = static_cast<int>(matches.size());
   if (r.num_valid == 0) {
     r.reason = "no valid correspondence (M = identity, not failed, as the reference)";
   } else if (options.method == CorrespondenceMethod::kOneCorrespondence) {
-    OneCorrespondence(corr, v, options, &r);
+    OneCorrespondence(matches, v, options, &r);
   } else if (r.num_valid < 2) {
     r.failed = true;
     r.reason = "two-correspondence RANSAC needs >= 2 valid correspondences";
   } else {
     TwoCorrespondence(v, options, &r);
   }
-  PackInliers(corr, &r);
+  r.num_inliers = static_cast<int>(r.inliers.size());
   return r;
 }
 

@@ -4,12 +4,12 @@
 // (reference-implementation.md §7; src/models/ransac.py::RANSAC.forward / forward_).
 //
 // Frames: "template crop" and "query crop" are the 224 x 224 crops; a patch (x, y) (integer patch units,
-// column/row on the 16 x 16 grid) becomes the pixel (x, y) * patch_size, the top-left corner of the patch
-// (the reference comments out the + patch_size / 2 centre offset). The estimated M is
+// column/row on the 16 x 16 grid; geometry/patch_grid.h) becomes the pixel (x, y) * patch_size, the top-left
+// corner of the patch (the reference comments out the + patch_size / 2 centre offset). The estimated M is
 // query_crop_from_template_crop: [[a, -b, tx], [b, a, ty], [0, 0, 1]] acting on pixels.
 //
 // Methods:
-//   * kOneCorrespondence (default, the reference): every valid correspondence i is one hypothesis, built
+//   * kOneCorrespondence (default, the reference): every correspondence i is one hypothesis, built
 //     from its raw predicted (cos, sin) and relScale: A_i = relScale_i [[c, -s], [s, c]], t_i = tar_i - A_i src_i.
 //     Inliers are the OTHER correspondences j != i with |tar_j - M_i src_j| <= pixel_threshold (inclusive).
 //     Exhaustive (no random sampling); the winner is the first hypothesis with the largest count.
@@ -24,6 +24,8 @@
 // Torch-free.
 
 #include <Eigen/Core>
+
+#include "gigapose/geometry/patch_grid.h"
 #include <string>
 #include <vector>
 
@@ -51,32 +53,19 @@ struct RansacOptions {
   void Check() const;               // throws gigapose::Error naming the bad field
 };
 
-// One retrieval candidate's correspondences, in the reference's slot layout (slot t = query patch t).
-// An empty slot has template_pts (-1, -1); its rel_* values are ignored (the reference stores -1000).
-struct CandidateCorrespondences {
-  std::vector<int> template_pts;   // [S][2] template patch (x, y) or -1 (the reference's src_pts)
-  std::vector<int> query_pts;      // [S][2] query patch (x, y) or -1 (tar_pts)
-  std::vector<float> rel_scale;    // [S] predicted relative scale (ISTNet, linear)
-  std::vector<float> rel_inplane;  // [S][2] predicted (cos, sin), NOT normalised
-
-  int num_slots() const { return static_cast<int>(template_pts.size() / 2); }
-  void Check() const;  // consistent sizes
-};
-
 struct RansacReport {
   Eigen::Matrix3d query_crop_from_template_crop = Eigen::Matrix3d::Identity();  // the reference's M
-  int num_valid = 0;             // N: slots with template_pts x != -1
+  int num_valid = 0;             // N: the correspondences given
   int num_inliers = 0;           // inliers of the best hypothesis (excluding the hypothesis itself)
-  int best_hypothesis = -1;      // slot of the winning correspondence (first of the pair for Kabsch); -1 if none
+  int best_hypothesis = -1;      // index of the winning correspondence (first of the pair for Kabsch); -1 if none
   bool failed = false;           // best count == 0 (N = 0 -> false, N = 1 -> true)
   std::string reason;            // why it failed / edge case, empty otherwise
-  std::vector<int> inlier_slots;  // slots of the inliers, ascending
-  // [S][2] inlier correspondences packed at the front (in inlier_slots order), (-1, -1) after.
-  std::vector<int> inlier_template_pts, inlier_query_pts;
+  std::vector<int> inliers;      // indices of the inliers into the correspondences, ascending
   double score(int num_patches = 256) const { return static_cast<float>(num_inliers) / num_patches; }
 };
 
-RansacReport EstimateSimilarityRansac(const CandidateCorrespondences& corr, const RansacOptions& options = {});
+// `matches` in the reference's slot order (ascending query patch); their scale / cos / sin are the hypotheses.
+RansacReport EstimateSimilarityRansac(const std::vector<PatchMatch>& matches, const RansacOptions& options = {});
 
 // The 2D similarity (a, b, tx, ty) minimising sum |tar - M src|^2 (Umeyama with scale; exact for 2 points).
 // Returns false if the template points are all coincident.

@@ -16,30 +16,34 @@ namespace {
 // testdata/reference/ransac_pose.pt: a byte-for-byte copy of the official fixture (testdata/README.md).
 PtFixture LoadRansacFixture() { return PtFixture::Load(testing::TestDataPath("reference/ransac_pose.pt")); }
 
-// Rows [row * S, (row + 1) * S) of the fixture's flattened [.., S, 2] / [.., S] tensors.
-CandidateCorrespondences Slice(const PtFixture& fx, const std::string& prefix, int row, int S,
-                               const std::string& scale_key, const std::string& inplane_key) {
+// Row `row` of the fixture's flattened [.., S, 2] / [.., S] tensors as patch matches: the slots that are not the
+// official (-1, -1) empty ones, in slot order, with their predictions.
+std::vector<PatchMatch> Slice(const PtFixture& fx, const std::string& prefix, int row, int S, const std::string& scale_key,
+                              const std::string& inplane_key) {
   const auto src = fx.Get(prefix + "src_pts").AsInt64();
   const auto tar = fx.Get(prefix + "tar_pts").AsInt64();
   const auto scale = fx.Get(scale_key).AsFloat();
   const auto inplane = fx.Get(inplane_key).AsFloat();
-  CandidateCorrespondences c;
+  std::vector<PatchMatch> matches;
   for (int i = 0; i < S; ++i) {
     const size_t k = static_cast<size_t>(row) * S + i;
-    c.template_pts.push_back(static_cast<int>(src[2 * k]));
-    c.template_pts.push_back(static_cast<int>(src[2 * k + 1]));
-    c.query_pts.push_back(static_cast<int>(tar[2 * k]));
-    c.query_pts.push_back(static_cast<int>(tar[2 * k + 1]));
-    c.rel_scale.push_back(scale[k]);
-    c.rel_inplane.push_back(inplane[2 * k]);
-    c.rel_inplane.push_back(inplane[2 * k + 1]);
+    if (src[2 * k] == -1) continue;  // the reference: mask = src_pts[:, 0] != -1
+    PatchMatch m;
+    m.templ = {static_cast<int>(src[2 * k]), static_cast<int>(src[2 * k + 1])};
+    m.query = {static_cast<int>(tar[2 * k]), static_cast<int>(tar[2 * k + 1])};
+    m.scale = scale[k];
+    m.cos = inplane[2 * k];
+    m.sin = inplane[2 * k + 1];
+    matches.push_back(m);
   }
-  return c;
+  return matches;
 }
 
-void ExpectReportMatches(const RansacReport& r, const PtFixture& fx, const std::string& m_key,
-                         const std::string& failed_key, const std::string& src_key, const std::string& tar_key,
-                         const std::string& scores_key, int row, int S) {
+// The report against the fixture's outputs: M, failed, and the inliers, which the reference packs at the front of
+// the row (slot order) with a score flag 1.
+void ExpectReportMatches(const RansacReport& r, const std::vector<PatchMatch>& matches, const PtFixture& fx,
+                         const std::string& m_key, const std::string& failed_key, const std::string& src_key,
+                         const std::string& tar_key, const std::string& scores_key, int row, int S) {
   const auto M = fx.Get(m_key).AsFloat();
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
@@ -53,10 +57,10 @@ void ExpectReportMatches(const RansacReport& r, const PtFixture& fx, const std::
     const size_t k = static_cast<size_t>(row) * S + i;
     n += static_cast<int>(scores[k]);
     EXPECT_EQ(scores[k], i < r.num_inliers ? 1 : 0);
-    for (int d = 0; d < 2; ++d) {
-      EXPECT_EQ(r.inlier_template_pts[2 * i + d], src[2 * k + d]) << "row " << row << " slot " << i;
-      EXPECT_EQ(r.inlier_query_pts[2 * i + d], tar[2 * k + d]) << "row " << row << " slot " << i;
-    }
+    if (i >= r.num_inliers) continue;
+    const PatchMatch& m = matches[r.inliers[i]];
+    EXPECT_EQ(m.templ, (PatchCell{static_cast<int>(src[2 * k]), static_cast<int>(src[2 * k + 1])})) << "row " << row << " inlier " << i;
+    EXPECT_EQ(m.query, (PatchCell{static_cast<int>(tar[2 * k]), static_cast<int>(tar[2 * k + 1])})) << "row " << row << " inlier " << i;
   }
   EXPECT_EQ(r.num_inliers, n);
 }
@@ -85,9 +89,9 @@ TEST(Ransac, ParityWithReferenceFixture) {
     std::vector<RansacReport> reports;
     for (int k = 0; k < K; ++k) {
       const int row = b * K + k;
-      const auto corr = Slice(fx, "in.", row, S, "in.relScale", "in.relInplane");
-      const RansacReport r = EstimateSimilarityRansac(corr, options);
-      ExpectReportMatches(r, fx, "ransac.M", "ransac.idx_failed", "ransac.src_pts", "ransac.tar_pts", "ransac.scores",
+      const auto matches = Slice(fx, "in.", row, S, "in.relScale", "in.relInplane");
+      const RansacReport r = EstimateSimilarityRansac(matches, options);
+      ExpectReportMatches(r, matches, fx, "ransac.M", "ransac.idx_failed", "ransac.src_pts", "ransac.tar_pts", "ransac.scores",
                           row, S);
       EXPECT_EQ(r.num_inliers, num_inliers[row]);
       EXPECT_NEAR(r.score(), cand_score[row], 1e-7);
@@ -116,15 +120,11 @@ TEST(Ransac, EdgeRowsMatchReference) {
   std::set<int> valid_counts;
   for (int row = 0; row < rows; ++row) {
     SCOPED_TRACE("edge row " + std::to_string(row));
-    const auto corr = Slice(fx, "edge.", row, S, "edge.relScale", "edge.relInplane");
-    int num_valid = 0;
-    for (int i = 0; i < S; ++i) {
-      num_valid += corr.template_pts[2 * i] >= 0 && corr.template_pts[2 * i + 1] >= 0 && corr.query_pts[2 * i] >= 0 &&
-                   corr.query_pts[2 * i + 1] >= 0;
-    }
+    const auto matches = Slice(fx, "edge.", row, S, "edge.relScale", "edge.relInplane");
+    const int num_valid = static_cast<int>(matches.size());
     valid_counts.insert(num_valid);
-    const RansacReport r = EstimateSimilarityRansac(corr);
-    ExpectReportMatches(r, fx, "edge.M", "edge.idx_failed", "edge.out_src_pts", "edge.out_tar_pts", "edge.out_scores",
+    const RansacReport r = EstimateSimilarityRansac(matches);
+    ExpectReportMatches(r, matches, fx, "edge.M", "edge.idx_failed", "edge.out_src_pts", "edge.out_tar_pts", "edge.out_scores",
                         row, S);
     EXPECT_EQ(r.num_valid, num_valid);
     if (num_valid == 0) {  // M stays the identity and the row does not count as failed
@@ -140,7 +140,7 @@ TEST(Ransac, EdgeRowsMatchReference) {
 
 // Similarity in patch units that maps integer patches to integer patches: 90 deg rotation, scale `s`.
 struct SyntheticSim {
-  CandidateCorrespondences corr;
+  std::vector<PatchMatch> corr;
   std::vector<bool> is_inlier;
   Eigen::Matrix3d M;  // crop pixels
 };
@@ -161,20 +161,15 @@ SyntheticSim MakeSynthetic(int num_inliers, int num_outliers, bool half_scale, u
     const bool inlier = i < num_inliers;
     int qx = tx, qy = ty;
     if (!inlier) qx = (tx + 5 + u(rng) % 6) % 16, qy = (ty + 5 + u(rng) % 6) % 16;  // >= 5 patches off
-    s.corr.template_pts.insert(s.corr.template_pts.end(), {x, y});
-    s.corr.query_pts.insert(s.corr.query_pts.end(), {qx, qy});
+    PatchMatch m;
+    m.templ = {x, y};
+    m.query = {qx, qy};
     // The predicted scale / rotation are deliberately wrong: the Kabsch variant must not use them.
-    s.corr.rel_scale.push_back(2.0f);
-    s.corr.rel_inplane.insert(s.corr.rel_inplane.end(), {1.0f, 0.0f});
+    m.scale = 2.0f;
+    m.cos = 1.0f;
+    m.sin = 0.0f;
+    s.corr.push_back(m);
     s.is_inlier.push_back(inlier);
-  }
-  // Two empty slots.
-  for (int i = 0; i < 2; ++i) {
-    s.corr.template_pts.insert(s.corr.template_pts.end(), {-1, -1});
-    s.corr.query_pts.insert(s.corr.query_pts.end(), {-1, -1});
-    s.corr.rel_scale.push_back(-1000.f);
-    s.corr.rel_inplane.insert(s.corr.rel_inplane.end(), {-1000.f, -1000.f});
-    s.is_inlier.push_back(false);
   }
   return s;
 }
@@ -199,22 +194,21 @@ TEST(Ransac, TwoCorrespondenceKabschRobustToOutliers) {
     EXPECT_LT((r.query_crop_from_template_crop - s.M).norm(), 1e-9);
     // The winning pair is two inliers; the other 22 inliers are its inliers, and no outlier.
     EXPECT_EQ(r.num_inliers, 22);
-    for (int slot : r.inlier_slots) EXPECT_TRUE(s.is_inlier[slot]) << slot;
+    for (int i : r.inliers) EXPECT_TRUE(s.is_inlier[i]) << i;
     // Sampled pairs (fewer than all) with a fixed seed still find it and are deterministic.
     options.max_pair_hypotheses = 300;
     const RansacReport r2 = EstimateSimilarityRansac(s.corr, options), r3 = EstimateSimilarityRansac(s.corr, options);
     EXPECT_LT((r2.query_crop_from_template_crop - s.M).norm(), 1e-9);
-    EXPECT_EQ(r2.inlier_slots, r3.inlier_slots);
+    EXPECT_EQ(r2.inliers, r3.inliers);
   }
 }
 
 TEST(Ransac, OneCorrespondenceUsesPredictedScaleAndRotation) {
   SyntheticSim s = MakeSynthetic(20, 10, false, 9);
-  for (size_t i = 0; i < s.corr.rel_scale.size(); ++i) {
-    if (s.corr.template_pts[2 * i] == -1) continue;
-    s.corr.rel_scale[i] = 1.25f;                  // |(c, s)| = 0.8 -> effective scale 1
-    s.corr.rel_inplane[2 * i] = 0.0f;
-    s.corr.rel_inplane[2 * i + 1] = 0.8f;         // 90 deg
+  for (PatchMatch& m : s.corr) {
+    m.scale = 1.25f;  // |(c, s)| = 0.8 -> effective scale 1
+    m.cos = 0.0f;
+    m.sin = 0.8f;     // 90 deg
   }
   const RansacReport r = EstimateSimilarityRansac(s.corr);
   EXPECT_FALSE(r.failed);
@@ -222,7 +216,7 @@ TEST(Ransac, OneCorrespondenceUsesPredictedScaleAndRotation) {
   EXPECT_LT((r.query_crop_from_template_crop - s.M).norm(), 1e-4);
   // The first inlier is the first maximal hypothesis (all inliers tie).
   EXPECT_EQ(r.best_hypothesis, 0);
-  for (int slot : r.inlier_slots) EXPECT_TRUE(s.is_inlier[slot]);
+  for (int i : r.inliers) EXPECT_TRUE(s.is_inlier[i]);
 }
 
 TEST(Ransac, FitSimilarityAndChecks) {
@@ -238,9 +232,9 @@ TEST(Ransac, FitSimilarityAndChecks) {
   RansacOptions bad;
   bad.pixel_threshold = -1;
   EXPECT_THROW(bad.Check(), Error);
-  CandidateCorrespondences c;
-  c.template_pts = {1, 2};
-  EXPECT_THROW(EstimateSimilarityRansac(c), Error);
+  RansacOptions pnp;
+  pnp.method = CorrespondenceMethod::kPnp;
+  EXPECT_THROW(EstimateSimilarityRansac({}, pnp), Error) << "PnP is not a 2D similarity method";
 }
 
 }  // namespace

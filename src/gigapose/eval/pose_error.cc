@@ -252,4 +252,21 @@ VsdReport VsdFromDistances(const cv::Mat& dist_test, const cv::Mat& dist_est, co
   return report;
 }
 
+PoseErrors ComputePoseErrors(const Rigid3d& estimate, const Rigid3d& ground_truth, const Eigen::Matrix3Xd& points,
+                             double diameter_mm, const CameraIntrinsics& camera,
+                             const std::vector<SymmetryTransform>& symmetries) {
+  GP_CHECK(diameter_mm > 0) << "ComputePoseErrors: diameter must be > 0, got " << diameter_mm;
+  const std::vector<SymmetryTransform> syms = symmetries.empty() ? std::vector<SymmetryTransform>{SymmetryTransform()}
+                                                                 : symmetries;
+  PoseErrors e;
+  e.mssd_mm = Mssd(estimate.rotation, estimate.translation, ground_truth.rotation, ground_truth.translation, points,
+                   syms);
+  e.mssd_rel = e.mssd_mm / diameter_mm;
+  e.mspd_px = Mspd(estimate.rotation, estimate.translation, ground_truth.rotation, ground_truth.translation,
+                   camera.K(), points, syms);
+  e.rotation_error_deg = RotationErrorDeg(estimate.rotation, ground_truth.rotation);
+  e.translation_error_mm = TranslationError(estimate.translation, ground_truth.translation);
+  return e;
+}
+
 }  // namespace gigapose

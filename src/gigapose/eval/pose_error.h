@@ -10,6 +10,8 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include "gigapose/geometry/camera.h"
+#include "gigapose/geometry/rigid3.h"
 #include "gigapose/mesh/model_info.h"
 
 namespace gigapose {
@@ -88,5 +90,15 @@ VsdReport Vsd(const cv::Mat& depth_test, const cv::Mat& depth_est, const cv::Mat
 // The same on distance maps (CV_64F, DepthToDistance), so that the test and GT maps can be reused.
 VsdReport VsdFromDistances(const cv::Mat& dist_test, const cv::Mat& dist_est, const cv::Mat& dist_gt, double diameter,
                            const VsdOptions& options = VsdOptions());
+
+// BOP pose errors of an estimate: MSSD (mm and / diameter), MSPD (px, as measured in this image), minimum over
+// `symmetries` (identity only when empty), rotation error (deg) and translation error (mm) against the GT itself.
+struct PoseErrors {
+  double mssd_mm = 0, mssd_rel = 0, mspd_px = 0, rotation_error_deg = 0, translation_error_mm = 0;
+};
+PoseErrors ComputePoseErrors(const Rigid3d& estimate, const Rigid3d& ground_truth, const Eigen::Matrix3Xd& points,
+                             double diameter_mm, const CameraIntrinsics& camera,
+                             const std::vector<SymmetryTransform>& symmetries = {});
+
 
 }  // namespace gigapose

@@ -67,7 +67,7 @@ int RunSingle(const std::string& net, int batch, const std::string& dtype, int i
   const auto nets = GigaPoseNetworks::CreateRandom(arch, options, 0);
   std::mt19937 rng(1);
   std::normal_distribution<float> normal;
-  std::vector<float> images(static_cast<size_t>(batch) * 3 * kNetworkInputSize * kNetworkInputSize);
+  std::vector<float> images(static_cast<size_t>(batch) * 3 * kCropSize * kCropSize);
   for (float& v : images) v = normal(rng);
   auto pass = [&]() {
     if (net == "ist") return nets->IstFeatures(images.data(), batch).n;

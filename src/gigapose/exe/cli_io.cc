@@ -4,6 +4,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "gigapose/util/check.h"
@@ -17,22 +19,37 @@ std::vector<double> SplitNumbers(const std::string& text, char separator) {
   std::stringstream stream(text);
   std::string item;
   while (std::getline(stream, item, separator)) {
+    size_t used = 0;
+    double value = 0;
     try {
-      size_t used = 0;
-      values.push_back(std::stod(item, &used));
-      GP_CHECK(used == item.size()) << "'" << item << "' is not a number";
+      value = std::stod(item, &used);
     } catch (const std::invalid_argument&) {
       GP_THROW() << "'" << item << "' in '" << text << "' is not a number";
+    } catch (const std::out_of_range&) {
+      GP_THROW() << "'" << item << "' in '" << text << "' is out of the range of a double";
     }
+    GP_CHECK(used == item.size()) << "'" << item << "' in '" << text << "' is not a number";
+    GP_CHECK(std::isfinite(value)) << "'" << item << "' in '" << text << "' is not a finite number";
+    values.push_back(value);
   }
   return values;
+}
+
+// entry[key] as a non-negative int (an integer, or a number with an integral value), `fallback` when absent.
+int OptionalSize(const nlohmann::json& entry, const char* key, int fallback, const std::string& where) {
+  if (!entry.is_object() || !entry.contains(key)) return fallback;
+  const nlohmann::json& v = entry.at(key);
+  const double d = v.is_number() ? v.get<double>() : -1;
+  GP_CHECK(v.is_number() && d >= 0 && d <= std::numeric_limits<int>::max() && d == std::floor(d))
+      << where << ": '" << key << "' must be a non-negative integer, got " << v.dump();
+  return static_cast<int>(d);
 }
 
 CameraIntrinsics CameraFromCamK(const nlohmann::json& entry, const std::string& where, int width, int height) {
   const auto& k = entry.at("cam_K");
   GP_CHECK(k.is_array() && k.size() == 9) << where << ": cam_K must have 9 values (row-major 3x3), got " << k.dump();
   return CameraIntrinsics(k[0].get<double>(), k[4].get<double>(), k[2].get<double>(), k[5].get<double>(),
-                          entry.value("width", width), entry.value("height", height));
+                          OptionalSize(entry, "width", width, where), OptionalSize(entry, "height", height, where));
 }
 
 }  // namespace
@@ -54,7 +71,8 @@ CameraIntrinsics ParseCamera(const std::string& spec, int width, int height) {
     try {
       if (json.contains("fx")) {
         camera = CameraIntrinsics(json.at("fx"), json.at("fy"), json.at("cx"), json.at("cy"),
-                                  json.value("width", width), json.value("height", height));
+                                  OptionalSize(json, "width", width, "'" + path + "'"),
+                                  OptionalSize(json, "height", height, "'" + path + "'"));
       } else if (json.contains("cam_K")) {
         camera = CameraFromCamK(json, "'" + path + "'", width, height);
       } else {

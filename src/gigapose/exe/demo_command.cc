@@ -21,7 +21,8 @@
 #include "gigapose/pipeline/visualization.h"
 #include "gigapose/render/renderer.h"
 #include "gigapose/render/template_renderer.h"
-#include "gigapose/train/model_evaluation.h"
+#include "gigapose/bop/example_image.h"
+#include "gigapose/eval/pose_error.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 
@@ -170,7 +171,7 @@ int RunDemo(int argc, char** argv) {
     const cv::Mat bgr = cv::imdecode(bank.crop_png[i], cv::IMREAD_COLOR);
     cv::Mat rgba;
     cv::cvtColor(bgr, rgba, cv::COLOR_BGR2RGBA);
-    const cv::Mat mask(TemplateBank::kCropSize, TemplateBank::kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(i)));
+    const cv::Mat mask(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(i)));
     cv::Mat alpha = mask > 0;
     cv::insertChannel(alpha, rgba, 3);
     crops.push_back(rgba);

@@ -3,8 +3,12 @@
 #include <string>
 #include <vector>
 
+#include "gigapose/exe/cli_io.h"
 #include "gigapose/exe/cli_test_util.h"
 #include "gigapose/exe/commands.h"
+#include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
 
 namespace gigapose {
 namespace {
@@ -24,6 +28,49 @@ TEST(Cli, EveryCommandHasHelp) {
     if (command.name == "version") continue;
     EXPECT_EQ(RunCli({"gigapose", command.name, "--help"}), 0) << command.name;
   }
+}
+
+// The error of ParseCamera(spec) (fails the test if it returns).
+std::string CameraError(const std::string& spec) {
+  try {
+    ParseCamera(spec);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "ParseCamera('" << spec << "') did not throw gigapose::Error";
+  return "";
+}
+
+TEST(ParseCamera, ReadsTheFourForms) {
+  const std::string dir = gigapose::testing::CreateTestDir();
+  EXPECT_DOUBLE_EQ(ParseCamera("572.4,573.5,325.2,242.0").fy, 573.5);
+  WriteTextFile(dir + "/camera.json", R"({"fx": 572.4, "fy": 573.5, "cx": 325.2, "cy": 242.0, "width": 640,
+                                          "height": 480.0})");
+  const CameraIntrinsics camera = ParseCamera(dir + "/camera.json");
+  EXPECT_EQ(camera.width, 640);
+  EXPECT_EQ(camera.height, 480);
+  WriteTextFile(dir + "/scene_camera.json", R"({"3": {"cam_K": [572.4, 0, 325.2, 0, 573.5, 242.0, 0, 0, 1]}})");
+  EXPECT_DOUBLE_EQ(ParseCamera(dir + "/scene_camera.json:3").cx, 325.2);
+  EXPECT_DOUBLE_EQ(ParseCamera(dir + "/scene_camera.json", 64, 48).cy, 242.0);
+  EXPECT_EQ(ParseCamera(dir + "/scene_camera.json", 64, 48).width, 64);
+}
+
+// Fuzzing regressions (docs/FUZZING.md; the inputs are also in fuzz/corpus/camera/).
+TEST(ParseCamera, FuzzBadNumbersAreGigaposeErrorsNamingTheSpec) {
+  // The message named the item only ("'573.5?043' is not a number").
+  const std::string spec = "572.4114,573.5?043,325.2611,242.04899";
+  EXPECT_NE(CameraError(spec).find(spec), std::string::npos) << CameraError(spec);
+  // std::out_of_range escaped from std::stod.
+  EXPECT_NE(CameraError("1e999,1,1,1").find("out of the range"), std::string::npos);
+  EXPECT_NE(CameraError("1,1,nan,1").find("not a finite number"), std::string::npos);
+  // A width of 1e300 was converted to int with undefined behaviour; 2.5 was truncated.
+  const std::string dir = gigapose::testing::CreateTestDir();
+  const std::string path = dir + "/camera.json";
+  WriteTextFile(path, R"({"fx": 1, "fy": 1, "cx": 0, "cy": 0, "width": 1e300})");
+  EXPECT_NE(CameraError(path).find("'width' must be a non-negative integer"), std::string::npos) << CameraError(path);
+  EXPECT_NE(CameraError(path).find(path), std::string::npos);
+  WriteTextFile(path, R"({"0": {"cam_K": [1, 0, 0, 0, 1, 0, 0, 0, 1], "height": 2.5}})");
+  EXPECT_NE(CameraError(path + ":0").find("'height'"), std::string::npos) << CameraError(path + ":0");
 }
 
 }  // namespace

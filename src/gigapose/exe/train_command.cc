@@ -26,16 +26,17 @@ void WritePairsPreview(const TrainOptions& options, int count, const std::string
     pair.query_rgb.copyTo(panel(cv::Rect(0, 0, 224, 224)));
     pair.template_rgb.copyTo(panel(cv::Rect(224, 0, 224, 224)));
     const PatchCorrespondences& c = pair.correspondences;
-    for (size_t k = 0; k < c.query_patches.size(); k += 4) {
-      if (c.query_patches[k].x() < 0) continue;
-      const cv::Point q(14 * c.query_patches[k].x() + 7, 14 * c.query_patches[k].y() + 7);
-      const cv::Point t(224 + 14 * c.template_patches[k].x() + 7, 14 * c.template_patches[k].y() + 7);
+    for (const PatchMatch& m : c.matches) {
+      const int k = m.query.index();
+      if (k % 4 != 0) continue;  // every 4th patch, for legibility
+      const cv::Point q(static_cast<int>(m.query.Centre().x()), static_cast<int>(m.query.Centre().y()));
+      const cv::Point t(kCropSize + static_cast<int>(m.templ.Centre().x()), static_cast<int>(m.templ.Centre().y()));
       const cv::Scalar color(60 + (k * 37) % 196, 255 - (k * 53) % 196, (k * 97) % 255);
       cv::line(panel, q, t, color, 1, cv::LINE_AA);
     }
     char text[96];
     std::snprintf(text, sizeof(text), "#%d  s %.2f  inplane %.0f deg  %d pairs  occl %d", i, pair.relative_scale,
-                  pair.inplane_angle * 180.0 / M_PI, c.num_valid, pair.num_occluders);
+                  pair.inplane_angle * 180.0 / M_PI, c.num_valid(), pair.num_occluders);
     cv::putText(panel, text, {4, 216}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(255, 255, 0), 1, cv::LINE_AA);
     panels.push_back(panel);
   }

@@ -329,7 +329,9 @@ TriangleMesh ParsePly(const char* data, size_t size, const std::string& name, co
       mesh.faces.reserve(element.count);
       std::vector<int> polygon;
       std::vector<float> polygon_uv;
-      const double max_index = have_vertices ? static_cast<double>(num_vertices) : 2147483647.0;
+      // Indices of faces that come before the vertices are checked against the vertex count below.
+      const double max_index = have_vertices ? static_cast<double>(std::min<size_t>(num_vertices, 2147483647))
+                                             : 2147483647.0;
       for (size_t k = 0; k < element.count; ++k) {
         polygon.clear();
         polygon_uv.clear();
@@ -371,7 +373,7 @@ TriangleMesh ParsePly(const char* data, size_t size, const std::string& name, co
           }
         }
       }
-    } else {
+    } else if (!element.properties.empty()) {  // an element without properties has no data, whatever its count
       for (size_t k = 0; k < element.count; ++k) {
         for (const PlyProperty& p : element.properties) {
           if (p.is_list) {
@@ -387,6 +389,13 @@ TriangleMesh ParsePly(const char* data, size_t size, const std::string& name, co
     }
   }
   GP_CHECK(have_vertices) << "'" << name << "': PLY has no 'vertex' element";
+  for (size_t f = 0; f < mesh.faces.size(); ++f) {  // a face element before the vertex element
+    for (int c = 0; c < 3; ++c) {
+      GP_CHECK(static_cast<size_t>(mesh.faces[f][c]) < num_vertices)
+          << "'" << name << "': corrupt PLY: face " << f << " has vertex index " << mesh.faces[f][c]
+          << " outside [0, " << num_vertices << ")";
+    }
+  }
   if (!face_uvs.empty() && !mesh.HasTexcoords()) {
     // Per-corner texture coordinates: give every face corner its own vertex.
     TriangleMesh split;

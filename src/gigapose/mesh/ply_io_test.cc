@@ -267,5 +267,34 @@ TEST(PlyIo, ZeroFacesIsReturnedAsSuch) {
   EXPECT_TRUE(mesh.faces.empty());
 }
 
+// Fuzzing regressions (docs/FUZZING.md; the inputs are also in fuzz/corpus/ply/).
+TEST(PlyIo, FuzzFaceElementBeforeTheVerticesIsCheckedAgainstTheVertexCount) {
+  // Faces declared before the vertices were checked against INT_MAX only: the mesh came back with index 7 of 3
+  // vertices (an out-of-bounds read in every user; the per-corner texcoord split read it at once).
+  const std::string bad =
+      "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\nelement vertex 3\n"
+      "property float x\nproperty float y\nproperty float z\nend_header\n3 0 1 7\n0 0 0\n1 0 0\n0 1 0\n";
+  ExpectErrorMentions([&] { ParsePly(bad.data(), bad.size(), "face_first.ply"); }, "face_first.ply",
+                      "vertex index 7 outside [0, 3)");
+  // The same order with valid indices still reads.
+  std::string good = bad;
+  good.replace(good.find("3 0 1 7"), 7, "3 0 1 2");
+  const TriangleMesh mesh = ParsePly(good.data(), good.size(), "face_first.ply");
+  ASSERT_EQ(mesh.faces.size(), 1u);
+  EXPECT_EQ(mesh.faces[0], Eigen::Vector3i(0, 1, 2));
+  EXPECT_EQ(mesh.vertices.size(), 3u);
+}
+
+TEST(PlyIo, FuzzElementWithoutPropertiesAndAHugeCountIsSkippedAtOnce) {
+  // An element with no properties has no data; its count (here 10^14) was looped over instance by instance (a
+  // hang).
+  const std::string bytes =
+      "ply\nformat ascii 1.0\nelement junk 99999999999999\nelement vertex 1\nproperty float x\n"
+      "property float y\nproperty float z\nend_header\n1 2 3\n";
+  const TriangleMesh mesh = ParsePly(bytes.data(), bytes.size(), "junk.ply");
+  ASSERT_EQ(mesh.vertices.size(), 1u);
+  EXPECT_EQ(mesh.vertices[0], Eigen::Vector3f(1, 2, 3));
+}
+
 }  // namespace
 }  // namespace gigapose

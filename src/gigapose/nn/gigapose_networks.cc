@@ -55,7 +55,7 @@ struct GigaPoseNetworks::Impl {
   }
 
   torch::Tensor Input(const float* chw, int64_t n) const {
-    return torch::from_blob(const_cast<float*>(chw), {n, 3, kNetworkInputSize, kNetworkInputSize}, torch::kFloat32)
+    return torch::from_blob(const_cast<float*>(chw), {n, 3, kCropSize, kCropSize}, torch::kFloat32)
         .to(device, dtype);
   }
 
@@ -64,17 +64,17 @@ struct GigaPoseNetworks::Impl {
     GP_CHECK(n >= 0) << what << ": negative image count " << n;
     GP_CHECK(n == 0 || chw != nullptr) << what << ": null input for " << n << " images";
     Features out;
-    out.n = n, out.c = channels, out.h = kFeatureGridSize, out.w = kFeatureGridSize;
+    out.n = n, out.c = channels, out.h = kPatchGrid, out.w = kPatchGrid;
     out.data.resize(static_cast<size_t>(n) * out.map_size());
     std::lock_guard<std::mutex> lock(mutex);
     c10::InferenceMode guard;
-    const size_t image_floats = 3 * static_cast<size_t>(kNetworkInputSize) * kNetworkInputSize;
+    const size_t image_floats = 3 * static_cast<size_t>(kCropSize) * kCropSize;
     for (int start = 0; start < n; start += options.batch_size) {
       const int count = std::min(options.batch_size, n - start);
       const torch::Tensor f = net(Input(chw + start * image_floats, count)).to(torch::kCPU, torch::kFloat32).contiguous();
-      GP_CHECK(f.dim() == 4 && f.size(1) == channels && f.size(2) == kFeatureGridSize && f.size(3) == kFeatureGridSize)
+      GP_CHECK(f.dim() == 4 && f.size(1) == channels && f.size(2) == kPatchGrid && f.size(3) == kPatchGrid)
           << what << ": the network produced " << f.sizes() << ", expected " << count << " x " << channels << " x "
-          << kFeatureGridSize << " x " << kFeatureGridSize;
+          << kPatchGrid << " x " << kPatchGrid;
       std::copy_n(f.data_ptr<float>(), f.numel(), out.data.data() + start * out.map_size());
     }
     return out;
@@ -99,10 +99,10 @@ void CheckDevice(const NetworkOptions& options) {
 
 std::vector<float> ImagesToChw(const std::vector<cv::Mat>& images) {
   std::vector<float> chw;
-  chw.reserve(images.size() * 3 * kNetworkInputSize * kNetworkInputSize);
+  chw.reserve(images.size() * 3 * kCropSize * kCropSize);
   for (size_t i = 0; i < images.size(); ++i) {
     try {
-      HwcToChw(images[i], kNetworkInputSize, &chw);
+      HwcToChw(images[i], kCropSize, &chw);
     } catch (const Error& e) {
       GP_THROW() << "network input image " << i << ": " << e.what();
     }
@@ -181,7 +181,7 @@ Features GigaPoseNetworks::AeFeatures(const std::vector<cv::Mat>& images) const 
 
 Features GigaPoseNetworks::IstFeatures(const float* chw, int n) const {
   GP_CHECK(impl_->ist) << "these weights have no F_ist (ISTNet) network";
-  GP_CHECK(impl_->architecture.ist.input_size / 16 == kFeatureGridSize)
+  GP_CHECK(impl_->architecture.ist.input_size / 16 == kPatchGrid)
       << "ISTNet input_size " << impl_->architecture.ist.input_size << " does not give a 16x16 feature grid";
   IstNet& ist = impl_->ist;
   return impl_->Run(chw, n, impl_->architecture.ist.descriptor_size, "F_ist",
@@ -193,8 +193,8 @@ Features GigaPoseNetworks::IstFeatures(const std::vector<cv::Mat>& images) const
   return IstFeatures(chw.data(), static_cast<int>(images.size()));
 }
 
-std::vector<Regression> GigaPoseNetworks::RegressInference(const Features& query, const Features& templates,
-                                                           const std::vector<PatchPair>& pairs) const {
+void GigaPoseNetworks::RegressInference(const Features& query, int query_map, const Features& templates,
+                                        int template_map, std::vector<PatchMatch>* matches) const {
   GP_CHECK(impl_->ist) << "these weights have no F_ist (ISTNet) network";
   const int c = impl_->architecture.ist.descriptor_size;
   for (const Features* f : {&query, &templates}) {
@@ -202,41 +202,38 @@ std::vector<Regression> GigaPoseNetworks::RegressInference(const Features& query
         << "regressor features must be n x " << c << " x h x w with matching data, got " << f->n << " x " << f->c
         << " x " << f->h << " x " << f->w << " (" << f->data.size() << " floats)";
   }
-  std::vector<Regression> out(pairs.size());
-  std::vector<int> valid;
-  for (size_t i = 0; i < pairs.size(); ++i) {
-    const PatchPair& p = pairs[i];
-    if (p.query_x < 0 || p.query_y < 0 || p.template_x < 0 || p.template_y < 0) continue;  // empty slot
-    GP_CHECK(p.query_index >= 0 && p.query_index < query.n && p.template_index >= 0 && p.template_index < templates.n)
-        << "pair " << i << ": query map " << p.query_index << " / template map " << p.template_index
-        << " out of range (" << query.n << " query, " << templates.n << " template maps)";
-    GP_CHECK(p.query_x < query.w && p.query_y < query.h && p.template_x < templates.w && p.template_y < templates.h)
-        << "pair " << i << ": patch (" << p.query_x << ", " << p.query_y << ") / (" << p.template_x << ", "
-        << p.template_y << ") outside the feature grid";
-    valid.push_back(static_cast<int>(i));
+  GP_CHECK(query_map >= 0 && query_map < query.n && template_map >= 0 && template_map < templates.n)
+      << "query map " << query_map << " / template map " << template_map << " out of range (" << query.n
+      << " query, " << templates.n << " template maps)";
+  for (size_t i = 0; i < matches->size(); ++i) {
+    const PatchMatch& m = (*matches)[i];
+    GP_CHECK(m.query.x >= 0 && m.query.y >= 0 && m.templ.x >= 0 && m.templ.y >= 0 && m.query.x < query.w &&
+             m.query.y < query.h && m.templ.x < templates.w && m.templ.y < templates.h)
+        << "match " << i << ": patch (" << m.query.x << ", " << m.query.y << ") / (" << m.templ.x << ", "
+        << m.templ.y << ") outside the feature grid";
   }
-  if (valid.empty()) return out;
+  if (matches->empty()) return;
   // Regressor input = [query feature, template feature] (reference: cat([tar_feat, src_feat])).
-  torch::Tensor input = torch::empty({static_cast<int64_t>(valid.size()), 2 * c}, torch::kFloat32);
+  const int64_t n = static_cast<int64_t>(matches->size());
+  torch::Tensor input = torch::empty({n, 2 * c}, torch::kFloat32);
   float* dst = input.data_ptr<float>();
-  for (size_t v = 0; v < valid.size(); ++v) {
-    const PatchPair& p = pairs[valid[v]];
+  for (int64_t v = 0; v < n; ++v) {
+    const PatchMatch& m = (*matches)[v];
     float* row = dst + v * 2 * c;
-    for (int k = 0; k < c; ++k) row[k] = query.at(p.query_index, k, p.query_y, p.query_x);
-    for (int k = 0; k < c; ++k) row[c + k] = templates.at(p.template_index, k, p.template_y, p.template_x);
+    for (int k = 0; k < c; ++k) row[k] = query.at(query_map, k, m.query.y, m.query.x);
+    for (int k = 0; k < c; ++k) row[c + k] = templates.at(template_map, k, m.templ.y, m.templ.x);
   }
   std::lock_guard<std::mutex> lock(impl_->mutex);
   c10::InferenceMode guard;
   const RegressorOutput r = impl_->ist->regressor->forward(input.to(impl_->device, impl_->dtype), false);
   const torch::Tensor scale = r.scale.to(torch::kCPU, torch::kFloat32).contiguous();
   const torch::Tensor cos_sin = r.cos_sin.to(torch::kCPU, torch::kFloat32).contiguous();
-  for (size_t v = 0; v < valid.size(); ++v) {
-    Regression& o = out[valid[v]];
-    o.scale = scale.data_ptr<float>()[v];
-    o.cos = cos_sin.data_ptr<float>()[2 * v];
-    o.sin = cos_sin.data_ptr<float>()[2 * v + 1];
+  for (int64_t v = 0; v < n; ++v) {
+    PatchMatch& m = (*matches)[v];
+    m.scale = scale.data_ptr<float>()[v];
+    m.cos = cos_sin.data_ptr<float>()[2 * v];
+    m.sin = cos_sin.data_ptr<float>()[2 * v + 1];
   }
-  return out;
 }
 
 std::string GigaPoseNetworks::Save(const std::string& path, const nlohmann::json& provenance) const {
@@ -262,7 +259,10 @@ std::string GigaPoseNetworks::Description() const {
   std::ostringstream s;
   s.precision(4);
   const NetworkArchitecture& a = impl_->architecture;
-  if (a.has_ae && !a.ae.is_vit()) {
+  if (a.has_ae && a.ae.type == "mobilenet_v2") {
+    s << "F_ae MobileNetV2 width=" << a.ae.width_multiplier << " cut=block_" << a.ae.cut_block << " D="
+      << a.ae.embed_dim << " (" << NumParameters(a.ae) / 1e6 << "M params)";
+  } else if (a.has_ae && !a.ae.is_vit()) {
     s << "F_ae ResNet dims=[" << a.ae.block_dims[0] << "," << a.ae.block_dims[1] << "," << a.ae.block_dims[2] << ","
       << a.ae.block_dims[3] << "] D=" << a.ae.embed_dim << " (" << NumParameters(a.ae) / 1e6 << "M params)";
   } else if (a.has_ae) {

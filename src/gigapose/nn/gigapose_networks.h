@@ -13,7 +13,7 @@
 //   PreparedCrop crop = PrepareCrop(rgb, mask, box);          // nn/preprocess.h
 //   Features q_ae = nets->AeFeatures(crop.chw.data(), 1);      // 1 x D x 16 x 16
 //   Features q_ist = nets->IstFeatures(crop.chw.data(), 1);    // 1 x 256 x 16 x 16
-//   std::vector<Regression> r = nets->RegressInference(q_ist, template_ist, pairs);
+//   nets->RegressInference(q_ist, 0, template_ist, k, &matches);   // matches[i].scale / cos / sin
 //
 // Inputs are CLIP-normalised RGB crops of exactly kNetworkInputSize^2 pixels, either as contiguous float
 // CHW arrays (n x 3 x 224 x 224) or as CV_32FC3 HWC cv::Mats. A call is not thread-safe against another
@@ -27,6 +27,7 @@
 #include <nlohmann/json_fwd.hpp>
 #include <opencv2/core.hpp>
 
+#include "gigapose/geometry/patch_grid.h"
 #include "gigapose/nn/network_architecture.h"
 
 namespace gigapose {
@@ -57,23 +58,6 @@ struct Features {
   float at(int i, int k, int y, int x) const { return map(i)[(static_cast<size_t>(k) * h + y) * w + x]; }
 };
 
-// One correspondence for the regressor: patch (x, y) = (column, row) on the 16x16 grid of query map
-// `query_index` and template map `template_index`. A -1 coordinate marks an empty slot.
-struct PatchPair {
-  int query_index = 0;
-  int template_index = 0;
-  int query_x = -1, query_y = -1;
-  int template_x = -1, template_y = -1;
-};
-
-// ISTNet.inference output for one pair: linear relative scale (template crop -> query crop) and the raw
-// tanh (cos, sin) (NOT normalised, reference §5.2). All three are -1000 for an empty slot.
-struct Regression {
-  float scale = -1000.f;
-  float cos = -1000.f;
-  float sin = -1000.f;
-};
-
 class GigaPoseNetworks {
  public:
   // Reads a weight file (nn/weight_file.h; the architecture comes from its metadata). Throws
@@ -90,10 +74,12 @@ class GigaPoseNetworks {
   // F_ist features of n crops: n x descriptor x 16 x 16.
   Features IstFeatures(const float* chw, int n) const;
   Features IstFeatures(const std::vector<cv::Mat>& images) const;
-  // Regressor (inference path) on F_ist features; one Regression per pair, in order. Throws if an index or
-  // a coordinate is out of range or the feature maps do not match the architecture.
-  std::vector<Regression> RegressInference(const Features& query, const Features& templates,
-                                           const std::vector<PatchPair>& pairs) const;
+  // Regressor (inference path, ISTNet.inference) on F_ist features for every patch correspondence of query map
+  // `query_map` and template map `template_map`: sets each match's linear relative scale and raw tanh (cos, sin)
+  // (NOT normalised, reference §5.2). Throws if a map index or a patch is out of range or the feature maps do not
+  // match the architecture.
+  void RegressInference(const Features& query, int query_map, const Features& templates, int template_map,
+                        std::vector<PatchMatch>* matches) const;
 
   // Writes the current weights (float32) as a weight file; returns its hash.
   std::string Save(const std::string& path, const nlohmann::json& provenance) const;

@@ -115,41 +115,41 @@ TEST_P(IstNetworksFixture, MatchesTheOfficialIstNetThroughTheFacade) {
   EXPECT_EQ(ist.w, ist_.at("features").size(3));
   EXPECT_LE(MaxAbsDiff(ist.data, ToVector(ist_.at("features").slice(0, 0, n))), kTolerance);
 
-  // Pairs b: template = features[src_img_index[b]], query = features[tar_img_index[b]]; every slot of every row.
+  // Pairs b: template = features[src_img_index[b]], query = features[tar_img_index[b]]; every non-empty slot of every
+  // row (the official empty slots, (-1, -1), are not correspondences: their outputs are the -1000 fill).
   const Features maps = ToFeatures(ist_.at("features"));
   const torch::Tensor src_idx = ist_.at("pairs.src_img_index"), tar_idx = ist_.at("pairs.tar_img_index");
   const torch::Tensor src_pts = ist_.at("pairs.src_pts"), tar_pts = ist_.at("pairs.tar_pts");
   const int64_t rows = src_pts.size(0), slots = src_pts.size(1);
-  std::vector<PatchPair> pairs;
-  int expected_empty = 0;
-  for (int64_t b = 0; b < rows; ++b) {
-    for (int64_t s = 0; s < slots; ++s) {
-      PatchPair p;
-      p.query_index = static_cast<int>(tar_idx[b].item<int64_t>());
-      p.template_index = static_cast<int>(src_idx[b].item<int64_t>());
-      p.query_x = static_cast<int>(tar_pts[b][s][0].item<int64_t>());
-      p.query_y = static_cast<int>(tar_pts[b][s][1].item<int64_t>());
-      p.template_x = static_cast<int>(src_pts[b][s][0].item<int64_t>());
-      p.template_y = static_cast<int>(src_pts[b][s][1].item<int64_t>());
-      expected_empty += std::min({p.query_x, p.query_y, p.template_x, p.template_y}) < 0;
-      pairs.push_back(p);
-    }
-  }
-  const std::vector<Regression> r = nets->RegressInference(maps, maps, pairs);
-  ASSERT_EQ(r.size(), static_cast<size_t>(rows * slots));
   const torch::Tensor scale = ist_.at("inference.scale"), cos_sin = ist_.at("inference.cos_sin");
-  int empty = 0;
+  int empty = 0, checked = 0;
   for (int64_t b = 0; b < rows; ++b) {
+    std::vector<PatchMatch> matches;
+    std::vector<int64_t> slot_of;
     for (int64_t s = 0; s < slots; ++s) {
-      const Regression& o = r[b * slots + s];
-      EXPECT_NEAR(o.scale, scale[b][s].item<float>(), kTolerance);
-      EXPECT_NEAR(o.cos, cos_sin[b][s][0].item<float>(), kTolerance);
-      EXPECT_NEAR(o.sin, cos_sin[b][s][1].item<float>(), kTolerance);
-      empty += o.scale == -1000.f;
+      PatchMatch m;
+      m.query = {static_cast<int>(tar_pts[b][s][0].item<int64_t>()), static_cast<int>(tar_pts[b][s][1].item<int64_t>())};
+      m.templ = {static_cast<int>(src_pts[b][s][0].item<int64_t>()), static_cast<int>(src_pts[b][s][1].item<int64_t>())};
+      if (std::min({m.query.x, m.query.y, m.templ.x, m.templ.y}) < 0) {
+        ++empty;
+        EXPECT_EQ(scale[b][s].item<float>(), -1000.f) << "an empty official slot holds the fill value";
+        continue;
+      }
+      matches.push_back(m);
+      slot_of.push_back(s);
+    }
+    nets->RegressInference(maps, static_cast<int>(tar_idx[b].item<int64_t>()), maps,
+                           static_cast<int>(src_idx[b].item<int64_t>()), &matches);
+    for (size_t i = 0; i < matches.size(); ++i) {
+      const int64_t s = slot_of[i];
+      EXPECT_NEAR(matches[i].scale, scale[b][s].item<float>(), kTolerance);
+      EXPECT_NEAR(matches[i].cos, cos_sin[b][s][0].item<float>(), kTolerance);
+      EXPECT_NEAR(matches[i].sin, cos_sin[b][s][1].item<float>(), kTolerance);
+      ++checked;
     }
   }
-  EXPECT_EQ(empty, expected_empty);
-  EXPECT_GT(expected_empty, 0) << "the fixture has empty slots";
+  EXPECT_EQ(checked + empty, rows * slots);
+  EXPECT_GT(checked, 0);
 }
 
 TEST_P(IstNetworksFixture, SaveThenLoadGivesIdenticalOutputs) {
@@ -236,14 +236,15 @@ TEST(GigaPoseNetworks, RejectsBadInputsAndDevices) {
   EXPECT_THROW(nets->AeFeatures(nullptr, 1), Error);
   EXPECT_EQ(nets->AeFeatures({cv::Mat::zeros(224, 224, CV_32FC3)}).n, 1);
   const Features f = nets->IstFeatures({cv::Mat::zeros(224, 224, CV_32FC3)});
-  PatchPair p;
-  p.query_x = 16, p.query_y = 0, p.template_x = 0, p.template_y = 0;
-  EXPECT_THROW(nets->RegressInference(f, f, {p}), Error);
-  p.query_x = 0, p.template_index = 1;
-  EXPECT_THROW(nets->RegressInference(f, f, {p}), Error);
+  std::vector<PatchMatch> outside(1);
+  outside[0].query = {16, 0};
+  EXPECT_THROW(nets->RegressInference(f, 0, f, 0, &outside), Error);
+  std::vector<PatchMatch> inside(1);
+  EXPECT_THROW(nets->RegressInference(f, 0, f, 1, &inside), Error) << "template map 1 of 1";
   Features wrong = f;
   wrong.c = 16;
-  EXPECT_THROW(nets->RegressInference(wrong, f, {}), Error);
+  std::vector<PatchMatch> none;
+  EXPECT_THROW(nets->RegressInference(wrong, 0, f, 0, &none), Error);
 
   NetworkOptions cuda;
   cuda.device = "cuda";

@@ -1,6 +1,15 @@
 #include "gigapose/nn/weight_file.h"
 
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+#include <memory>
 #include <sstream>
+
+#include <caffe2/serialize/inline_container.h>
+#include <caffe2/serialize/read_adapter_interface.h>
+#include <torch/csrc/jit/serialization/import_read.h>
+#include <torch/csrc/jit/serialization/storage_context.h>
 
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
@@ -31,6 +40,135 @@ const c10::IValue& DictGet(const c10::impl::GenericDict& dict, const std::string
   return it->value();
 }
 
+// Reads inside the file's bytes only. LibTorch 1.13's own adapters (pickle_load's VectorReader, MemoryReadAdapter)
+// copy whatever range the zip directory names, past the end of the buffer for a corrupt file.
+class BoundedReadAdapter final : public caffe2::serialize::ReadAdapterInterface {
+ public:
+  explicit BoundedReadAdapter(const std::vector<char>& bytes) : bytes_(bytes) {}
+  size_t size() const override { return bytes_.size(); }
+  size_t read(uint64_t pos, void* buf, size_t n, const char* what) const override {
+    if (pos >= bytes_.size()) return 0;
+    n = static_cast<size_t>(std::min<uint64_t>(n, bytes_.size() - pos));
+    std::memcpy(buf, bytes_.data() + pos, n);
+    return n;
+  }
+
+ private:
+  const std::vector<char>& bytes_;
+};
+
+// Walks the pickle's opcodes and checks what LibTorch 1.13's unpickler allocates before it reads: every
+// length-prefixed argument (strings, bytes, long integers) must fit in the pickle (a 5-byte opcode could ask for
+// 4 GiB) and a LONG_BINPUT memo id must be below the pickle's size (the memo table is grown to the id). An opcode
+// outside the pickle protocols is an error too.
+void CheckPickleLengths(const char* data, size_t size, const std::string& path) {
+  size_t p = 0;
+  while (p < size) {
+    const size_t at = p;
+    const unsigned char op = static_cast<unsigned char>(data[p++]);
+    char name[8];
+    std::snprintf(name, sizeof(name), "0x%02x", op);
+    auto need = [&](uint64_t n) {
+      GP_CHECK(n <= size - p) << "weight file '" << path << "' is corrupt: pickle opcode " << name << " at byte "
+                              << at << " needs " << n << " more bytes, " << size - p << " remain";
+    };
+    int fixed = -1;  // bytes of a fixed-size argument
+    int length = 0;  // bytes of the little-endian length of a length-prefixed argument
+    int lines = 0;   // newline-terminated arguments
+    switch (op) {
+      // No argument.
+      case '(': case ')': case ']': case '}': case 'N': case 0x88: case 0x89: case '.': case 't': case 0x85:
+      case 0x86: case 0x87: case 'a': case 'e': case 's': case 'u': case 'R': case 'b': case 'Q': case 'o':
+      case '0': case '1': case '2': case 'l': case 'd': case 0x81: case 0x8f: case 0x90: case 0x91: case 0x92:
+      case 0x93: case 0x94: case 0x97: case 0x98:
+        fixed = 0;
+        break;
+      case 'K': case 'q': case 'h': case 0x80: case 0x82: fixed = 1; break;
+      case 'M': case 0x83: fixed = 2; break;
+      case 'J': case 'r': case 'j': case 0x84: fixed = 4; break;
+      case 'G': case 0x95: fixed = 8; break;
+      case 'C': case 'U': case 0x8c: case 0x8a: length = 1; break;
+      case 'X': case 'B': case 'T': case 0x8b: length = 4; break;
+      case 0x8d: case 0x8e: case 0x96: length = 8; break;
+      case 'I': case 'L': case 'F': case 'S': case 'V': case 'P': case 'p': case 'g': lines = 1; break;
+      case 'c': case 'i': lines = 2; break;
+      default:
+        GP_THROW() << "weight file '" << path << "' is corrupt: unknown pickle opcode " << name << " at byte " << at;
+    }
+    if (op == '.') return;  // STOP: the unpickler reads no further
+    if (fixed >= 0) {
+      need(fixed);
+      if (op == 'r') {  // LONG_BINPUT: the unpickler grows its memo table to the id (a writer numbers from 0)
+        uint32_t id = 0;
+        std::memcpy(&id, data + p, 4);
+        GP_CHECK(id < size) << "weight file '" << path << "' is corrupt: pickle memo id " << id << " at byte " << at
+                            << " (the pickle has " << size << " bytes)";
+      }
+      p += fixed;
+    } else if (length > 0) {
+      need(length);
+      uint64_t n = 0;
+      for (int i = 0; i < length; ++i) n |= static_cast<uint64_t>(static_cast<unsigned char>(data[p + i])) << (8 * i);
+      p += length;
+      need(n);
+      p += n;
+    } else {
+      for (int i = 0; i < lines; ++i) {
+        const void* nl = std::memchr(data + p, '\n', size - p);
+        GP_CHECK(nl != nullptr) << "weight file '" << path << "' is corrupt: pickle opcode " << name << " at byte "
+                                << at << " has no end of line";
+        p = static_cast<const char*>(nl) - data + 1;
+      }
+    }
+  }
+  GP_THROW() << "weight file '" << path << "' is corrupt: its pickle has no STOP opcode";
+}
+
+// torch::pickle_load, with the file's bounds respected: the zip is read through BoundedReadAdapter, the pickle is
+// checked by CheckPickleLengths, and every tensor record data/<key> is loaded first as a storage of the record's
+// true size (the unpickler otherwise sizes a storage by the element count the pickle states, whatever the record
+// holds), so that CheckTensorBytes can compare each tensor with the bytes it has.
+c10::IValue LoadPickle(const std::vector<char>& bytes, const std::string& path) {
+  caffe2::serialize::PyTorchStreamReader reader(std::make_shared<BoundedReadAdapter>(bytes));
+  GP_CHECK(reader.hasRecord("data.pkl")) << "weight file '" << path << "' has no data.pkl (not a torch pickle)";
+  {
+    auto [pickle, pickle_size] = reader.getRecord("data.pkl");
+    CheckPickleLengths(static_cast<const char*>(pickle.get()), pickle_size, path);
+  }
+  auto storages = std::make_shared<torch::jit::DeserializationStorageContext>();
+  for (const std::string& name : reader.getAllRecords()) {
+    if (name.rfind("data/", 0) != 0) continue;
+    GP_CHECK(!storages->hasStorage(name.substr(5))) << "weight file '" << path << "' has two records '" << name << "'";
+    auto [data, nbytes] = reader.getRecord(name);
+    storages->addStorage(name.substr(5), c10::Storage(c10::Storage::use_byte_size_t(), nbytes, std::move(data),
+                                                      /*allocator=*/nullptr, /*resizable=*/false));
+  }
+  return torch::jit::readArchiveAndTensors("data", /*pickle_prefix=*/"", /*tensor_prefix=*/"", c10::nullopt,
+                                           c10::nullopt, c10::nullopt, reader,
+                                           torch::jit::Unpickler::defaultTypeParser, storages);
+}
+
+// A tensor's elements must lie inside its storage (offset and strides come from the pickle).
+void CheckTensorBytes(const torch::Tensor& t, const std::string& name, const std::string& path) {
+  GP_CHECK(t.defined() && t.layout() == torch::kStrided && t.device().is_cpu())
+      << "weight file '" << path << "': tensor '" << name << "' is not a dense CPU tensor";
+  if (t.numel() == 0) return;
+  GP_CHECK(t.storage_offset() >= 0) << "weight file '" << path << "': tensor '" << name << "' has storage offset "
+                                    << t.storage_offset();
+  __int128 last = t.storage_offset();
+  for (int64_t d = 0; d < t.dim(); ++d) {
+    GP_CHECK(t.stride(d) >= 0) << "weight file '" << path << "': tensor '" << name << "' has stride " << t.stride(d);
+    last += static_cast<__int128>(t.size(d) - 1) * t.stride(d);
+  }
+  const __int128 needed = (last + 1) * static_cast<__int128>(t.element_size());
+  GP_CHECK(needed <= static_cast<__int128>(t.storage().nbytes()))
+      << "weight file '" << path << "' is corrupt: tensor '" << name << "' (shape " << ShapeString(t.sizes().vec())
+      << ", offset " << t.storage_offset() << ") reaches byte " << static_cast<long double>(needed)
+      << " of a data record of " << t.storage().nbytes() << " bytes";
+}
+
+WeightFile ReadWeightFileBytes(const std::vector<char>& bytes, const std::string& path);
+
 }  // namespace
 
 void CheckTensorsMatchArchitecture(const std::map<std::string, torch::Tensor>& tensors,
@@ -58,11 +196,27 @@ void CheckTensorsMatchArchitecture(const std::map<std::string, torch::Tensor>& t
 
 WeightFile ReadWeightFile(const std::string& path) {
   const std::vector<char> bytes = ReadBinaryFile(path);
+  try {
+    return ReadWeightFileBytes(bytes, path);
+  } catch (const c10::Error& e) {  // a LibTorch check after the pickle was read (tensor conversion, ...)
+    std::string what = e.what_without_backtrace();
+    if (what.size() > 300) what = what.substr(0, 300) + "...";
+    GP_THROW() << "weight file '" << path << "' is corrupt: " << what;
+  }
+}
+
+namespace {
+
+WeightFile ReadWeightFileBytes(const std::vector<char>& bytes, const std::string& path) {
   c10::IValue root;
   try {
-    root = torch::pickle_load(bytes);
+    root = LoadPickle(bytes, path);
+  } catch (const Error&) {
+    throw;
   } catch (const std::exception& e) {
-    std::string what = e.what();
+    // c10::Error::what() carries a C++ stack trace; the message alone says what LibTorch found.
+    const auto* torch_error = dynamic_cast<const c10::Error*>(&e);
+    std::string what = torch_error ? torch_error->what_without_backtrace() : e.what();
     if (what.size() > 300) what = what.substr(0, 300) + "...";
     GP_THROW() << "weight file '" << path << "' is not a readable torch pickle (truncated or corrupt?): " << what;
   }
@@ -100,12 +254,15 @@ WeightFile ReadWeightFile(const std::string& path) {
     GP_CHECK(item.key().isString()) << "weight file '" << path << "': a tensor name is not a string";
     const std::string name = item.key().toStringRef();
     GP_CHECK(item.value().isTensor()) << "weight file '" << path << "': entry '" << name << "' is not a tensor";
+    CheckTensorBytes(item.value().toTensor(), name, path);
     weights.tensors[name] = item.value().toTensor().contiguous();
   }
   CheckTensorsMatchArchitecture(weights.tensors, weights.architecture, path);
   weights.hash = HashBytes(bytes.data(), bytes.size());
   return weights;
 }
+
+}  // namespace
 
 std::string WriteWeightFile(const std::string& path, const WeightFile& weights) {
   weights.architecture.Check();

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <caffe2/serialize/inline_container.h>
+
 #include "gigapose/nn/ae_net.h"
 #include "gigapose/nn/ist_net.h"
 #include "gigapose/nn/torch_test_util.h"
@@ -168,6 +170,81 @@ TEST(WeightFile, LoadModuleTensorsChecksShapes) {
   wider.hidden_dim = 16;
   IstNet other(wider);
   EXPECT_THROW(LoadModuleTensors(*other, w.tensors, "ist.", "w.gpw", nullptr), Error);
+}
+
+// Fuzzing regressions (docs/FUZZING.md; the pickles are also in fuzz/corpus/weight_pickle/).
+// A torch zip holding `pickle` as data.pkl and `records` as data/<key>, laid out as torch::pickle_save does.
+std::string WriteZip(const std::string& path, const std::string& pickle,
+                     const std::map<std::string, std::string>& records = {}) {
+  std::vector<char> zip;
+  {
+    caffe2::serialize::PyTorchStreamWriter writer([&](const void* data, size_t n) -> size_t {
+      zip.insert(zip.end(), static_cast<const char*>(data), static_cast<const char*>(data) + n);
+      return n;
+    });
+    writer.writeRecord("data.pkl", pickle.data(), pickle.size());
+    for (const auto& [key, bytes] : records) writer.writeRecord("data/" + key, bytes.data(), bytes.size());
+    writer.writeEndOfFile();
+  }
+  WriteBinaryFile(path, zip.data(), zip.size());
+  return path;
+}
+
+// The records of a torch zip, by name without the archive folder ("data.pkl", "data/0", ...).
+std::map<std::string, std::string> ZipRecords(const std::string& path) {
+  caffe2::serialize::PyTorchStreamReader reader(path);
+  std::map<std::string, std::string> records;
+  for (const std::string& name : reader.getAllRecords()) {
+    auto [data, size] = reader.getRecord(name);
+    records[name] = std::string(static_cast<const char*>(data.get()), size);
+  }
+  return records;
+}
+
+TEST(WeightFile, FuzzLengthsAndMemoIdsPastThePickleAreErrorsNotHugeAllocations) {
+  const std::string dir = gigapose::testing::CreateTestDir();
+  // BINUNICODE announcing 2 GiB: LibTorch's unpickler allocated the string before reading it.
+  const std::string string_path = WriteZip(dir + "/string.gpw", std::string("\x80\x02X\xff\xff\xff\x7f" "abc", 10));
+  EXPECT_NE(ReadError(string_path).find("needs 2147483647 more bytes"), std::string::npos) << ReadError(string_path);
+  // LONG_BINPUT with memo id 2^31: the memo table was grown to 2^31 entries (32 GiB).
+  const std::string memo_path = WriteZip(dir + "/memo.gpw", std::string("\x80\x02N" "r\x00\x00\x00\x80" ".", 9));
+  EXPECT_NE(ReadError(memo_path).find("memo id 2147483648"), std::string::npos) << ReadError(memo_path);
+  EXPECT_NE(ReadError(WriteZip(dir + "/opcode.gpw", "\x80\x02\xff.")).find("unknown pickle opcode 0xff"),
+            std::string::npos);
+  EXPECT_NE(ReadError(WriteZip(dir + "/stop.gpw", "\x80\x02N")).find("no STOP"), std::string::npos);
+}
+
+TEST(WeightFile, FuzzTensorPastItsDataRecordIsAnError) {
+  // LibTorch sizes a storage by the element count the pickle states, not by its record: a tensor whose record is
+  // shorter than its shape (or whose storage offset is past it) was read past the end of the record's buffer.
+  const std::string dir = gigapose::testing::CreateTestDir();
+  const std::string good = dir + "/good.gpw";
+  WriteWeightFile(good, RandomWeights(SmallArchitecture()));
+  std::map<std::string, std::string> records = ZipRecords(good), tensors;
+  for (const auto& [name, bytes] : records) {
+    if (name.rfind("data/", 0) == 0) tensors[name.substr(5)] = bytes.substr(0, bytes.size() / 2);
+  }
+  const std::string path = WriteZip(dir + "/short.gpw", records.at("data.pkl"), tensors);
+  EXPECT_NE(ReadError(path).find("of a data record of"), std::string::npos) << ReadError(path);
+  // The same records in full read back (the zip writer above is faithful).
+  for (auto& [key, bytes] : tensors) bytes = records.at("data/" + key);
+  EXPECT_EQ(ReadWeightFile(WriteZip(dir + "/full.gpw", records.at("data.pkl"), tensors)).tensors.size(),
+            RandomWeights(SmallArchitecture()).tensors.size());
+}
+
+TEST(WeightFile, FuzzCorruptZipIsAnErrorWithoutLibTorchsStackTrace) {
+  // A mutated tiny weight file whose zip directory made pickle_load's reader copy past the end of the file
+  // (heap-buffer-overflow); LibTorch's errors also carried a C++ stack trace ("Exception raised from ... frame #0").
+  const std::string overread = gigapose::testing::TestDataPath("fuzz/weight_file_zip_overread.gpw");
+  const std::string dir = gigapose::testing::CreateTestDir();
+  const std::string text = dir + "/text.gpw";
+  WriteTextFile(text, "{\"this\": \"is JSON, not a weight file\"}\n");
+  for (const std::string& path : {overread, text}) {
+    const std::string message = ReadError(path);
+    EXPECT_NE(message.find(path), std::string::npos) << message;
+    EXPECT_EQ(message.find("frame #"), std::string::npos) << message;
+    EXPECT_EQ(message.find("Exception raised from"), std::string::npos) << message;
+  }
 }
 
 }  // namespace

@@ -360,12 +360,7 @@ std::optional<Candidate> BopInferenceRun::EstimateDetection(const cv::Mat& rgb, 
   Detection detection;
   detection.mask = d.mask;
   detection.box_xywh = d.box_xywh;
-  if (hooks_.oracle_query) {
-    if (std::optional<OracleQuery> oracle = hooks_.oracle_query(d, obj_id)) {
-      detection.xyz = oracle->xyz;
-      detection.cam_from_obj = oracle->cam_from_obj;
-    }
-  }
+  if (hooks_.before_estimate) hooks_.before_estimate(d, obj_id);
   ++report_.estimates;
   const std::string where = "scene " + std::to_string(key.first) + " image " + std::to_string(key.second) + " obj " +
                             std::to_string(obj_id) + " detection entry " + std::to_string(d.index) + ": ";

@@ -94,18 +94,12 @@ struct InferenceDetections {
 // Throws naming the file when it is missing or malformed.
 InferenceDetections ReadInferenceDetections(const std::string& path);
 
-// Ground-truth inputs of the oracle feature backend (pipeline/oracle_backend.h) for one detection.
-struct OracleQuery {
-  cv::Mat xyz;            // H x W CV_32FC3 object coordinates (mm), 0 on background
-  Rigid3d cam_from_obj;   // mm
-};
-
 // Test hooks. The production path (all empty) uses the networks of options.weights.
 struct BopInferenceHooks {
   // A feature backend per object (e.g. the oracle, which needs the object diameter) instead of the networks.
   std::function<std::shared_ptr<FeatureBackend>(int obj_id, double diameter_mm)> backend_for_object;
-  // The oracle inputs of `detection` when estimated as object `obj_id` (relabelled detections included).
-  std::function<std::optional<OracleQuery>(const InferenceDetection& detection, int obj_id)> oracle_query;
+  // Called before `detection` is estimated as object `obj_id` (e.g. to give an oracle backend the ground truth).
+  std::function<void(const InferenceDetection& detection, int obj_id)> before_estimate;
   // Stop after this many newly written images (simulates an interruption); < 0 = no limit.
   int max_new_images = -1;
 };

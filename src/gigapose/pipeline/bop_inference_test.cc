@@ -122,6 +122,11 @@ const Fixture& GetFixture() {
 }
 
 // The oracle inputs: object coordinates of the target object rendered at its GT pose in the (repeated) image.
+struct OracleQuery {
+  cv::Mat xyz;
+  Rigid3d cam_from_obj;
+};
+
 class OracleInputs {
  public:
   std::optional<OracleQuery> Query(int obj_id) {
@@ -177,12 +182,22 @@ OracleBackendOptions CoarseViewOracle() {
   return options;
 }
 
+// The oracle backends of one run, given their object's ground truth before each detection (an object the image
+// does not show gets an empty coordinate map: no correspondence, as a wrong relabelled detection).
 BopInferenceHooks OracleHooks() {
   BopInferenceHooks hooks;
-  hooks.backend_for_object = [](int, double diameter_mm) {
-    return std::make_shared<OracleBackend>(diameter_mm, CoarseViewOracle());
+  auto backends = std::make_shared<std::map<int, std::shared_ptr<OracleBackend>>>();
+  hooks.backend_for_object = [backends](int obj_id, double diameter_mm) {
+    auto backend = std::make_shared<OracleBackend>(diameter_mm, CoarseViewOracle());
+    (*backends)[obj_id] = backend;
+    return backend;
   };
-  hooks.oracle_query = [](const InferenceDetection&, int obj_id) { return Oracle().Query(obj_id); };
+  hooks.before_estimate = [backends](const InferenceDetection&, int obj_id) {
+    const std::optional<OracleQuery> query = Oracle().Query(obj_id);
+    backends->at(obj_id)->SetQuery(query ? query->xyz : cv::Mat::zeros(480, 640, CV_32FC3),
+                                   query ? query->cam_from_obj : Rigid3d(Eigen::Matrix3d::Identity(),
+                                                                         Eigen::Vector3d(0, 0, 1000)));
+  };
   return hooks;
 }
 

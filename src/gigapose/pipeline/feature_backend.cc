@@ -4,8 +4,7 @@ namespace gigapose {
 
 bool PatchSurfacePoint(const cv::Mat& mask, const cv::Mat* xyz, int row, int col, Eigen::Vector2d* pixel,
                        Eigen::Vector3d* point) {
-  constexpr int kPatch = 14;
-  const int cy = kPatch * row + kPatch / 2, cx = kPatch * col + kPatch / 2;
+  const int cy = kPatchSize * row + kPatchSize / 2, cx = kPatchSize * col + kPatchSize / 2;
   if (mask.at<uint8_t>(cy, cx)) {
     *pixel = Eigen::Vector2d(cx, cy);
     if (xyz) {
@@ -17,8 +16,8 @@ bool PatchSurfacePoint(const cv::Mat& mask, const cv::Mat* xyz, int row, int col
   Eigen::Vector2d pixel_sum = Eigen::Vector2d::Zero();
   Eigen::Vector3d point_sum = Eigen::Vector3d::Zero();
   int count = 0;
-  for (int y = kPatch * row; y < kPatch * (row + 1); ++y) {
-    for (int x = kPatch * col; x < kPatch * (col + 1); ++x) {
+  for (int y = kPatchSize * row; y < kPatchSize * (row + 1); ++y) {
+    for (int x = kPatchSize * col; x < kPatchSize * (col + 1); ++x) {
       if (!mask.at<uint8_t>(y, x)) continue;
       pixel_sum += Eigen::Vector2d(x, y);
       if (xyz) {

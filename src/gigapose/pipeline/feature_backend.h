@@ -18,6 +18,8 @@
 #include <opencv2/core.hpp>
 
 #include "gigapose/geometry/camera.h"
+#include "gigapose/geometry/crop.h"
+#include "gigapose/geometry/patch_grid.h"
 #include "gigapose/geometry/rigid3.h"
 
 namespace gigapose {
@@ -26,8 +28,14 @@ namespace gigapose {
 struct CropInput {
   cv::Mat rgb;   // 224x224 CV_32FC3, RGB in [0, 1], background (mask 0) and letterbox already black
   cv::Mat mask;  // 224x224 CV_8U, 0/1
-  cv::Mat xyz;   // 224x224 CV_32FC3 object coordinates (mm), 0 where empty; only needed by the oracle
-  std::optional<Rigid3d> cam_from_obj;  // pose of the camera that saw the crop; only needed by the oracle
+  Eigen::Matrix3d crop_from_image = Eigen::Matrix3d::Identity();  // image pixels -> crop pixels (a similarity)
+  // The reference's CropResizePad transform when the crop is one (query crop 0, templates); empty for the
+  // in-plane rotated query crops and the refiner's shifted render crops.
+  std::optional<CropTransform> reference_crop;
+  // What a rendered crop shows (templates, the refiner's renders): object coordinates (mm, 0 where empty) and
+  // the pose it was rendered at. Empty for a query.
+  cv::Mat xyz;
+  std::optional<Rigid3d> cam_from_obj;
 };
 
 // Where patch (row, col) of a 224x224 crop looks: the centre pixel (14 col + 7, 14 row + 7) if `mask` (CV_8U) is
@@ -37,20 +45,6 @@ struct CropInput {
 bool PatchSurfacePoint(const cv::Mat& mask, const cv::Mat* xyz, int row, int col, Eigen::Vector2d* pixel,
                        Eigen::Vector3d* point);
 
-// A query patch <-> template patch correspondence in patch units (x = column, y = row).
-struct PatchCorrespondence {
-  int query_x = 0, query_y = 0;
-  int template_x = 0, template_y = 0;
-};
-
-// What the scale / in-plane heads predict for one correspondence (the reference's inference path:
-// (cos, sin) is the raw tanh output, not normalised).
-struct PairPrediction {
-  float scale = 1.0f;
-  float cos = 1.0f;
-  float sin = 0.0f;
-};
-
 // Geometry of the current query and candidate template, for backends that need it (the oracle).
 struct RegressionContext {
   Rigid3d template_cam_from_obj;
@@ -58,7 +52,6 @@ struct RegressionContext {
   CameraIntrinsics template_camera;
   Eigen::Matrix3d query_crop_from_image = Eigen::Matrix3d::Identity();
   CameraIntrinsics query_camera;
-  std::optional<Rigid3d> query_cam_from_obj;  // ground truth of the query; only needed by the oracle
 };
 
 class FeatureBackend {
@@ -70,7 +63,6 @@ class FeatureBackend {
   virtual std::string Description() const = 0;
   virtual int AeDim() const = 0;
   virtual int IstDim() const = 0;
-  virtual bool NeedsXyz() const { return false; }
   // In-plane rotated query crops the features were measured with (PoseEstimatorOptions::query_rotations = 0).
   virtual int RecommendedQueryRotations() const { return 1; }
 
@@ -78,10 +70,10 @@ class FeatureBackend {
   virtual std::vector<float> AeFeatures(const std::vector<CropInput>& crops) = 0;
   // F_ist: [N, IstDim, 16, 16].
   virtual std::vector<float> IstFeatures(const std::vector<CropInput>& crops) = 0;
-  // The heads for each pair, from the query's and the template's F_ist maps ([IstDim, 16, 16] each).
-  virtual std::vector<PairPrediction> Regress(const float* query_ist, const float* template_ist,
-                                              const std::vector<PatchCorrespondence>& pairs,
-                                              const RegressionContext& context) = 0;
+  // The heads for every match (sets scale, cos, sin), from the query's and the template's F_ist maps
+  // ([IstDim, 16, 16] each). The reference's inference path: (cos, sin) is the raw tanh output, not normalised.
+  virtual void Regress(const float* query_ist, const float* template_ist, std::vector<PatchMatch>* matches,
+                       const RegressionContext& context) = 0;
 };
 
 }  // namespace gigapose

@@ -14,9 +14,9 @@ NetworkBackend::NetworkBackend(std::unique_ptr<GigaPoseNetworks> networks) : net
 
 std::vector<float> NetworkBackend::NormalizedChw(const std::vector<CropInput>& crops) const {
   std::vector<float> chw;
-  chw.reserve(crops.size() * 3 * kNetworkInputSize * kNetworkInputSize);
+  chw.reserve(crops.size() * 3 * kCropSize * kCropSize);
   for (const CropInput& crop : crops) {
-    GP_CHECK(crop.rgb.type() == CV_32FC3 && crop.rgb.rows == kNetworkInputSize && crop.rgb.cols == kNetworkInputSize)
+    GP_CHECK(crop.rgb.type() == CV_32FC3 && crop.rgb.rows == kCropSize && crop.rgb.cols == kCropSize)
         << "network input crops must be 224x224 CV_32FC3, got " << crop.rgb.cols << "x" << crop.rgb.rows;
     ClipNormalizeToChw(crop.rgb, ClipNormalization(), &chw);
   }
@@ -37,35 +37,17 @@ std::vector<float> NetworkBackend::IstFeatures(const std::vector<CropInput>& cro
   return networks_->IstFeatures(chw.data(), static_cast<int>(crops.size())).data;
 }
 
-std::vector<PairPrediction> NetworkBackend::Regress(const float* query_ist, const float* template_ist,
-                                                    const std::vector<PatchCorrespondence>& pairs,
-                                                    const RegressionContext&) {
+void NetworkBackend::Regress(const float* query_ist, const float* template_ist, std::vector<PatchMatch>* matches,
+                             const RegressionContext&) {
   const int dim = IstDim();
   Features query, tmpl;
   query.n = tmpl.n = 1;
   query.c = tmpl.c = dim;
-  query.h = query.w = tmpl.h = tmpl.w = kFeatureGridSize;
-  const size_t size = static_cast<size_t>(dim) * kFeatureGridSize * kFeatureGridSize;
+  query.h = query.w = tmpl.h = tmpl.w = kPatchGrid;
+  const size_t size = static_cast<size_t>(dim) * kPatchCount;
   query.data.assign(query_ist, query_ist + size);
   tmpl.data.assign(template_ist, template_ist + size);
-  std::vector<PatchPair> nn_pairs;
-  nn_pairs.reserve(pairs.size());
-  for (const PatchCorrespondence& p : pairs) {
-    PatchPair q;
-    q.query_x = p.query_x;
-    q.query_y = p.query_y;
-    q.template_x = p.template_x;
-    q.template_y = p.template_y;
-    nn_pairs.push_back(q);
-  }
-  const std::vector<Regression> regressions = networks_->RegressInference(query, tmpl, nn_pairs);
-  std::vector<PairPrediction> out(regressions.size());
-  for (size_t i = 0; i < regressions.size(); ++i) {
-    out[i].scale = regressions[i].scale;
-    out[i].cos = regressions[i].cos;
-    out[i].sin = regressions[i].sin;
-  }
-  return out;
+  networks_->RegressInference(query, 0, tmpl, 0, matches);
 }
 
 }  // namespace gigapose

@@ -25,9 +25,8 @@ class NetworkBackend : public FeatureBackend {
 
   std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override;
   std::vector<float> IstFeatures(const std::vector<CropInput>& crops) override;
-  std::vector<PairPrediction> Regress(const float* query_ist, const float* template_ist,
-                                      const std::vector<PatchCorrespondence>& pairs,
-                                      const RegressionContext& context) override;
+  void Regress(const float* query_ist, const float* template_ist, std::vector<PatchMatch>* matches,
+               const RegressionContext& context) override;
 
   const GigaPoseNetworks& networks() const { return *networks_; }
 

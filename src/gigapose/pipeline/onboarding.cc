@@ -57,9 +57,18 @@ TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_pat
   // 1. Render.
   Timer timer;
   TemplateSet templates;
+  const int total_work = 3 * NumTemplateViews(options.render.level);
+  int work_done = 0;
+  auto report_progress = [&](int done) {
+    work_done += done;
+    if (options.progress) options.progress(work_done, total_work);
+  };
   {
     ProgressBar bar("rendering templates", NumTemplateViews(options.render.level), options.show_progress);
-    templates = RenderTemplates(mesh, options.render, [&](int, int) { bar.Tick(); });
+    templates = RenderTemplates(mesh, options.render, [&](int, int) {
+      bar.Tick();
+      report_progress(1);
+    });
   }
   local_report.render_seconds = timer.ElapsedSeconds();
   bank.num_templates = static_cast<int>(templates.views.size());
@@ -67,7 +76,7 @@ TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_pat
   // 2. Crop (tight alpha box, CropResizePad, M_T), masks, object coordinates.
   timer.Restart();
   std::vector<CropInput> crops(bank.num_templates);
-  const int size = TemplateBank::kCropSize;
+  const int size = kCropSize;
   for (int n = 0; n < bank.num_templates; ++n) {
     const TemplateView& view = templates.views[n];
     const TemplateCrop crop = CropTemplate(view.rgba, size);
@@ -119,6 +128,7 @@ TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_pat
       const std::vector<float> features = ae ? backend.AeFeatures(batch) : backend.IstFeatures(batch);
       out->insert(out->end(), features.begin(), features.end());
       bar.Tick(end - start);
+      report_progress(end - start);
     }
     *seconds = t.ElapsedSeconds();
   };

@@ -3,6 +3,7 @@
 // Onboarding (paper §3.1, reference-implementation.md §2 and §6.4): render the templates of a mesh, crop them
 // to 224 (M_T), run F_ae and F_ist, and collect everything in a TemplateBank.
 
+#include <functional>
 #include <string>
 
 #include "gigapose/mesh/triangle_mesh.h"
@@ -17,6 +18,9 @@ struct OnboardingOptions {
   int batch_size = 16;           // crops per feature-extraction call
   bool keep_crop_png = true;     // store the RGB crops in the bank (visualisation)
   bool show_progress = true;     // progress bars on stderr
+  // Optional progress hook (the Python API's callback); empty = none. Called with the work done so far and the
+  // total: the templates rendered, then encoded by F_ae, then by F_ist (total = 3 x the number of templates).
+  std::function<void(int done, int total)> progress;
   void Check() const;
 };
 

@@ -93,8 +93,7 @@ OracleRun RunOracleCases(const std::string& model, int cases, uint32_t seed, con
     }
     Detection detection;
     detection.mask = scene.mask;
-    detection.xyz = scene.xyz;
-    detection.cam_from_obj = scene.cam_from_obj;
+    backend->SetQuery(scene.xyz, scene.cam_from_obj);  // the oracle's ground truth of this query
     const EstimateReport report = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
     ++run.cases;
     if (!report.success) {
@@ -233,23 +232,18 @@ TEST(PoseEstimator, RejectsBadDetections) {
       EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
     }
   };
+  backend->SetQuery(cv::Mat::zeros(480, 640, CV_32FC3), Rigid3d(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 500)));
   Detection empty_mask;
   empty_mask.mask = cv::Mat::zeros(480, 640, CV_8U);
-  empty_mask.xyz = cv::Mat::zeros(480, 640, CV_32FC3);
-  empty_mask.cam_from_obj = Rigid3d(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 500));
   expect_error(empty_mask, "mask is empty", camera);
   Detection wrong_size;
   wrong_size.mask = cv::Mat::ones(100, 100, CV_8U);
   expect_error(wrong_size, "differs from the image size", camera);
   Detection outside;
   outside.box_xywh = cv::Rect2d(700, 10, 50, 50);
-  outside.xyz = cv::Mat::zeros(480, 640, CV_32FC3);
-  outside.cam_from_obj = empty_mask.cam_from_obj;
   expect_error(outside, "outside", camera);
   Detection box_only;
   box_only.box_xywh = cv::Rect2d(10, 10, 50, 50);
-  box_only.xyz = cv::Mat::zeros(480, 640, CV_32FC3);
-  box_only.cam_from_obj = empty_mask.cam_from_obj;
   expect_error(box_only, "fy must be positive", CameraIntrinsics(600, 0, 320, 240));
   // A detection of nothing (black image, no object coordinates): no correspondences -> failed, with a reason.
   const EstimateReport report = estimator->Estimate(rgb, box_only, camera, bank);

@@ -15,8 +15,6 @@
 namespace gigapose {
 namespace {
 
-constexpr int kGrid = 16;
-constexpr int kPatches = kGrid * kGrid;
 
 // A sparse template depth image holding, at the pixels the PnP variant reads (inv(M_T) * 14 * patch), the
 // depth of the stored template patch points: the bank keeps patch_xyz instead of 162 full depth maps.
@@ -24,11 +22,11 @@ cv::Mat SparseTemplateDepth(const TemplateBank& bank, int n) {
   const CameraIntrinsics& camera = bank.template_camera;
   cv::Mat depth = cv::Mat::zeros(camera.height, camera.width, CV_32F);
   const Eigen::Matrix3d image_from_crop = InverseCropTransform(bank.crop_from_image[n]);
-  for (int p = 0; p < kPatches; ++p) {
-    const float* xyz = bank.patch_xyz.data() + (static_cast<size_t>(n) * kPatches + p) * 3;
+  for (int p = 0; p < kPatchCount; ++p) {
+    const float* xyz = bank.patch_xyz.data() + (static_cast<size_t>(n) * kPatchCount + p) * 3;
     if (std::isnan(xyz[0])) continue;
     const Eigen::Vector3d point_in_cam = bank.poses[n] * Eigen::Vector3d(xyz[0], xyz[1], xyz[2]);
-    const Eigen::Vector3d px = image_from_crop * Eigen::Vector3d(14.0 * (p % kGrid), 14.0 * (p / kGrid), 1.0);
+    const Eigen::Vector3d px = image_from_crop * Eigen::Vector3d(14.0 * (p % kPatchGrid), 14.0 * (p / kPatchGrid), 1.0);
     const int u = static_cast<int>(std::floor(px.x())), v = static_cast<int>(std::floor(px.y()));
     if (u < 0 || v < 0 || u >= depth.cols || v >= depth.rows) continue;
     depth.at<float>(v, u) = static_cast<float>(point_in_cam.z());
@@ -155,7 +153,7 @@ const TemplateIndex& PoseEstimator::IndexFor(const TemplateBank& bank) {
   view.data = bank.ae_features.data();
   view.num_maps = bank.num_templates;
   view.channels = bank.ae_dim;
-  view.grid = kGrid;
+  view.grid = kPatchGrid;
   auto index = std::make_unique<TemplateIndex>(view, bank.patch_masks, options_.similarity);
   const TemplateIndex& ref = *index;
   indices_[bank.ae_features.data()] = std::move(index);
@@ -203,37 +201,32 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
     const cv::Rect inside = cv::Rect(box.x1, box.y1, box.width(), box.height()) & cv::Rect(0, 0, rgb.cols, rgb.rows);
     mask(inside).setTo(255);
   }
-  if (backend_->NeedsXyz()) {
-    GP_CHECK(detection.xyz.type() == CV_32FC3 && detection.xyz.size() == rgb.size() && detection.cam_from_obj)
-        << "the '" << backend_->Id() << "' backend needs the detection's object-coordinate map (CV_32FC3) and pose";
-  }
   // Crop 0: rgb * mask, crop box, nearest resize, letterbox, M_Q.
-  const PreparedCrop prepared = PrepareCrop(rgb, mask, box, TemplateBank::kCropSize);
+  const PreparedCrop prepared = PrepareCrop(rgb, mask, box, kCropSize);
   CropInput crop;
   cv::Mat channels[4];
   cv::split(prepared.rgba, channels);
   cv::merge(channels, 3, crop.rgb);
   prepared.mask.convertTo(crop.mask, CV_8U);
-  if (backend_->NeedsXyz()) crop.xyz = ApplyCropResizePad(detection.xyz, prepared.transform);
-  crop.cam_from_obj = detection.cam_from_obj;
   const Eigen::Matrix3d detection_crop_from_image = prepared.transform.crop_from_image;
+  crop.crop_from_image = detection_crop_from_image;
+  crop.reference_crop = prepared.transform;
   query.crops.push_back(crop);
   query.angles_deg.push_back(0.0);
   query.crop_from_image.push_back(detection_crop_from_image);
   query.detection_crop_from_crop.push_back(Eigen::Matrix3d::Identity());
   const int n = query_rotations();
-  GP_CHECK(n == 1 || !backend_->NeedsXyz()) << "query rotations are not supported by the '" << backend_->Id()
-                                            << "' backend";
   for (int k = 1; k < n; ++k) {
     Eigen::Matrix3d crop_from_image;
     const double angle = 2.0 * M_PI * k / n;
-    query.crops.push_back(RotatedQueryCrop(rgb, mask, box, angle, TemplateBank::kCropSize, &crop_from_image));
+    query.crops.push_back(RotatedQueryCrop(rgb, mask, box, angle, kCropSize, &crop_from_image));
+    query.crops.back().crop_from_image = crop_from_image;
     query.angles_deg.push_back(360.0 * k / n);
     query.crop_from_image.push_back(crop_from_image);
     query.detection_crop_from_crop.push_back(detection_crop_from_image * crop_from_image.inverse());
   }
   for (const CropInput& c : query.crops) {
-    query.patch_masks.push_back(PatchMaskFromImageMask(c.mask.ptr<uint8_t>(), c.mask.rows, c.mask.cols, kGrid));
+    query.patch_masks.push_back(PatchMaskFromImageMask(c.mask.ptr<uint8_t>(), c.mask.rows, c.mask.cols, kPatchGrid));
   }
   report->query_box = box;
   report->query_crop_from_image = detection_crop_from_image;
@@ -258,7 +251,7 @@ PoseEstimator::Retrieval PoseEstimator::Retrieve(const Query& query, const Templ
   view.data = out.query_ae.data();
   view.num_maps = static_cast<int>(query.crops.size());
   view.channels = bank.ae_dim;
-  view.grid = kGrid;
+  view.grid = kPatchGrid;
   const std::vector<LocalSimilarityReport> searches = index.SearchBatch(view, query.patch_masks);
   const int num_templates = bank.num_templates;
   std::vector<float> best(num_templates, -1.f);
@@ -283,13 +276,13 @@ PoseEstimator::Retrieval PoseEstimator::Retrieve(const Query& query, const Templ
     out.crop_of.push_back(best_crop[n]);
   }
   report->timings.retrieval_ms = timer.ElapsedMs();
-  report->query_ae_features.assign(out.query_ae.begin(), out.query_ae.begin() + static_cast<size_t>(bank.ae_dim) * kPatches);
+  report->query_ae_features.assign(out.query_ae.begin(), out.query_ae.begin() + static_cast<size_t>(bank.ae_dim) * kPatchCount);
   return out;
 }
 
 // F_ist of the query crops the candidates use, and the heads for every correspondence (reference §7).
 std::vector<CoarseCandidate> PoseEstimator::RegressCandidates(const Query& query, const Retrieval& retrieval,
-                                                              const Detection& detection, const CameraIntrinsics& camera,
+                                                              const CameraIntrinsics& camera,
                                                               const TemplateBank& bank) {
   std::vector<int> crops_used;
   for (int k : retrieval.crop_of) {
@@ -298,38 +291,25 @@ std::vector<CoarseCandidate> PoseEstimator::RegressCandidates(const Query& query
   std::vector<CropInput> inputs;
   for (int k : crops_used) inputs.push_back(query.crops[k]);
   const std::vector<float> query_ist = inputs.empty() ? std::vector<float>() : backend_->IstFeatures(inputs);
-  const size_t ist_stride = static_cast<size_t>(bank.ist_dim) * kPatches;
+  const size_t ist_stride = static_cast<size_t>(bank.ist_dim) * kPatchCount;
   std::vector<CoarseCandidate> candidates;
   RegressionContext context;
   context.template_camera = bank.template_camera;
   context.query_camera = camera;
-  context.query_cam_from_obj = detection.cam_from_obj;
   for (size_t i = 0; i < retrieval.candidates.size(); ++i) {
     const RetrievalCandidate& candidate = retrieval.candidates[i];
     const int crop = retrieval.crop_of[i];
     const size_t slot_of_crop = std::find(crops_used.begin(), crops_used.end(), crop) - crops_used.begin();
-    std::vector<PatchCorrespondence> pairs;
-    std::vector<int> slots;
-    for (int t = 0; t < kPatches; ++t) {
-      if (candidate.template_pts[2 * t] < 0) continue;
-      pairs.push_back({candidate.query_pts[2 * t], candidate.query_pts[2 * t + 1], candidate.template_pts[2 * t],
-                       candidate.template_pts[2 * t + 1]});
-      slots.push_back(t);
-    }
     context.template_cam_from_obj = bank.poses[candidate.template_id];
     context.template_crop_from_image = bank.crop_from_image[candidate.template_id];
     context.query_crop_from_image = query.crop_from_image[crop];
-    std::vector<float> rel_scale(kPatches, -1000.f), rel_inplane(2 * kPatches, -1000.f);
-    if (!pairs.empty()) {
-      const std::vector<PairPrediction> predictions = backend_->Regress(
-          query_ist.data() + slot_of_crop * ist_stride, bank.IstFeatures(candidate.template_id), pairs, context);
-      for (size_t j = 0; j < slots.size(); ++j) {
-        rel_scale[slots[j]] = predictions[j].scale;
-        rel_inplane[2 * slots[j]] = predictions[j].cos;
-        rel_inplane[2 * slots[j] + 1] = predictions[j].sin;
-      }
+    CoarseCandidate coarse;
+    coarse.template_id = candidate.template_id;
+    coarse.matches = candidate.matches;
+    if (!coarse.matches.empty()) {
+      backend_->Regress(query_ist.data() + slot_of_crop * ist_stride, bank.IstFeatures(candidate.template_id),
+                        &coarse.matches, context);
     }
-    CoarseCandidate coarse = MakeCoarseCandidate(candidate, rel_scale, rel_inplane);
     if (crop != 0) coarse.detection_crop_from_candidate_crop = query.detection_crop_from_crop[crop];
     candidates.push_back(std::move(coarse));
   }
@@ -346,7 +326,7 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
   report.timings.preprocess_ms = timer.ElapsedMs();
   const Retrieval retrieval = Retrieve(query, bank, &report);
   timer.Restart();
-  const std::vector<CoarseCandidate> candidates = RegressCandidates(query, retrieval, detection, camera, bank);
+  const std::vector<CoarseCandidate> candidates = RegressCandidates(query, retrieval, camera, bank);
   report.timings.ist_ms = timer.ElapsedMs();
 
   // --- RANSAC + pose recovery (reference §7, §8).
@@ -374,21 +354,16 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
     out.template_id = h.template_id;
     out.retrieval_rank = h.retrieval_rank;
     out.retrieval_score = rc.score;
-    out.num_correspondences = rc.num_kept;
+    out.num_correspondences = rc.num_kept();
     out.num_inliers = h.num_inliers;
     out.ransac_failed = h.failed;
     out.query_crop_from_template_crop = h.query_crop_from_template_crop;
     out.query_rotation_deg = query.angles_deg[crop];
     out.detection_crop_from_query_crop = query.detection_crop_from_crop[crop];
-    std::vector<uint8_t> is_inlier(kPatches, 0);
-    for (int slot : h.ransac.inlier_slots) is_inlier[slot] = 1;
-    if (h.ransac.best_hypothesis >= 0) is_inlier[h.ransac.best_hypothesis] = 1;
-    for (int t = 0; t < kPatches; ++t) {
-      if (rc.template_pts[2 * t] < 0) continue;
-      out.correspondences.emplace_back(rc.query_pts[2 * t], rc.query_pts[2 * t + 1], rc.template_pts[2 * t],
-                                       rc.template_pts[2 * t + 1]);
-      out.inliers.push_back(is_inlier[t]);
-    }
+    out.matches = candidates[h.retrieval_rank].matches;
+    out.inliers.assign(out.matches.size(), 0);
+    for (int i : h.ransac.inliers) out.inliers[i] = 1;
+    if (h.ransac.best_hypothesis >= 0) out.inliers[h.ransac.best_hypothesis] = 1;
     report.hypotheses.push_back(std::move(out));
   }
   if (report.hypotheses.empty()) {

@@ -69,10 +69,6 @@ struct PoseEstimatorOptions {
 struct Detection {
   cv::Mat mask;                           // H x W CV_8U, non-zero = object; empty -> the box is the mask
   std::optional<cv::Rect2d> box_xywh;     // COCO/BOP xywh (px); empty -> tight box of the mask
-  // Ground truth, only for the oracle backend (oracle_backend.h): the object coordinates of every pixel
-  // (H x W CV_32FC3, mm) and the pose.
-  cv::Mat xyz;
-  std::optional<Rigid3d> cam_from_obj;
 };
 
 struct PoseHypothesis {
@@ -89,9 +85,9 @@ struct PoseHypothesis {
   double query_rotation_deg = 0;   // in-plane rotation of the query crop it was found in (query_rotations)
   // Maps the pixels of that crop to the detection's crop (identity for rotation 0).
   Eigen::Matrix3d detection_crop_from_query_crop = Eigen::Matrix3d::Identity();
-  // Correspondences of this candidate in patch units: (query x, y in its query crop, template x, y), and
-  // inlier flags.
-  std::vector<Eigen::Vector4i> correspondences;
+  // The candidate's patch correspondences (query patches in its query crop) with their predictions, and which of
+  // them RANSAC kept (the winning hypothesis and its inliers).
+  std::vector<PatchMatch> matches;
   std::vector<uint8_t> inliers;
 };
 
@@ -149,8 +145,7 @@ class PoseEstimator {
   Query PrepareQuery(const cv::Mat& rgb, const Detection& detection, const TemplateBank& bank, EstimateReport* report);
   Retrieval Retrieve(const Query& query, const TemplateBank& bank, EstimateReport* report);
   std::vector<CoarseCandidate> RegressCandidates(const Query& query, const Retrieval& retrieval,
-                                                 const Detection& detection, const CameraIntrinsics& camera,
-                                                 const TemplateBank& bank);
+                                                 const CameraIntrinsics& camera, const TemplateBank& bank);
 
   PoseEstimatorOptions options_;
   std::shared_ptr<FeatureBackend> backend_;

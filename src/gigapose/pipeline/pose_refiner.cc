@@ -17,10 +17,6 @@
 namespace gigapose {
 namespace {
 
-constexpr int kGrid = 16;
-constexpr int kPatches = kGrid * kGrid;
-constexpr int kPatch = 14;
-constexpr int kCrop = kGrid * kPatch;  // 224
 
 // A rendered patch that a query patch can be matched to: its position in the (unshifted) query crop frame,
 // its object point and its feature column.
@@ -55,7 +51,7 @@ void RefinementOptions::Check() const {
   GP_CHECK(hypotheses >= 1) << "RefinementOptions.hypotheses must be >= 1, got " << hypotheses;
   GP_CHECK(subdivisions >= 1 && subdivisions <= 7)
       << "RefinementOptions.subdivisions must be in [1, 7], got " << subdivisions;
-  GP_CHECK(search_radius >= 0 && search_radius < kGrid)
+  GP_CHECK(search_radius >= 0 && search_radius < kPatchGrid)
       << "RefinementOptions.search_radius must be in [0, 15] patches, got " << search_radius;
   GP_CHECK(min_similarity >= -1 && min_similarity <= 1)
       << "RefinementOptions.min_similarity must be in [-1, 1], got " << min_similarity;
@@ -102,12 +98,12 @@ namespace {
 void CheckCoarse(const EstimateReport& coarse, int dim, const CameraIntrinsics& camera) {
   camera.Check();
   GP_CHECK(camera.width > 0 && camera.height > 0) << "PoseRefiner: the camera needs the image size";
-  GP_CHECK(coarse.query_ae_features.size() == static_cast<size_t>(dim) * kPatches &&
-           coarse.query_patch_mask.size() == static_cast<size_t>(kPatches))
+  GP_CHECK(coarse.query_ae_features.size() == static_cast<size_t>(dim) * kPatchCount &&
+           coarse.query_patch_mask.size() == static_cast<size_t>(kPatchCount))
       << "PoseRefiner: the coarse report holds no query features of dimension " << dim
       << " (was it made by an estimator with this backend?)";
-  GP_CHECK(coarse.query_crop_mask.type() == CV_8U && coarse.query_crop_mask.rows == kCrop &&
-           coarse.query_crop_mask.cols == kCrop)
+  GP_CHECK(coarse.query_crop_mask.type() == CV_8U && coarse.query_crop_mask.rows == kCropSize &&
+           coarse.query_crop_mask.cols == kCropSize)
       << "PoseRefiner: the coarse report holds no 224x224 query crop mask";
 }
 
@@ -131,17 +127,17 @@ PoseRefiner::RenderedCrops PoseRefiner::RenderCrops(const EstimateReport& coarse
   const int n = options_.subdivisions;
   for (int sy = 0; sy < n; ++sy) {
     for (int sx = 0; sx < n; ++sx) {
-      const Eigen::Vector2d d(kPatch * (sx - (n - 1) / 2.0) / n, kPatch * (sy - (n - 1) / 2.0) / n);
+      const Eigen::Vector2d d(kPatchSize * (sx - (n - 1) / 2.0) / n, kPatchSize * (sy - (n - 1) / 2.0) / n);
       Eigen::Matrix3d shift = Eigen::Matrix3d::Identity();
       shift(0, 2) = -d.x();
       shift(1, 2) = -d.y();
       const cv::Mat affine = AffineOf(shift * coarse.query_crop_from_image);
       CropInput crop;
-      cv::warpAffine(rgb, crop.rgb, affine, cv::Size(kCrop, kCrop), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+      cv::warpAffine(rgb, crop.rgb, affine, cv::Size(kCropSize, kCropSize), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
       cv::Mat mask;
-      cv::warpAffine(out.foreground, mask, affine, cv::Size(kCrop, kCrop), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+      cv::warpAffine(out.foreground, mask, affine, cv::Size(kCropSize, kCropSize), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
       crop.mask = mask / 255;
-      cv::warpAffine(render.xyz, crop.xyz, affine, cv::Size(kCrop, kCrop), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+      cv::warpAffine(render.xyz, crop.xyz, affine, cv::Size(kCropSize, kCropSize), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
       crop.rgb.setTo(cv::Scalar::all(0), crop.mask == 0);
       crop.cam_from_obj = pose;
       out.crops.push_back(std::move(crop));
@@ -153,9 +149,9 @@ PoseRefiner::RenderedCrops PoseRefiner::RenderCrops(const EstimateReport& coarse
   out.features = backend_.AeFeatures(out.crops);
   timing->features_ms = timer.ElapsedMs();
   for (size_t k = 0; k < out.crops.size(); ++k) {
-    for (int p = 0; p < kPatches; ++p) {
+    for (int p = 0; p < kPatchCount; ++p) {
       RenderedPatch patch;
-      if (!PatchSurfacePoint(out.crops[k].mask, &out.crops[k].xyz, p / kGrid, p % kGrid, &patch.crop_position,
+      if (!PatchSurfacePoint(out.crops[k].mask, &out.crops[k].xyz, p / kPatchGrid, p % kPatchGrid, &patch.crop_position,
                              &patch.object_point)) {
         continue;
       }
@@ -171,22 +167,22 @@ PoseRefiner::RenderedCrops PoseRefiner::RenderCrops(const EstimateReport& coarse
 // Each valid query patch -> the most similar rendered patches nearby -> a 2D (image) - 3D (object) match.
 PoseRefiner::Matches PoseRefiner::MatchQueryPatches(const EstimateReport& coarse, const RenderedCrops& crops) const {
   const int dim = backend_.AeDim();
-  const double radius_px = kPatch * (options_.search_radius + 0.5);
+  const double radius_px = kPatchSize * (options_.search_radius + 0.5);
   const Eigen::Matrix3d image_from_crop = InverseCropTransform(coarse.query_crop_from_image);
   const float* query = coarse.query_ae_features.data();
   Matches out;
-  for (int q = 0; q < kPatches; ++q) {
+  for (int q = 0; q < kPatchCount; ++q) {
     if (!coarse.query_patch_mask[q]) continue;
     Eigen::Vector2d centre;
     Eigen::Vector3d unused;
-    if (!PatchSurfacePoint(coarse.query_crop_mask, nullptr, q / kGrid, q % kGrid, &centre, &unused)) continue;
+    if (!PatchSurfacePoint(coarse.query_crop_mask, nullptr, q / kPatchGrid, q % kPatchGrid, &centre, &unused)) continue;
     double best = -2;
     std::vector<std::pair<double, const RenderedPatch*>> candidates;
     for (const RenderedPatch& r : crops.patches) {
       if ((r.crop_position - centre).cwiseAbs().maxCoeff() > radius_px) continue;
-      const float* f = crops.features.data() + static_cast<size_t>(r.crop) * dim * kPatches;
+      const float* f = crops.features.data() + static_cast<size_t>(r.crop) * dim * kPatchCount;
       double similarity = 0;
-      for (int c = 0; c < dim; ++c) similarity += query[c * kPatches + q] * f[c * kPatches + r.patch];
+      for (int c = 0; c < dim; ++c) similarity += query[c * kPatchCount + q] * f[c * kPatchCount + r.patch];
       candidates.emplace_back(similarity, &r);
       best = std::max(best, similarity);
     }
@@ -305,7 +301,9 @@ Verification PoseRefiner::Verify(const EstimateReport& coarse, const cv::Mat& de
       << "PoseRefiner::Verify: the detection mask must be CV_8U of the image size " << camera.width << "x"
       << camera.height;
   Verification v;
-  const RenderResult render = renderer_->Render({{0, pose}}, camera);
+  RenderRequest request;
+  request.xyz = true;  // what the rendered crop shows (a backend such as the oracle reads it)
+  const RenderResult render = renderer_->Render({{0, pose}}, camera, request);
   const cv::Mat silhouette = render.ForegroundMask() > 0, detected = detection_mask > 0;
   const int inter = cv::countNonZero(silhouette & detected), uni = cv::countNonZero(silhouette | detected);
   v.mask_iou = uni > 0 ? static_cast<double>(inter) / uni : 0.0;
@@ -319,25 +317,21 @@ Verification PoseRefiner::Verify(const EstimateReport& coarse, const cv::Mat& de
     render.rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
     rgb.setTo(cv::Scalar::all(0), silhouette == 0);
     CropInput crop;
-    cv::warpAffine(rgb, crop.rgb, affine, cv::Size(kCrop, kCrop), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-    cv::warpAffine(silhouette, mask, affine, cv::Size(kCrop, kCrop), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+    cv::warpAffine(rgb, crop.rgb, affine, cv::Size(kCropSize, kCropSize), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    cv::warpAffine(silhouette, mask, affine, cv::Size(kCropSize, kCropSize), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
     crop.mask = mask / 255;
     crop.rgb.setTo(cv::Scalar::all(0), crop.mask == 0);
     crop.cam_from_obj = pose;
-    if (backend_.NeedsXyz()) {
-      RenderRequest request;
-      request.xyz = true;
-      cv::warpAffine(renderer_->Render({{0, pose}}, camera, request).xyz, crop.xyz, affine, cv::Size(kCrop, kCrop),
-                     cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-    }
+    crop.crop_from_image = coarse.query_crop_from_image;
+    cv::warpAffine(render.xyz, crop.xyz, affine, cv::Size(kCropSize, kCropSize), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
     const std::vector<float> rendered = backend_.AeFeatures({crop});
-    const std::vector<uint8_t> rendered_mask = PatchMaskFromImageMask(crop.mask, kGrid);
+    const std::vector<uint8_t> rendered_mask = PatchMaskFromImageMask(crop.mask, kPatchGrid);
     double sum = 0;
     const float* query = coarse.query_ae_features.data();
-    for (int q = 0; q < kPatches; ++q) {
+    for (int q = 0; q < kPatchCount; ++q) {
       if (!coarse.query_patch_mask[q] || !rendered_mask[q]) continue;
       double similarity = 0;
-      for (int c = 0; c < dim; ++c) similarity += query[c * kPatches + q] * rendered[c * kPatches + q];
+      for (int c = 0; c < dim; ++c) similarity += query[c * kPatchCount + q] * rendered[c * kPatchCount + q];
       sum += similarity;
       ++v.rendered_patches;
     }

@@ -1,6 +1,8 @@
 #include "gigapose/pipeline/template_bank.h"
 
+#include <charconv>
 #include <cstring>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "gigapose/util/check.h"
@@ -58,8 +60,8 @@ void TemplateBank::Save(const std::string& path, bool half_features) const {
   Check();
   const int64_t n = num_templates;
   BlobWriter blobs;
-  blobs.AddFloats("ae_features", ae_features, {n, ae_dim, kGrid, kGrid}, half_features);
-  blobs.AddFloats("ist_features", ist_features, {n, ist_dim, kGrid, kGrid}, half_features);
+  blobs.AddFloats("ae_features", ae_features, {n, ae_dim, kPatchGrid, kPatchGrid}, half_features);
+  blobs.AddFloats("ist_features", ist_features, {n, ist_dim, kPatchGrid, kPatchGrid}, half_features);
   blobs.Add("masks", "uint8", {n, kCropSize, kCropSize}, masks.data(), masks.size());
   blobs.Add("patch_masks", "uint8", {n, 256}, patch_masks.data(), patch_masks.size());
   blobs.Add("patch_xyz", "float32", {n, 256, 3}, patch_xyz.data(), patch_xyz.size() * 4);
@@ -111,6 +113,57 @@ void TemplateBank::Save(const std::string& path, bool half_features) const {
   WriteBinaryFile(path, file.data(), file.size());
 }
 
+namespace {
+
+// Field readers for the header: each throws naming the file, the field and the value instead of converting an
+// out-of-range number (undefined behaviour) or indexing past the end of an array.
+std::string Shown(const nlohmann::json& v) {
+  std::string text = v.dump();
+  if (text.size() > 80) text = text.substr(0, 80) + "...";
+  return text;
+}
+
+double NumberField(const nlohmann::json& v, const std::string& path, const std::string& field) {
+  GP_CHECK(v.is_number()) << "template bank '" << path << "': " << field << " must be a number, got " << Shown(v);
+  return v.get<double>();
+}
+
+int64_t IntegerField(const nlohmann::json& v, const std::string& path, const std::string& field, int64_t lo,
+                     int64_t hi) {
+  const bool ok = (v.is_number_unsigned() && v.get<uint64_t>() <= static_cast<uint64_t>(hi)) ||
+                  (v.is_number_integer() && !v.is_number_unsigned() && v.get<int64_t>() >= lo &&
+                   v.get<int64_t>() <= hi);
+  GP_CHECK(ok) << "template bank '" << path << "': " << field << " must be an integer in [" << lo << ", " << hi
+               << "], got " << Shown(v);
+  return v.is_number_unsigned() ? static_cast<int64_t>(v.get<uint64_t>()) : v.get<int64_t>();
+}
+
+int IntField(const nlohmann::json& v, const std::string& path, const std::string& field) {
+  return static_cast<int>(
+      IntegerField(v, path, field, std::numeric_limits<int>::min(), std::numeric_limits<int>::max()));
+}
+
+// `v` must be an array of `n` numbers.
+std::vector<double> NumbersField(const nlohmann::json& v, size_t n, const std::string& path,
+                                 const std::string& field) {
+  GP_CHECK(v.is_array() && v.size() == n) << "template bank '" << path << "': " << field << " must be " << n
+                                          << " numbers, got " << Shown(v);
+  std::vector<double> out;
+  for (size_t i = 0; i < n; ++i) out.push_back(NumberField(v[i], path, field + "[" + std::to_string(i) + "]"));
+  return out;
+}
+
+// `v` must be an array of `n` entries.
+const nlohmann::json& ArrayField(const nlohmann::json& v, size_t n, const std::string& path,
+                                 const std::string& field) {
+  GP_CHECK(v.is_array() && v.size() == n) << "template bank '" << path << "': " << field << " must be a list of "
+                                          << n << " entries, got " << (v.is_array() ? v.size() : 0) << " ("
+                                          << v.type_name() << ")";
+  return v;
+}
+
+}  // namespace
+
 TemplateBank TemplateBank::Load(const std::string& path) {
   const std::vector<char> file = ReadBinaryFile(path);
   GP_CHECK(file.size() >= 24 && std::memcmp(file.data(), kMagic, 13) == 0)
@@ -121,7 +174,8 @@ TemplateBank TemplateBank::Load(const std::string& path) {
                                            << " (re-run `gigapose onboard`)";
   uint64_t json_size = 0;
   std::memcpy(&json_size, file.data() + 16, 8);
-  GP_CHECK(24 + json_size <= file.size()) << "template bank '" << path << "' is truncated (header)";
+  GP_CHECK(json_size <= file.size() - 24) << "template bank '" << path << "' is truncated (header of " << json_size
+                                          << " bytes, file of " << file.size() << ")";
   nlohmann::json header;
   try {
     header = nlohmann::json::parse(file.begin() + 24, file.begin() + 24 + static_cast<std::ptrdiff_t>(json_size));
@@ -139,34 +193,54 @@ TemplateBank TemplateBank::Load(const std::string& path) {
     bank.mesh_units = header.at("mesh_units");
     bank.features_id = header.at("features_id");
     bank.features_description = header.at("features_description");
-    bank.diameter_mm = header.at("diameter_mm");
-    bank.level = header.at("level");
-    bank.template_distance_mm = header.at("template_distance_mm");
-    const auto& cam = header.at("template_camera");
-    bank.template_camera = CameraIntrinsics(cam[0], cam[1], cam[2], cam[3], cam[4], cam[5]);
-    bank.num_templates = header.at("num_templates");
-    bank.ae_dim = header.at("ae_dim");
-    bank.ist_dim = header.at("ist_dim");
-    for (int i = 0; i < bank.num_templates; ++i) {
-      const auto& pose = header.at("poses")[i];
-      const std::vector<double> r = pose.at("R"), t = pose.at("t"), m = header.at("crop_from_image")[i];
+    bank.diameter_mm = NumberField(header.at("diameter_mm"), path, "diameter_mm");
+    bank.level = IntField(header.at("level"), path, "level");
+    bank.template_distance_mm = NumberField(header.at("template_distance_mm"), path, "template_distance_mm");
+    const std::vector<double> cam = NumbersField(header.at("template_camera"), 6, path, "template_camera");
+    bank.template_camera = CameraIntrinsics(
+        cam[0], cam[1], cam[2], cam[3],
+        IntField(header.at("template_camera")[4], path, "template_camera width"),
+        IntField(header.at("template_camera")[5], path, "template_camera height"));
+    bank.num_templates = IntField(header.at("num_templates"), path, "num_templates");
+    GP_CHECK(bank.num_templates > 0) << "template bank '" << path << "': num_templates must be positive, got "
+                                     << bank.num_templates;
+    bank.ae_dim = IntField(header.at("ae_dim"), path, "ae_dim");
+    bank.ist_dim = IntField(header.at("ist_dim"), path, "ist_dim");
+    const size_t n = static_cast<size_t>(bank.num_templates);
+    const nlohmann::json& poses = ArrayField(header.at("poses"), n, path, "poses");
+    const nlohmann::json& crops = ArrayField(header.at("crop_from_image"), n, path, "crop_from_image");
+    const nlohmann::json& boxes = ArrayField(header.at("boxes_xyxy"), n, path, "boxes_xyxy");
+    for (size_t i = 0; i < n; ++i) {
+      const std::string index = "[" + std::to_string(i) + "]";
+      const std::vector<double> r = NumbersField(poses[i].at("R"), 9, path, "poses" + index + ".R");
+      const std::vector<double> t = NumbersField(poses[i].at("t"), 3, path, "poses" + index + ".t");
+      const std::vector<double> m = NumbersField(crops[i], 9, path, "crop_from_image" + index);
       bank.poses.push_back(RigidFromBop(r.data(), t.data()));
       Eigen::Matrix3d crop;
       for (int k = 0; k < 9; ++k) crop(k / 3, k % 3) = m[k];
       bank.crop_from_image.push_back(crop);
-      const auto& b = header.at("boxes_xyxy")[i];
-      bank.boxes.push_back(BoxXyxy{b[0], b[1], b[2], b[3]});
+      const nlohmann::json& b = ArrayField(boxes[i], 4, path, "boxes_xyxy" + index);
+      const std::string box = "boxes_xyxy" + index;
+      bank.boxes.push_back(BoxXyxy{IntField(b[0], path, box), IntField(b[1], path, box), IntField(b[2], path, box),
+                                   IntField(b[3], path, box)});
     }
-    bank.crop_png.resize(bank.num_templates);
+    bank.crop_png.resize(n);
     bool has_png = false;
     for (const auto& blob : header.at("blobs")) {
       const std::string name = blob.at("name"), dtype = blob.at("dtype");
-      const size_t offset = data_start + blob.at("offset").get<size_t>();
-      const size_t nbytes = blob.at("nbytes");
-      GP_CHECK(offset + nbytes <= file.size()) << "template bank '" << path << "' is truncated (blob '" << name << "')";
-      const char* p = file.data() + offset;
+      const uint64_t max = std::numeric_limits<int64_t>::max();
+      const std::string field = "blob '" + name + "'";
+      const uint64_t offset = static_cast<uint64_t>(IntegerField(blob.at("offset"), path, field + " offset", 0, max));
+      const uint64_t nbytes = static_cast<uint64_t>(IntegerField(blob.at("nbytes"), path, field + " nbytes", 0, max));
+      const uint64_t data_size = data_start <= file.size() ? file.size() - data_start : 0;
+      GP_CHECK(offset <= data_size && nbytes <= data_size - offset)
+          << "template bank '" << path << "' is truncated (blob '" << name << "': " << nbytes << " bytes at offset "
+          << offset << ", the data has " << data_size << ")";
+      const char* p = file.data() + data_start + offset;
       auto floats = [&](std::vector<float>* out) {
         if (dtype == "float16") {
+          GP_CHECK(nbytes % 2 == 0) << "template bank '" << path << "': float16 blob '" << name
+                                    << "' has an odd size " << nbytes;
           out->resize(nbytes / 2);
           for (size_t i = 0; i < out->size(); ++i) {
             uint16_t h;
@@ -175,6 +249,8 @@ TemplateBank TemplateBank::Load(const std::string& path) {
           }
         } else {
           GP_CHECK(dtype == "float32") << "template bank '" << path << "': unknown dtype '" << dtype << "'";
+          GP_CHECK(nbytes % 4 == 0) << "template bank '" << path << "': float32 blob '" << name << "' has size "
+                                    << nbytes << ", not a multiple of 4";
           out->resize(nbytes / 4);
           std::memcpy(out->data(), p, nbytes);
         }
@@ -190,8 +266,12 @@ TemplateBank TemplateBank::Load(const std::string& path) {
       } else if (name == "patch_masks") {
         bank.patch_masks.assign(p, p + nbytes);
       } else if (name.rfind("crop_png/", 0) == 0) {
-        const int index = std::stoi(name.substr(9));
-        GP_CHECK(index >= 0 && index < bank.num_templates) << "template bank '" << path << "': bad blob " << name;
+        int index = -1;
+        const char* first = name.data() + 9;
+        const char* last = name.data() + name.size();
+        const auto [ptr, ec] = std::from_chars(first, last, index);
+        GP_CHECK(ec == std::errc() && ptr == last && first != last && index >= 0 && index < bank.num_templates)
+            << "template bank '" << path << "': bad blob " << name;
         bank.crop_png[index].assign(p, p + nbytes);
         has_png = true;
       }

@@ -25,6 +25,7 @@
 #include <Eigen/Core>
 
 #include "gigapose/geometry/camera.h"
+#include "gigapose/geometry/patch_grid.h"
 #include "gigapose/geometry/crop.h"
 #include "gigapose/geometry/rigid3.h"
 
@@ -32,8 +33,6 @@ namespace gigapose {
 
 struct TemplateBank {
   static constexpr int kFormatVersion = 1;
-  static constexpr int kCropSize = 224;
-  static constexpr int kGrid = 16;
 
   std::string object_name;        // free text (mesh file stem by default)
   std::string mesh_path;          // where the mesh was loaded from

@@ -1,8 +1,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <random>
+
+#include <nlohmann/json.hpp>
 
 #include "gigapose/geometry/template_poses.h"
 #include "gigapose/pipeline/template_bank.h"
@@ -113,6 +116,133 @@ TEST(TemplateBank, CheckRejectsInconsistentShapes) {
   TemplateBank bank = RandomBank(2, 4, 4);
   bank.ae_features.pop_back();
   EXPECT_THROW(bank.Check(), Error);
+}
+
+// Fuzzing regressions (docs/FUZZING.md; the headers are also in fuzz/corpus/template_bank_header/). Each test
+// saves a small bank, edits one field of its JSON header and lays the file out again as Save does.
+class TemplateBankHeader : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = testing::CreateTestDir();
+    const std::string path = JoinPaths(dir_, "good.bank");
+    RandomBank(2, 4, 4).Save(path, /*half_features=*/false);
+    const std::vector<char> file = ReadBinaryFile(path);
+    uint64_t json_size = 0;
+    std::memcpy(&json_size, file.data() + 16, 8);
+    header_ = nlohmann::json::parse(file.begin() + 24, file.begin() + 24 + static_cast<std::ptrdiff_t>(json_size));
+    size_t start = 24 + json_size;
+    while (start % 64 != 0) ++start;
+    blobs_.assign(file.begin() + static_cast<std::ptrdiff_t>(start), file.end());
+  }
+
+  // Writes the bank with `header` as `name`; returns its path.
+  std::string WriteBank(const std::string& name, const nlohmann::json& header) {
+    const std::string json = header.dump();
+    std::vector<char> file(16);
+    const char magic[16] = {'G', 'I', 'G', 'A', 'P', 'O', 'S', 'E', '-', 'B', 'A', 'N', 'K', 0, 0, 1};
+    std::memcpy(file.data(), magic, 16);
+    const uint64_t size = json.size();
+    file.insert(file.end(), reinterpret_cast<const char*>(&size), reinterpret_cast<const char*>(&size) + 8);
+    file.insert(file.end(), json.begin(), json.end());
+    while (file.size() % 64 != 0) file.push_back(0);
+    file.insert(file.end(), blobs_.begin(), blobs_.end());
+    const std::string path = JoinPaths(dir_, name);
+    WriteBinaryFile(path, file.data(), file.size());
+    return path;
+  }
+
+  // Writes the bank with `header` and returns the error of loading it (fails the test if it loads).
+  std::string LoadError(const std::string& name, const nlohmann::json& header) {
+    const std::string path = WriteBank(name, header);
+    try {
+      TemplateBank::Load(path);
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+      return e.what();
+    }
+    ADD_FAILURE() << name << " loaded";
+    return "";
+  }
+
+  nlohmann::json& Blob(nlohmann::json& header, const std::string& name) {
+    for (nlohmann::json& blob : header["blobs"]) {
+      if (blob["name"] == name) return blob;
+    }
+    throw Error("no blob " + name);
+  }
+
+  std::string dir_;
+  nlohmann::json header_;
+  std::vector<char> blobs_;
+};
+
+TEST_F(TemplateBankHeader, TheFixtureLoads) {
+  nlohmann::json h = header_;
+  h["object_name"] = "still fine";
+  EXPECT_EQ(TemplateBank::Load(WriteBank("unedited.bank", h)).object_name, "still fine");
+}
+
+TEST_F(TemplateBankHeader, FuzzShortArraysAreErrorsNotOutOfBoundsReads) {
+  nlohmann::json h = header_;
+  h["template_camera"].erase(5);  // cam[5] read past the end
+  EXPECT_NE(LoadError("camera.bank", h).find("template_camera"), std::string::npos);
+  h = header_;
+  h["poses"][0]["R"] = {1, 0};  // RigidFromBop read 9 doubles from 2 (heap-buffer-overflow)
+  EXPECT_NE(LoadError("pose.bank", h).find("poses[0].R"), std::string::npos);
+  h = header_;
+  h["crop_from_image"][1] = {1, 2, 3};
+  EXPECT_NE(LoadError("crop.bank", h).find("crop_from_image[1]"), std::string::npos);
+  h = header_;
+  h["boxes_xyxy"].erase(1);
+  EXPECT_NE(LoadError("boxes.bank", h).find("boxes_xyxy"), std::string::npos);
+}
+
+TEST_F(TemplateBankHeader, FuzzOutOfRangeNumbersAreErrors) {
+  nlohmann::json h = header_;
+  h["level"] = 1e300;  // converted to int with undefined behaviour
+  EXPECT_NE(LoadError("level.bank", h).find("level"), std::string::npos);
+  h = header_;
+  h["num_templates"] = -1;  // crop_png.resize(-1): std::length_error escaped
+  EXPECT_NE(LoadError("negative.bank", h).find("num_templates"), std::string::npos);
+  h = header_;
+  h["boxes_xyxy"][0][2] = 3e9;
+  EXPECT_NE(LoadError("box.bank", h).find("boxes_xyxy[0]"), std::string::npos);
+}
+
+TEST_F(TemplateBankHeader, FuzzBlobsOutsideTheFileOrOfTheWrongSizeAreErrors) {
+  nlohmann::json h = header_;
+  Blob(h, "ae_features")["nbytes"] = Blob(h, "ae_features")["nbytes"].get<int64_t>() - 1;  // memcpy overflowed
+  EXPECT_NE(LoadError("odd.bank", h).find("not a multiple of 4"), std::string::npos);
+  h = header_;
+  Blob(h, "masks")["offset"] = 100;
+  Blob(h, "masks")["nbytes"] = uint64_t{18446744073709551566u};  // offset + nbytes wrapped around
+  EXPECT_NE(LoadError("wrap.bank", h).find("blob 'masks' nbytes"), std::string::npos);
+  Blob(h, "masks")["nbytes"] = int64_t{9223372036854775807};
+  EXPECT_NE(LoadError("wrap2.bank", h).find("truncated (blob 'masks'"), std::string::npos);
+  h = header_;
+  Blob(h, "masks")["offset"] = -64;  // read as size_t
+  EXPECT_NE(LoadError("negative_offset.bank", h).find("offset"), std::string::npos);
+  h = header_;
+  Blob(h, "crop_png/1")["name"] = "crop_png/x";  // std::stoi threw std::invalid_argument
+  EXPECT_NE(LoadError("png.bank", h).find("crop_png/x"), std::string::npos);
+}
+
+TEST(TemplateBank, FuzzHeaderLengthPastTheEndOfTheFileIsTruncation) {
+  // 24 + json_size wrapped around to 23 for json_size = 2^64 - 1: the header was parsed from a negative range.
+  const std::string dir = testing::CreateTestDir();
+  const std::string path = JoinPaths(dir, "wrap.bank");
+  RandomBank(1, 4, 4).Save(path, false);
+  std::vector<char> bytes = ReadBinaryFile(path);
+  bytes.resize(64);
+  std::memset(bytes.data() + 16, 0xff, 8);
+  WriteBinaryFile(path, bytes.data(), bytes.size());
+  try {
+    TemplateBank::Load(path);
+    FAIL() << "loaded";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("truncated (header of 18446744073709551615 bytes"), std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace

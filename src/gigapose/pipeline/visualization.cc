@@ -75,12 +75,13 @@ cv::Mat DrawEstimate(const VisualizationInputs& inputs, const EstimateReport& re
   cv::hconcat(query_crop, template_crop, pair);
   if (has) {
     const PoseHypothesis& h = report.hypotheses[hypothesis];
-    for (size_t i = 0; i < h.correspondences.size(); ++i) {
-      const Eigen::Vector4i& c = h.correspondences[i];
+    for (size_t i = 0; i < h.matches.size(); ++i) {
+      const PatchMatch& m = h.matches[i];
       // The query patch centre in its (possibly in-plane rotated) crop, drawn in the detection's crop.
-      const Eigen::Vector3d qc = h.detection_crop_from_query_crop * Eigen::Vector3d(14 * c[0] + 7, 14 * c[1] + 7, 1);
+      const Eigen::Vector2d centre = m.query.Centre();
+      const Eigen::Vector3d qc = h.detection_crop_from_query_crop * Eigen::Vector3d(centre.x(), centre.y(), 1);
       const cv::Point q(static_cast<int>(std::lround(qc.x())), static_cast<int>(std::lround(qc.y())));
-      const cv::Point t(224 + 14 * c[2] + 7, 14 * c[3] + 7);
+      const cv::Point t(kCropSize + static_cast<int>(m.templ.Centre().x()), static_cast<int>(m.templ.Centre().y()));
       const cv::Scalar color = h.inliers[i] ? kGreen : kRed;
       cv::line(pair, q, t, color, 1, cv::LINE_AA);
       cv::circle(pair, q, 2, color, -1);
@@ -91,7 +92,7 @@ cv::Mat DrawEstimate(const VisualizationInputs& inputs, const EstimateReport& re
   {
     const std::string text = has ? "query | template " + std::to_string(report.hypotheses[hypothesis].template_id) +
                                        "  inliers " + std::to_string(report.hypotheses[hypothesis].num_inliers) + "/" +
-                                       std::to_string(report.hypotheses[hypothesis].correspondences.size())
+                                       std::to_string(report.hypotheses[hypothesis].matches.size())
                                  : "no hypothesis";
     Label(panel2, text);
   }

@@ -209,16 +209,14 @@ LocalSimilarityReport FinishLocalSimilarity(const SimilarityReductions& red, con
     c.score = report.template_scores[n];
     c.score_pts.assign(red.score_q.begin() + static_cast<size_t>(n) * P,
                        red.score_q.begin() + static_cast<size_t>(n + 1) * P);
-    c.query_pts.assign(2 * P, -1);
-    c.template_pts.assign(2 * P, -1);
     for (int t = 0; t < P; ++t) {
       if (!keep[static_cast<size_t>(n) * P + t]) continue;
       const int s = red.idx_q[static_cast<size_t>(n) * P + t];
-      c.query_pts[2 * t] = t % G;
-      c.query_pts[2 * t + 1] = t / G;
-      c.template_pts[2 * t] = s % G;
-      c.template_pts[2 * t + 1] = s / G;
-      ++c.num_kept;
+      PatchMatch m;
+      m.query = {t % G, t / G};
+      m.templ = {s % G, s / G};
+      m.similarity = c.score_pts[t];
+      c.matches.push_back(m);
     }
     report.candidates.push_back(std::move(c));
   }

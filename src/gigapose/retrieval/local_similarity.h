@@ -19,9 +19,12 @@
 // Torch-free.
 
 #include <cstdint>
-#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "gigapose/geometry/patch_grid.h"
 
 namespace gigapose {
 
@@ -59,11 +62,10 @@ struct RetrievalCandidate {
   int template_id = -1;
   float score = 0;                 // sum of kept max-similarities / G^2
   std::vector<float> score_pts;    // [G^2] best thresholded masked similarity per query patch (not filtered)
-  // [G^2][2] per query patch slot t: query patch (x, y) = (t % G, t / G) and matched template patch (x, y)
-  // where the match is kept, else (-1, -1). Integer patch units.
-  std::vector<int> query_pts;      // the reference's tar_pts
-  std::vector<int> template_pts;   // the reference's src_pts
-  int num_kept = 0;
+  // The kept patch correspondences (the reference's tar_pts / src_pts rows that are not (-1, -1)), in query
+  // patch order t = y * G + x; similarity = score_pts[t]. The regression heads fill their predictions later.
+  std::vector<PatchMatch> matches;
+  int num_kept() const { return static_cast<int>(matches.size()); }
 };
 
 struct LocalSimilarityReport {

@@ -22,9 +22,12 @@ void ExpectSameReport(const LocalSimilarityReport& a, const LocalSimilarityRepor
     const auto &ca = a.candidates[k], &cb = b.candidates[k];
     EXPECT_EQ(ca.template_id, cb.template_id) << "rank " << k;
     EXPECT_NEAR(ca.score, cb.score, 1e-6);
-    EXPECT_EQ(ca.query_pts, cb.query_pts) << "rank " << k;
-    EXPECT_EQ(ca.template_pts, cb.template_pts) << "rank " << k;
-    EXPECT_EQ(ca.num_kept, cb.num_kept);
+    ASSERT_EQ(ca.matches.size(), cb.matches.size()) << "rank " << k;
+    for (size_t i = 0; i < ca.matches.size(); ++i) {
+      EXPECT_EQ(ca.matches[i].query, cb.matches[i].query) << "rank " << k << " match " << i;
+      EXPECT_EQ(ca.matches[i].templ, cb.matches[i].templ) << "rank " << k << " match " << i;
+      EXPECT_NEAR(ca.matches[i].similarity, cb.matches[i].similarity, 1e-6);
+    }
     for (int t = 0; t < kP; ++t) EXPECT_NEAR(ca.score_pts[t], cb.score_pts[t], 1e-6);
   }
 }
@@ -95,7 +98,7 @@ TEST(LocalSimilarity, FastEqualsNaiveOnRandomData) {
     const TemplateIndex bank(tv, pr.tmasks);
     const auto fast = bank.Search(qv, pr.qmask);
     int kept = 0;
-    for (const auto& c : naive.candidates) kept += c.num_kept;
+    for (const auto& c : naive.candidates) kept += c.num_kept();
     EXPECT_GT(kept, 50) << "the random problem should keep matches";
     ExpectSameReport(naive, fast);
   }
@@ -215,14 +218,23 @@ TEST_P(MatchingFixture, ParityWithReferenceFixture) {
         ASSERT_TRUE(c.template_id >= 0 && c.template_id < N);
         EXPECT_EQ(template_ids[static_cast<size_t>(obj) * N + c.template_id], id_src[b * K + k]) << "rank " << k;
         EXPECT_NEAR(c.score, score_src[b * K + k], 1e-5);
+        // The official rows: slot t holds (query, template) patches or (-1, -1); the matches are the filled slots,
+        // in slot order, with similarity score_pts[t].
+        size_t next = 0;
         for (int t = 0; t < P; ++t) {
           const size_t i = (static_cast<size_t>(b) * K + k) * P + t;
           EXPECT_NEAR(c.score_pts[t], score_pts[i], 1e-5);
-          EXPECT_EQ(c.query_pts[2 * t], tar_pts[2 * i]);
-          EXPECT_EQ(c.query_pts[2 * t + 1], tar_pts[2 * i + 1]);
-          EXPECT_EQ(c.template_pts[2 * t], src_pts[2 * i]);
-          EXPECT_EQ(c.template_pts[2 * t + 1], src_pts[2 * i + 1]);
+          if (src_pts[2 * i] == -1) {
+            EXPECT_EQ(tar_pts[2 * i], -1);
+            continue;
+          }
+          ASSERT_LT(next, c.matches.size()) << "rank " << k << ": fewer matches than official slots";
+          const PatchMatch& m = c.matches[next++];
+          EXPECT_EQ(m.query, (PatchCell{static_cast<int>(tar_pts[2 * i]), static_cast<int>(tar_pts[2 * i + 1])}));
+          EXPECT_EQ(m.templ, (PatchCell{static_cast<int>(src_pts[2 * i]), static_cast<int>(src_pts[2 * i + 1])}));
+          EXPECT_NEAR(m.similarity, score_pts[i], 1e-5);
         }
+        EXPECT_EQ(next, c.matches.size()) << "rank " << k << ": more matches than official slots";
       }
     }
   }

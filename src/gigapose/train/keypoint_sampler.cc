@@ -48,10 +48,7 @@ PatchCorrespondences SamplePatchCorrespondences(const CropView& query, const cv:
   const int grid = options.grid();
   const int num = grid * grid;
   PatchCorrespondences out;
-  out.query_patches.assign(num, Eigen::Vector2i(-1, -1));
-  out.template_patches.assign(num, Eigen::Vector2i(-1, -1));
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  out.template_points.assign(num, Eigen::Vector2d(nan, nan));
+  out.matches.reserve(num);
 
   const Eigen::Matrix3d image_from_crop_q = InverseCropTransform(query.crop_from_image);
   const Rigid3d template_from_query = template_view.cam_from_obj * query.cam_from_obj.Inverse();
@@ -77,11 +74,11 @@ PatchCorrespondences SamplePatchCorrespondences(const CropView& query, const cv:
       if (!(r.x() >= 0 && r.y() >= 0 && r.x() < size && r.y() < size)) continue;
       const int rx = static_cast<int>(std::floor(r.x())), ry = static_cast<int>(std::floor(r.y()));
       if (MaskAt(template_view.crop_mask, rx, ry) < options.mask_threshold) continue;
-      const int slot = ky * grid + kx;
-      out.query_patches[slot] = Eigen::Vector2i(kx, ky);
-      out.template_patches[slot] = Eigen::Vector2i(rx / options.patch_size, ry / options.patch_size);
-      out.template_points[slot] = r;
-      ++out.num_valid;
+      PatchMatch m;
+      m.query = {kx, ky};
+      m.templ = {rx / options.patch_size, ry / options.patch_size};
+      out.matches.push_back(m);
+      out.template_points.push_back(r);
     }
   }
   return out;

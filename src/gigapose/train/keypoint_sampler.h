@@ -23,6 +23,7 @@
 #include <opencv2/core.hpp>
 
 #include "gigapose/geometry/camera.h"
+#include "gigapose/geometry/patch_grid.h"
 #include "gigapose/geometry/rigid3.h"
 
 namespace gigapose {
@@ -44,13 +45,13 @@ struct CropView {
 };
 
 struct PatchCorrespondences {
-  // grid*grid slots in row-major grid order (slot = ky * grid + kx). For a valid slot, query_patches[slot] =
-  // (kx, ky) and template_patches[slot] = the GT template patch (x, y); invalid slots hold (-1, -1) in both.
-  std::vector<Eigen::Vector2i> query_patches;
-  std::vector<Eigen::Vector2i> template_patches;
-  // The reprojected template-crop point r of each valid slot (px, continuous), NaN for invalid slots.
+  // The GT pairs (query patch (kx, ky) -> template patch floor(r / patch_size)) in query patch order
+  // (ky * grid + kx); similarity and predictions unused. The reference's tensors hold them in grid*grid slots
+  // with (-1, -1) for the others (trainer.h CollateBatch builds that layout).
+  std::vector<PatchMatch> matches;
+  // The reprojected template-crop point r of each match (px, continuous).
   std::vector<Eigen::Vector2d> template_points;
-  int num_valid = 0;
+  int num_valid() const { return static_cast<int>(matches.size()); }
 };
 
 // GT correspondences. `query_depth`: full query image depth (CV_32F, mm, camera z; 0 = none), the image

@@ -39,10 +39,10 @@ TEST(KeypointSampler, IdenticalViewsMapEveryPatchToItself) {
   view.cam_from_obj = Rigid3d(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 500));
   const cv::Mat depth(224, 224, CV_32F, cv::Scalar(480.0f));  // a fronto-parallel plane
   const PatchCorrespondences corr = SamplePatchCorrespondences(view, depth, view);
-  ASSERT_EQ(corr.num_valid, 256);
+  ASSERT_EQ(corr.num_valid(), 256);
   for (int slot = 0; slot < 256; ++slot) {
-    EXPECT_EQ(corr.query_patches[slot], Eigen::Vector2i(slot % 16, slot / 16));
-    EXPECT_EQ(corr.template_patches[slot], corr.query_patches[slot]);
+    EXPECT_EQ(corr.matches[slot].query, PatchCell::FromIndex(slot)) << "query patch order";
+    EXPECT_EQ(corr.matches[slot].templ, corr.matches[slot].query);
     EXPECT_NEAR(corr.template_points[slot].x(), 14 * (slot % 16) + 7, 1e-6);
   }
   EXPECT_NEAR(RelativeScale(view, view), 1.0, 1e-12);
@@ -62,12 +62,13 @@ TEST(KeypointSampler, MasksAndMissingDepthInvalidate) {
   cv::Mat depth(224, 224, CV_32F, cv::Scalar(480.0f));
   depth(cv::Rect(0, 0, 56, 56)).setTo(0.0f);  // no depth in the top-left 4x4 patches
   const PatchCorrespondences corr = SamplePatchCorrespondences(query, depth, templ);
-  EXPECT_EQ(corr.num_valid, 8 * 8 - 4 * 4);
+  EXPECT_EQ(corr.num_valid(), 8 * 8 - 4 * 4);
+  std::vector<bool> matched(256, false);
+  for (const PatchMatch& m : corr.matches) matched[m.query.index()] = true;
   for (int slot = 0; slot < 256; ++slot) {
     const int kx = slot % 16, ky = slot / 16;
     const bool valid = kx < 8 && ky < 8 && !(kx < 4 && ky < 4);
-    EXPECT_EQ(corr.query_patches[slot].x() >= 0, valid) << slot;
-    EXPECT_EQ(corr.template_patches[slot].x() >= 0, valid) << slot;
+    EXPECT_EQ(matched[slot], valid) << slot;
   }
   EXPECT_THROW(SamplePatchCorrespondences(query, cv::Mat(224, 224, CV_16U), templ), gigapose::Error);
   CropView bad = query;
@@ -119,20 +120,19 @@ TEST(KeypointSampler, RenderedPairsShowTheSameSurfacePoint) {
     const CropView templ = MakeCropView(t.visible_masks[0], template_camera, template_pose, &t_transform);
     const cv::Mat t_xyz_crop = ApplyCropResizePad(t.xyz, t_transform);
     const PatchCorrespondences corr = SamplePatchCorrespondences(query, q.depth, templ);
-    EXPECT_GT(corr.num_valid, 20) << "trial " << trial;
+    EXPECT_GT(corr.num_valid(), 20) << "trial " << trial;
     // One template patch spans 14 / s_T template pixels, i.e. this many mm on the object at 400 mm.
     const double patch_mm = 14.0 / SimilarityScale(templ.crop_from_image) * 400.0 / template_camera.fx;
     const Eigen::Matrix3d image_from_crop_q = InverseCropTransform(query.crop_from_image);
-    for (int slot = 0; slot < 256; ++slot) {
-      if (corr.query_patches[slot].x() < 0) continue;
-      const Eigen::Vector2d p(14 * (slot % 16) + 7, 14 * (slot / 16) + 7);
+    for (const PatchMatch& m : corr.matches) {
+      const Eigen::Vector2d p = m.query.Centre();
       const Eigen::Vector2d qp = ApplyAffine2d(image_from_crop_q, p);
       const cv::Vec3f xq = q.xyz.at<cv::Vec3f>(static_cast<int>(qp.y()), static_cast<int>(qp.x()));
       // Nearest template surface point inside the GT template patch.
       double best = 1e30;
-      const Eigen::Vector2i tp = corr.template_patches[slot];
-      for (int y = 14 * tp.y(); y < 14 * tp.y() + 14; ++y) {
-        for (int x = 14 * tp.x(); x < 14 * tp.x() + 14; ++x) {
+      const PatchCell tp = m.templ;
+      for (int y = 14 * tp.y; y < 14 * tp.y + 14; ++y) {
+        for (int x = 14 * tp.x; x < 14 * tp.x + 14; ++x) {
           const cv::Vec3f xt = t_xyz_crop.at<cv::Vec3f>(y, x);
           if (xt == cv::Vec3f(0, 0, 0)) continue;
           best = std::min(best, cv::norm(xt - xq));

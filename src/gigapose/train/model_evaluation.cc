@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "gigapose/bop/example_image.h"
 #include "gigapose/eval/pose_error.h"
 #include "gigapose/geometry/rotation.h"
 #include "gigapose/geometry/template_poses.h"
@@ -237,61 +238,6 @@ void ModelEvaluationOptions::Check() const {
   }
   scene.Check();
   network.Check();
-}
-
-ExampleImage LoadExampleImage(const std::string& dir) {
-  const std::string json_path = JoinPaths(dir, "example.json");
-  const nlohmann::json example = ReadJsonFile(json_path);
-  ExampleImage out;
-  try {
-    const int obj_id = example.at("obj_id").get<int>(), im_id = example.at("im_id").get<int>();
-    const int gt_id = example.at("gt_id").get<int>();
-    char stem[64], image_name[64], mask_name[64];
-    std::snprintf(stem, sizeof(stem), "obj_%06d", obj_id);
-    std::snprintf(image_name, sizeof(image_name), "rgb_%06d.png", im_id);
-    std::snprintf(mask_name, sizeof(mask_name), "mask_visib_%06d_%06d.png", im_id, gt_id);
-    out.name = "LM-O scene " + std::to_string(example.at("scene_id").get<int>()) + " image " + std::to_string(im_id) +
-               " " + stem;
-    out.mesh_path = JoinPaths(dir, std::string(stem) + ".ply");
-    const std::vector<double> K = example.at("cam_K").get<std::vector<double>>();
-    const std::vector<double> Rv = example.at("cam_R_m2c").get<std::vector<double>>();
-    const std::vector<double> tv = example.at("cam_t_m2c").get<std::vector<double>>();
-    GP_CHECK(K.size() == 9 && Rv.size() == 9 && tv.size() == 3) << "cam_K / cam_R_m2c / cam_t_m2c have wrong sizes";
-    out.cam_from_obj.rotation << Rv[0], Rv[1], Rv[2], Rv[3], Rv[4], Rv[5], Rv[6], Rv[7], Rv[8];
-    out.cam_from_obj.translation = Eigen::Vector3d(tv[0], tv[1], tv[2]);
-    out.diameter_mm = example.at("model_info").at("diameter").get<double>();
-    const std::string image_path = JoinPaths(dir, image_name), mask_path = JoinPaths(dir, mask_name);
-    const cv::Mat bgr = cv::imread(image_path, cv::IMREAD_COLOR);
-    GP_CHECK(!bgr.empty()) << "cannot read the example image '" << image_path << "'";
-    cv::cvtColor(bgr, out.rgb, cv::COLOR_BGR2RGB);
-    out.mask = cv::imread(mask_path, cv::IMREAD_GRAYSCALE);
-    GP_CHECK(!out.mask.empty()) << "cannot read the example mask '" << mask_path << "'";
-    GP_CHECK(out.mask.size() == out.rgb.size()) << "'" << mask_path << "' and '" << image_path << "' differ in size";
-    out.camera = CameraIntrinsics(K[0], K[4], K[2], K[5], out.rgb.cols, out.rgb.rows);
-  } catch (const nlohmann::json::exception& e) {
-    GP_THROW() << "'" << json_path << "': " << e.what();
-  }
-  MeshLoadOptions load;
-  load.units = MeshUnits::kMillimetres;  // BOP models are in mm
-  out.mesh = LoadMesh(out.mesh_path, load);
-  return out;
-}
-
-PoseErrors ComputePoseErrors(const Rigid3d& estimate, const Rigid3d& ground_truth, const Eigen::Matrix3Xd& points,
-                             double diameter_mm, const CameraIntrinsics& camera,
-                             const std::vector<SymmetryTransform>& symmetries) {
-  GP_CHECK(diameter_mm > 0) << "ComputePoseErrors: diameter must be > 0, got " << diameter_mm;
-  const std::vector<SymmetryTransform> syms = symmetries.empty() ? std::vector<SymmetryTransform>{SymmetryTransform()}
-                                                                 : symmetries;
-  PoseErrors e;
-  e.mssd_mm = Mssd(estimate.rotation, estimate.translation, ground_truth.rotation, ground_truth.translation, points,
-                   syms);
-  e.mssd_rel = e.mssd_mm / diameter_mm;
-  e.mspd_px = Mspd(estimate.rotation, estimate.translation, ground_truth.rotation, ground_truth.translation,
-                   camera.K(), points, syms);
-  e.rotation_error_deg = RotationErrorDeg(estimate.rotation, ground_truth.rotation);
-  e.translation_error_mm = TranslationError(estimate.translation, ground_truth.translation);
-  return e;
 }
 
 const char* MaskDegradationName(MaskDegradation kind) {

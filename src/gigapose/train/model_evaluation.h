@@ -163,30 +163,6 @@ void WriteEvaluationFiles(const ModelEvaluationReport& report, const std::string
 // Runs everything; writes the files of options.out_dir if set. Throws naming the file on missing models.
 ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options);
 
-// A real test image with GT, as examples/<name>/ holds it: example.json (BOP ids, cam_K, cam_R_m2c, cam_t_m2c,
-// model_info), rgb_<im_id>.png, mask_visib_<im_id>_<gt_id>.png and obj_<obj_id>.ply (mm).
-struct ExampleImage {
-  std::string name;          // "LM-O scene 2 image 3 obj_000005"
-  std::string mesh_path;
-  cv::Mat rgb;               // H x W CV_8UC3 RGB
-  cv::Mat mask;              // H x W CV_8U GT visible mask
-  CameraIntrinsics camera;
-  Rigid3d cam_from_obj;      // GT, mm
-  TriangleMesh mesh;         // mm
-  double diameter_mm = 0;    // models_info diameter
-};
-// Throws naming the file when one is missing or malformed.
-ExampleImage LoadExampleImage(const std::string& dir);
-
-// BOP pose errors of an estimate: MSSD (mm and / diameter), MSPD (px, as measured in this image), minimum over
-// `symmetries` (identity only when empty), rotation error (deg) and translation error (mm) against the GT itself.
-struct PoseErrors {
-  double mssd_mm = 0, mssd_rel = 0, mspd_px = 0, rotation_error_deg = 0, translation_error_mm = 0;
-};
-PoseErrors ComputePoseErrors(const Rigid3d& estimate, const Rigid3d& ground_truth, const Eigen::Matrix3Xd& points,
-                             double diameter_mm, const CameraIntrinsics& camera,
-                             const std::vector<SymmetryTransform>& symmetries = {});
-
 enum class MaskDegradation { kErode, kDilate, kCut };
 const char* MaskDegradationName(MaskDegradation kind);
 

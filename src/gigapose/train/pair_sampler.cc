@@ -1,6 +1,7 @@
 #include "gigapose/train/pair_sampler.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -284,7 +285,7 @@ TrainingPair PairSampler::Sample(uint64_t seed) {
     pair.templ.cam_from_obj = template_pose;
 
     pair.correspondences = SamplePatchCorrespondences(pair.query, scene.depth, pair.templ, options_.keypoints);
-    if (pair.correspondences.num_valid < options_.min_correspondences) continue;
+    if (pair.correspondences.num_valid() < options_.min_correspondences) continue;
     pair.relative_scale = RelativeScale(pair.query, pair.templ);
     pair.inplane_angle = RelativeInplane(pair.query, pair.templ);
     return pair;
@@ -360,13 +361,16 @@ void WritePairFile(const std::string& path, const TrainingPair& pair) {
   w.Put<int32_t>(pair.num_occluders);
   w.Put<int32_t>(pair.attempts);
   const PatchCorrespondences& c = pair.correspondences;
-  w.Put<int32_t>(static_cast<int32_t>(c.query_patches.size()));
-  w.Put<int32_t>(c.num_valid);
-  for (size_t k = 0; k < c.query_patches.size(); ++k) {
-    w.Put<int16_t>(static_cast<int16_t>(c.query_patches[k].x()));
-    w.Put<int16_t>(static_cast<int16_t>(c.query_patches[k].y()));
-    w.Put<int16_t>(static_cast<int16_t>(c.template_patches[k].x()));
-    w.Put<int16_t>(static_cast<int16_t>(c.template_patches[k].y()));
+  // The file keeps the reference's slot layout: grid^2 slots, (-1, -1) where there is no match.
+  std::vector<std::array<int16_t, 4>> slots(kPatchCount, {-1, -1, -1, -1});
+  for (const PatchMatch& m : c.matches) {
+    slots[m.query.index()] = {static_cast<int16_t>(m.query.x), static_cast<int16_t>(m.query.y),
+                              static_cast<int16_t>(m.templ.x), static_cast<int16_t>(m.templ.y)};
+  }
+  w.Put<int32_t>(kPatchCount);
+  w.Put<int32_t>(c.num_valid());
+  for (const auto& s : slots) {
+    for (int16_t v : s) w.Put<int16_t>(v);
   }
   cv::Mat bgr;
   cv::cvtColor(pair.query_rgb, bgr, cv::COLOR_RGB2BGR);
@@ -392,14 +396,23 @@ TrainingPair ReadPairFile(const std::string& path) {
   pair.num_occluders = r.Get<int32_t>();
   pair.attempts = r.Get<int32_t>();
   const int32_t n = r.Get<int32_t>();
-  GP_CHECK(n >= 0 && n <= 4096) << "pair file '" << path << "' has " << n << " correspondence slots";
+  GP_CHECK(n == kPatchCount) << "pair file '" << path << "' has " << n << " correspondence slots, not " << kPatchCount;
   PatchCorrespondences& c = pair.correspondences;
-  c.num_valid = r.Get<int32_t>();
+  const int32_t num_valid = r.Get<int32_t>();
   for (int32_t k = 0; k < n; ++k) {
     const int qx = r.Get<int16_t>(), qy = r.Get<int16_t>(), tx = r.Get<int16_t>(), ty = r.Get<int16_t>();
-    c.query_patches.emplace_back(qx, qy);
-    c.template_patches.emplace_back(tx, ty);
+    if (qx < 0) continue;
+    GP_CHECK(qx < kPatchGrid && qy < kPatchGrid && tx >= 0 && ty >= 0 && tx < kPatchGrid && ty < kPatchGrid &&
+             qy * kPatchGrid + qx == k)
+        << "pair file '" << path << "': slot " << k << " holds the invalid match (" << qx << ", " << qy << ") -> ("
+        << tx << ", " << ty << ")";
+    PatchMatch m;
+    m.query = {qx, qy};
+    m.templ = {tx, ty};
+    c.matches.push_back(m);
   }
+  GP_CHECK(c.num_valid() == num_valid) << "pair file '" << path << "' counts " << num_valid << " matches, holds "
+                                       << c.num_valid();
   cv::cvtColor(r.GetPng(cv::IMREAD_COLOR), pair.query_rgb, cv::COLOR_BGR2RGB);
   pair.query_mask = r.GetPng(cv::IMREAD_GRAYSCALE);
   cv::cvtColor(r.GetPng(cv::IMREAD_COLOR), pair.template_rgb, cv::COLOR_BGR2RGB);

@@ -38,7 +38,7 @@ TEST(PairSampler, PairsAreConsistentAndDeterministic) {
     const TrainingPair pair = sampler.Sample(seed);
     ASSERT_EQ(pair.query_rgb.rows, 224);
     ASSERT_EQ(pair.template_rgb.cols, 224);
-    EXPECT_GE(pair.correspondences.num_valid, PairSamplerOptions().min_correspondences);
+    EXPECT_GE(pair.correspondences.num_valid(), PairSamplerOptions().min_correspondences);
     EXPECT_GT(pair.visible_fraction, 0.1);
     occluded += pair.visible_fraction < 0.99;
     EXPECT_EQ(pair.template_index, NearestTemplateIndex(templates, pair.query.cam_from_obj.rotation));
@@ -57,7 +57,11 @@ TEST(PairSampler, PairsAreConsistentAndDeterministic) {
   const TrainingPair a = sampler.Sample(99), b = sampler.Sample(99);
   EXPECT_TRUE(SameImage(a.query_rgb, b.query_rgb));
   EXPECT_TRUE(SameImage(a.template_rgb, b.template_rgb));
-  EXPECT_EQ(a.correspondences.template_patches, b.correspondences.template_patches);
+  ASSERT_EQ(a.correspondences.num_valid(), b.correspondences.num_valid());
+  for (int i = 0; i < a.correspondences.num_valid(); ++i) {
+    EXPECT_EQ(a.correspondences.matches[i].templ, b.correspondences.matches[i].templ);
+    EXPECT_EQ(a.correspondences.matches[i].query, b.correspondences.matches[i].query);
+  }
   EXPECT_EQ(a.relative_scale, b.relative_scale);
   const TrainingPair c = sampler.Sample(100);
   EXPECT_FALSE(SameImage(a.query_rgb, c.query_rgb));
@@ -85,7 +89,10 @@ TEST(PairSampler, QueueIsDeterministicWhateverTheThreadsAndReportsRate) {
     const TrainingPair expected = sampler.Sample(SampleSeed(5, 3 + i));
     EXPECT_EQ(from_queue[i].seed, expected.seed);
     EXPECT_TRUE(SameImage(from_queue[i].query_rgb, expected.query_rgb)) << i;
-    EXPECT_EQ(from_queue[i].correspondences.query_patches, expected.correspondences.query_patches);
+    ASSERT_EQ(from_queue[i].correspondences.num_valid(), expected.correspondences.num_valid());
+    for (int k = 0; k < expected.correspondences.num_valid(); ++k) {
+      EXPECT_EQ(from_queue[i].correspondences.matches[k].query, expected.correspondences.matches[k].query);
+    }
   }
 }
 

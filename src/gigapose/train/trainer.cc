@@ -306,7 +306,8 @@ TrainingBatch CollateBatch(const std::vector<TrainingPair>& pairs) {
   TrainingBatch batch;
   batch.template_images = ImagesToTensor(pairs, false);
   batch.query_images = ImagesToTensor(pairs, true);
-  const int64_t n = static_cast<int64_t>(pairs[0].correspondences.query_patches.size());
+  // The reference's layout: grid^2 slots per pair (slot = query patch index), (-1, -1) where there is no match.
+  const int64_t n = kPatchCount;
   batch.template_points = torch::full({b, n, 2}, -1, torch::kInt64);
   batch.query_points = torch::full({b, n, 2}, -1, torch::kInt64);
   batch.gt_scale = torch::empty({b}, torch::kFloat32);
@@ -314,13 +315,13 @@ TrainingBatch CollateBatch(const std::vector<TrainingPair>& pairs) {
   auto tp = batch.template_points.accessor<int64_t, 3>();
   auto qp = batch.query_points.accessor<int64_t, 3>();
   for (int64_t i = 0; i < b; ++i) {
-    const PatchCorrespondences& c = pairs[i].correspondences;
-    GP_CHECK(static_cast<int64_t>(c.query_patches.size()) == n) << "CollateBatch: pairs have different grids";
-    for (int64_t k = 0; k < n; ++k) {
-      tp[i][k][0] = c.template_patches[k].x();
-      tp[i][k][1] = c.template_patches[k].y();
-      qp[i][k][0] = c.query_patches[k].x();
-      qp[i][k][1] = c.query_patches[k].y();
+    for (const PatchMatch& m : pairs[i].correspondences.matches) {
+      const int64_t k = m.query.index();
+      GP_CHECK(k >= 0 && k < n) << "CollateBatch: query patch (" << m.query.x << ", " << m.query.y << ") off the grid";
+      tp[i][k][0] = m.templ.x;
+      tp[i][k][1] = m.templ.y;
+      qp[i][k][0] = m.query.x;
+      qp[i][k][1] = m.query.y;
     }
     batch.gt_scale[i] = static_cast<float>(pairs[i].relative_scale);
     batch.gt_inplane[i] = static_cast<float>(pairs[i].inplane_angle);

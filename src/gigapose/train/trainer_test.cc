@@ -223,12 +223,10 @@ TEST(Trainer, TinyModelOverfitsAFixedSetOfPairs) {
     const torch::Tensor tf = template_features[i].reshape({dim, 256}).t();   // 256 x D
     const torch::Tensor best = qf.matmul(tf.t()).argmax(1);                   // 256
     const PatchCorrespondences& c = pairs[i].correspondences;
-    for (size_t k = 0; k < c.query_patches.size(); ++k) {
-      if (c.query_patches[k].x() < 0) continue;
-      const int slot = c.query_patches[k].y() * 16 + c.query_patches[k].x();
-      const int b = static_cast<int>(best[slot].item<int64_t>());
+    for (const PatchMatch& m : c.matches) {
+      const int b = static_cast<int>(best[m.query.index()].item<int64_t>());
       ++patches;
-      patches_right += std::abs(b % 16 - c.template_patches[k].x()) <= 1 && std::abs(b / 16 - c.template_patches[k].y()) <= 1;
+      patches_right += std::abs(b % 16 - m.templ.x) <= 1 && std::abs(b / 16 - m.templ.y) <= 1;
     }
   }
   std::printf("retrieval %d / %d, patch nearest neighbour within 1 patch %d / %d\n", retrieved, num, patches_right,

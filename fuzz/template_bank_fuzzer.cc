@@ -1,0 +1,23 @@
+// Fuzz target: the template bank reader (pipeline/template_bank.h TemplateBank::Load) on raw file bytes. A bank
+// that loads has passed TemplateBank::Check (the reader runs it), which the target runs again.
+
+#include <cstddef>
+#include <cstdint>
+
+#include "fuzz_common.h"
+#include "gigapose/pipeline/template_bank.h"
+
+using namespace gigapose;
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  const std::string path = fuzz::WriteInput("fuzz-input.bank", data, size);
+  fuzz::ExpectCleanError(path, [&] {
+    const TemplateBank bank = TemplateBank::Load(path);
+    try {
+      bank.Check();
+    } catch (const Error& e) {
+      fuzz::Fail(std::string("a bank that fails Check() was returned: ") + e.what());
+    }
+  });
+  return 0;
+}

@@ -1,0 +1,74 @@
+// The shipped default model finds the template at any in-plane angle (issue: "the default model that finds the
+// template at any in-plane angle"): queries are the model's own templates of the shipped example object, rotated
+// in-plane about the object centre by 0..330 degrees (image and mask), estimated with the model's default
+// options (its recommended query rotations); the top-1 retrieved template must lie within 20 degrees of the
+// source view for >= 90 % of them.
+
+#include <cmath>
+#include <cstdio>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "gigapose/geometry/template_poses.h"
+#include "gigapose/mesh/mesh_io.h"
+#include "gigapose/pipeline/pose_estimator.h"
+#include "gigapose/render/template_renderer.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
+
+namespace gigapose {
+namespace {
+
+TEST(InplaneInvariance, ShippedModelRetrievesItsOwnTemplatesRotatedByAnyAngle) {
+  const std::string weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
+  const std::string mesh_path = JoinPaths(testing::SourceDir(), "examples/lmo_obj5/obj_000005.ply");
+  ASSERT_TRUE(FileExists(weights)) << weights;
+  PoseEstimatorOptions options;
+  options.weights = weights;
+  options.onboarding.show_progress = false;
+  std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(options);
+  MeshLoadOptions load;
+  load.units = MeshUnits::kMillimetres;
+  const TriangleMesh mesh = LoadMesh(mesh_path, load);
+  const TemplateBank bank = estimator->Onboard(mesh, mesh_path);
+  const TemplateSet templates = RenderTemplates(mesh);  // the onboarding views (flat light, K_T, 400 mm)
+  const CameraIntrinsics& camera = templates.camera;
+  int hits = 0, total = 0;
+  std::vector<int> hits_by_angle(12, 0), total_by_angle(12, 0);
+  for (size_t view = 0; view < templates.views.size(); view += 8) {
+    const TemplateView& t = templates.views[view];
+    cv::Mat rgb, alpha;
+    cv::cvtColor(t.rgba, rgb, cv::COLOR_RGBA2RGB);
+    cv::extractChannel(t.rgba, alpha, 3);
+    for (int k = 0; k < 12; ++k) {
+      const double angle_deg = 30.0 * k;
+      // About the projection of the object origin (the principal point: templates look at the origin).
+      const cv::Mat rotation = cv::getRotationMatrix2D(cv::Point2f(static_cast<float>(camera.cx),
+                                                                   static_cast<float>(camera.cy)), angle_deg, 1.0);
+      Detection detection;
+      cv::Mat query;
+      cv::warpAffine(rgb, query, rotation, rgb.size(), cv::INTER_LINEAR);
+      cv::warpAffine(alpha, detection.mask, rotation, alpha.size(), cv::INTER_NEAREST);
+      if (cv::countNonZero(detection.mask) == 0) continue;
+      const EstimateReport report = estimator->Estimate(query, detection, camera, bank);
+      ASSERT_FALSE(report.hypotheses.empty()) << "view " << view << " at " << angle_deg << " deg";
+      // The rotated image is the template view rotated about the optical axis: the same viewing direction.
+      const double error = ViewingAngleDeg(bank.poses[report.hypotheses[0].template_id].rotation,
+                                           t.cam_from_obj.rotation);
+      hits += error < 20.0;
+      hits_by_angle[k] += error < 20.0;
+      ++total;
+      ++total_by_angle[k];
+    }
+  }
+  for (int k = 0; k < 12; ++k) {
+    std::printf("  %5.0f deg: %d / %d within 20 deg\n", 30.0 * k, hits_by_angle[k], total_by_angle[k]);
+  }
+  std::printf("query crops per detection: %d\n", estimator->query_rotations());
+  ASSERT_GT(total, 200);
+  EXPECT_GE(hits, 0.9 * total) << hits << " of " << total << " rotated templates retrieved within 20 deg";
+}
+
+}  // namespace
+}  // namespace gigapose
