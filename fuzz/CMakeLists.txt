@@ -49,7 +49,8 @@ add_library(fz_core STATIC
   ${GP_SRC}/geometry/rotation.cc ${GP_SRC}/geometry/sim2.cc ${GP_SRC}/geometry/template_poses.cc
   ${GP_SRC}/mesh/ply_io.cc ${GP_SRC}/mesh/triangle_mesh.cc ${GP_SRC}/mesh/mesh_io.cc ${GP_SRC}/mesh/model_info.cc
   ${GP_SRC}/mesh/assimp_io.cc
-  ${GP_SRC}/bop/results_csv.cc ${GP_SRC}/bop/detections.cc ${GP_SRC}/bop/example_image.cc
+  ${GP_SRC}/image/image_io.cc
+  ${GP_SRC}/bop/bop_dataset.cc ${GP_SRC}/bop/results_csv.cc ${GP_SRC}/bop/detections.cc ${GP_SRC}/bop/example_image.cc
   ${GP_SRC}/pipeline/template_bank.cc
   ${GP_SRC}/exe/cli_io.cc)
 target_include_directories(fz_core PUBLIC ${GP_ROOT}/src ${CMAKE_CURRENT_SOURCE_DIR})

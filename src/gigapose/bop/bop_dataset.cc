@@ -1,13 +1,15 @@
 #include "gigapose/bop/bop_dataset.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <limits>
 #include <filesystem>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
+#include "gigapose/image/image_io.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 
@@ -26,16 +28,16 @@ int ParseIntKey(const std::string& key, const std::string& path) {
   return value;
 }
 
-Eigen::Matrix3d ReadMatrix3(const nlohmann::json& values, const std::string& path, const std::string& what) {
+Eigen::Matrix3d ReadMatrix3(const nlohmann::json& values, const std::string& where, const std::string& what) {
   GP_CHECK(values.is_array() && values.size() == 9)
-      << "'" << path << "': " << what << " must be 9 numbers (row-major 3x3), got " << values.dump();
+      << where << ": " << what << " must be 9 numbers (row-major 3x3), got " << values.dump();
   Eigen::Matrix3d m;
   for (int i = 0; i < 9; ++i) m(i / 3, i % 3) = values[i].get<double>();
   return m;
 }
 
-Eigen::Vector3d ReadVector3(const nlohmann::json& values, const std::string& path, const std::string& what) {
-  GP_CHECK(values.is_array() && values.size() == 3) << "'" << path << "': " << what << " must be 3 numbers, got "
+Eigen::Vector3d ReadVector3(const nlohmann::json& values, const std::string& where, const std::string& what) {
+  GP_CHECK(values.is_array() && values.size() == 3) << where << ": " << what << " must be 3 numbers, got "
                                                     << values.dump();
   return {values[0].get<double>(), values[1].get<double>(), values[2].get<double>()};
 }
@@ -47,6 +49,16 @@ nlohmann::json ReadObjectJson(const std::string& path) {
   return json;
 }
 
+// entry[key] as a non-negative int (an integer, or a number with an integral value), `fallback` when absent.
+int OptionalSize(const nlohmann::json& entry, const char* key, int fallback, const std::string& where) {
+  if (!entry.is_object() || !entry.contains(key)) return fallback;
+  const nlohmann::json& v = entry.at(key);
+  const double d = v.is_number() ? v.get<double>() : -1;
+  GP_CHECK(v.is_number() && d >= 0 && d <= std::numeric_limits<int>::max() && d == std::floor(d))
+      << where << ": '" << key << "' must be a non-negative integer, got " << v.dump();
+  return static_cast<int>(d);
+}
+
 std::string FirstExisting(const std::vector<std::string>& candidates) {
   for (const std::string& c : candidates)
     if (FileExists(c)) return c;
@@ -54,6 +66,33 @@ std::string FirstExisting(const std::vector<std::string>& candidates) {
 }
 
 }  // namespace
+
+Eigen::Matrix3d ReadCamK(const nlohmann::json& entry, const std::string& where) {
+  GP_CHECK(entry.is_object() && entry.contains("cam_K")) << where << ": no cam_K";
+  return ReadMatrix3(entry.at("cam_K"), where, "cam_K");
+}
+
+CameraIntrinsics CameraFromCamK(const nlohmann::json& entry, const std::string& where, int width, int height) {
+  const Eigen::Matrix3d K = ReadCamK(entry, where);
+  return CameraIntrinsics(K(0, 0), K(1, 1), K(0, 2), K(1, 2), OptionalSize(entry, "width", width, where),
+                          OptionalSize(entry, "height", height, where));
+}
+
+Rigid3d ReadBopPose(const nlohmann::json& entry, const std::string& where) {
+  GP_CHECK(entry.is_object() && entry.contains("cam_R_m2c") && entry.contains("cam_t_m2c"))
+      << where << " has no pose (cam_R_m2c, cam_t_m2c)";
+  Rigid3d cam_from_obj;
+  cam_from_obj.rotation = ReadMatrix3(entry.at("cam_R_m2c"), where, "cam_R_m2c");
+  cam_from_obj.translation = ReadVector3(entry.at("cam_t_m2c"), where, "cam_t_m2c");
+  GP_CHECK(cam_from_obj.rotation.allFinite() && cam_from_obj.translation.allFinite())
+      << where << ": cam_R_m2c / cam_t_m2c must be finite";
+  return cam_from_obj;
+}
+
+CameraIntrinsics CameraFromCameraJson(const nlohmann::json& json, const std::string& where, int width, int height) {
+  return CameraIntrinsics(json.at("fx"), json.at("fy"), json.at("cx"), json.at("cy"),
+                          OptionalSize(json, "width", width, where), OptionalSize(json, "height", height, where));
+}
 
 std::string BopId(int id) {
   char buffer[32];
@@ -121,12 +160,12 @@ const std::map<int, BopImageCamera>& BopDataset::SceneCamera(int scene_id) const
     try {
       GP_CHECK(entry.contains("cam_K")) << "'" << path << "' image " << im_id
                                         << ": no cam_K (BOP24 cam_model cameras are not supported)";
-      camera.K = ReadMatrix3(entry.at("cam_K"), path, "image " + key + " cam_K");
+      camera.K = ReadCamK(entry, "'" + path + "' image " + key);
       if (entry.contains("depth_scale")) camera.depth_scale = entry.at("depth_scale").get<double>();
       if (entry.contains("cam_R_w2c") && entry.contains("cam_t_w2c")) {
         camera.has_world_from_cam = true;
-        camera.cam_R_w2c = ReadMatrix3(entry.at("cam_R_w2c"), path, "image " + key + " cam_R_w2c");
-        camera.cam_t_w2c = ReadVector3(entry.at("cam_t_w2c"), path, "image " + key + " cam_t_w2c");
+        camera.cam_R_w2c = ReadMatrix3(entry.at("cam_R_w2c"), "'" + path + "'", "image " + key + " cam_R_w2c");
+        camera.cam_t_w2c = ReadVector3(entry.at("cam_t_w2c"), "'" + path + "'", "image " + key + " cam_t_w2c");
       }
     } catch (const nlohmann::json::exception& e) {
       GP_THROW() << "'" << path << "' image " << im_id << ": malformed entry: " << e.what();
@@ -152,8 +191,8 @@ const std::map<int, std::vector<BopGtInstance>>& BopDataset::SceneGt(int scene_i
       BopGtInstance gt;
       try {
         gt.obj_id = entry.at("obj_id").get<int>();
-        gt.R = ReadMatrix3(entry.at("cam_R_m2c"), path, what + " cam_R_m2c");
-        gt.t = ReadVector3(entry.at("cam_t_m2c"), path, what + " cam_t_m2c");
+        gt.R = ReadMatrix3(entry.at("cam_R_m2c"), "'" + path + "'", what + " cam_R_m2c");
+        gt.t = ReadVector3(entry.at("cam_t_m2c"), "'" + path + "'", what + " cam_t_m2c");
       } catch (const nlohmann::json::exception& e) {
         GP_THROW() << "'" << path << "' " << what << ": malformed entry: " << e.what();
       }
@@ -289,13 +328,7 @@ std::string BopDataset::DepthPath(int scene_id, int im_id) const {
   return found;
 }
 
-cv::Mat BopDataset::ReadRgb(int scene_id, int im_id) const {
-  const std::string path = RgbPath(scene_id, im_id);
-  cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
-  GP_CHECK(!image.empty()) << "cannot read image '" << path << "'";
-  cv::cvtColor(image, image, cv::COLOR_BGR2RGB);
-  return image;
-}
+cv::Mat BopDataset::ReadRgb(int scene_id, int im_id) const { return ReadImageRgb(RgbPath(scene_id, im_id)); }
 
 cv::Mat ReadDepthImageMm(const std::string& path, double depth_scale) {
   cv::Mat raw = cv::imread(path, cv::IMREAD_ANYDEPTH);

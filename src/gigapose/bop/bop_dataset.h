@@ -17,8 +17,11 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json_fwd.hpp>
 #include <opencv2/core.hpp>
 
+#include "gigapose/geometry/camera.h"
+#include "gigapose/geometry/rigid3.h"
 #include "gigapose/mesh/model_info.h"
 
 namespace gigapose {
@@ -124,5 +127,21 @@ std::string BopId(int id);
 cv::Mat ReadDepthImageMm(const std::string& path, double depth_scale);
 // Reads test_targets_bop19.json; throws naming the file and entry on malformed input.
 std::vector<BopTarget> ReadBopTargets(const std::string& path);
+
+// The one reader of BOP's "cam_K" (scene_camera.json entries, example.json, camera files given on the command
+// line): entry["cam_K"] as the row-major 3 x 3 intrinsic matrix (px). Throws naming `where` if it is missing or
+// is not 9 numbers.
+Eigen::Matrix3d ReadCamK(const nlohmann::json& entry, const std::string& where);
+// The same as CameraIntrinsics (fx = K(0,0), fy = K(1,1), cx = K(0,2), cy = K(1,2)), the image size from the
+// entry's "width" / "height" (non-negative integers) when present, else `width` / `height`. Not checked.
+CameraIntrinsics CameraFromCamK(const nlohmann::json& entry, const std::string& where, int width = 0,
+                                int height = 0);
+// entry["cam_R_m2c"] (9 numbers, row-major) and entry["cam_t_m2c"] (3 numbers, mm) as cam_from_obj (scene_gt.json
+// entries, example.json, --gt files). Throws naming `where` if one is missing, of the wrong size or not finite.
+Rigid3d ReadBopPose(const nlohmann::json& entry, const std::string& where);
+// A camera.json-style object {fx, fy, cx, cy[, width, height]} (px) as CameraIntrinsics, the size as above. Throws
+// nlohmann::json::exception when a focal length or the principal point is missing. Not checked.
+CameraIntrinsics CameraFromCameraJson(const nlohmann::json& json, const std::string& where, int width = 0,
+                                      int height = 0);
 
 }  // namespace gigapose

@@ -6,8 +6,9 @@
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
+#include "gigapose/bop/bop_dataset.h"
+#include "gigapose/image/image_io.h"
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
@@ -40,27 +41,19 @@ ExampleImage LoadExampleImage(const std::string& dir) {
     out.name = "LM-O scene " + std::to_string(scene_id) + " image " + std::to_string(im_id) +
                " " + stem;
     out.mesh_path = JoinPaths(dir, std::string(stem) + ".ply");
-    const std::vector<double> K = example.at("cam_K").get<std::vector<double>>();
-    const std::vector<double> Rv = example.at("cam_R_m2c").get<std::vector<double>>();
-    const std::vector<double> tv = example.at("cam_t_m2c").get<std::vector<double>>();
-    GP_CHECK(K.size() == 9 && Rv.size() == 9 && tv.size() == 3)
-        << "'" << json_path << "': cam_K / cam_R_m2c / cam_t_m2c must have 9 / 9 / 3 values, got " << K.size() << " / "
-        << Rv.size() << " / " << tv.size();
-    out.cam_from_obj.rotation << Rv[0], Rv[1], Rv[2], Rv[3], Rv[4], Rv[5], Rv[6], Rv[7], Rv[8];
-    out.cam_from_obj.translation = Eigen::Vector3d(tv[0], tv[1], tv[2]);
-    GP_CHECK(out.cam_from_obj.rotation.allFinite() && out.cam_from_obj.translation.allFinite())
-        << "'" << json_path << "': cam_R_m2c / cam_t_m2c must be finite";
+    const std::string where = "'" + json_path + "'";
+    out.camera = CameraFromCamK(example, where);
+    out.cam_from_obj = ReadBopPose(example, where);
     out.diameter_mm = example.at("model_info").at("diameter").get<double>();
     GP_CHECK(std::isfinite(out.diameter_mm) && out.diameter_mm > 0)
         << "'" << json_path << "': model_info.diameter must be > 0 (mm), got " << out.diameter_mm;
     const std::string image_path = JoinPaths(dir, image_name), mask_path = JoinPaths(dir, mask_name);
-    const cv::Mat bgr = cv::imread(image_path, cv::IMREAD_COLOR);
-    GP_CHECK(!bgr.empty()) << "cannot read the example image '" << image_path << "'";
-    cv::cvtColor(bgr, out.rgb, cv::COLOR_BGR2RGB);
+    out.rgb = ReadImageRgb(image_path);
     out.mask = cv::imread(mask_path, cv::IMREAD_GRAYSCALE);
     GP_CHECK(!out.mask.empty()) << "cannot read the example mask '" << mask_path << "'";
     GP_CHECK(out.mask.size() == out.rgb.size()) << "'" << mask_path << "' and '" << image_path << "' differ in size";
-    out.camera = CameraIntrinsics(K[0], K[4], K[2], K[5], out.rgb.cols, out.rgb.rows);
+    out.camera.width = out.rgb.cols;
+    out.camera.height = out.rgb.rows;
     try {
       out.camera.Check();
     } catch (const Error& e) {

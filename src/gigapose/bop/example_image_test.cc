@@ -59,7 +59,7 @@ TEST(ExampleImage, FuzzBadFieldsAreErrorsNamingTheFile) {
   EXPECT_NE(ErrorWithField("/im_id", 2.5).find("'im_id'"), std::string::npos);
   EXPECT_NE(ErrorWithField("/model_info/diameter", -1).find("diameter must be > 0"), std::string::npos);
   EXPECT_NE(ErrorWithField("/cam_K/0", 0).find("cam_K"), std::string::npos);
-  EXPECT_NE(ErrorWithField("/cam_t_m2c", nlohmann::json::array({1, 2})).find("9 / 9 / 3"), std::string::npos);
+  EXPECT_NE(ErrorWithField("/cam_t_m2c", nlohmann::json::array({1, 2})).find("cam_t_m2c must be 3 numbers"), std::string::npos);
 }
 
 TEST(ExampleImage, MissingFolderNamesTheFile) {

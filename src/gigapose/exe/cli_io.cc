@@ -2,12 +2,11 @@
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 #include <cmath>
 #include <limits>
 #include <sstream>
 
+#include "gigapose/bop/bop_dataset.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 
@@ -35,23 +34,6 @@ std::vector<double> SplitNumbers(const std::string& text, char separator) {
   return values;
 }
 
-// entry[key] as a non-negative int (an integer, or a number with an integral value), `fallback` when absent.
-int OptionalSize(const nlohmann::json& entry, const char* key, int fallback, const std::string& where) {
-  if (!entry.is_object() || !entry.contains(key)) return fallback;
-  const nlohmann::json& v = entry.at(key);
-  const double d = v.is_number() ? v.get<double>() : -1;
-  GP_CHECK(v.is_number() && d >= 0 && d <= std::numeric_limits<int>::max() && d == std::floor(d))
-      << where << ": '" << key << "' must be a non-negative integer, got " << v.dump();
-  return static_cast<int>(d);
-}
-
-CameraIntrinsics CameraFromCamK(const nlohmann::json& entry, const std::string& where, int width, int height) {
-  const auto& k = entry.at("cam_K");
-  GP_CHECK(k.is_array() && k.size() == 9) << where << ": cam_K must have 9 values (row-major 3x3), got " << k.dump();
-  return CameraIntrinsics(k[0].get<double>(), k[4].get<double>(), k[2].get<double>(), k[5].get<double>(),
-                          OptionalSize(entry, "width", width, where), OptionalSize(entry, "height", height, where));
-}
-
 }  // namespace
 
 CameraIntrinsics ParseCamera(const std::string& spec, int width, int height) {
@@ -70,9 +52,7 @@ CameraIntrinsics ParseCamera(const std::string& spec, int width, int height) {
     const nlohmann::json json = ReadJsonFile(path);
     try {
       if (json.contains("fx")) {
-        camera = CameraIntrinsics(json.at("fx"), json.at("fy"), json.at("cx"), json.at("cy"),
-                                  OptionalSize(json, "width", width, "'" + path + "'"),
-                                  OptionalSize(json, "height", height, "'" + path + "'"));
+        camera = CameraFromCameraJson(json, "'" + path + "'", width, height);
       } else if (json.contains("cam_K")) {
         camera = CameraFromCamK(json, "'" + path + "'", width, height);
       } else {
@@ -104,22 +84,6 @@ cv::Rect2d ParseBoxXywh(const std::string& text) {
   GP_CHECK(v.size() == 4) << "box '" << text << "' must be x,y,w,h (4 numbers)";
   GP_CHECK(v[2] > 0 && v[3] > 0) << "box '" << text << "' must have a positive width and height";
   return cv::Rect2d(v[0], v[1], v[2], v[3]);
-}
-
-cv::Mat ReadImageRgb(const std::string& path) {
-  GP_CHECK(FileExists(path)) << "image '" << path << "' does not exist";
-  cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
-  GP_CHECK(!image.empty()) << "cannot read image '" << path << "' (not an image OpenCV can decode)";
-  cv::cvtColor(image, image, cv::COLOR_BGR2RGB);
-  return image;
-}
-
-cv::Mat ReadMask(const std::string& path) {
-  GP_CHECK(FileExists(path)) << "mask '" << path << "' does not exist";
-  cv::Mat mask = cv::imread(path, cv::IMREAD_GRAYSCALE);
-  GP_CHECK(!mask.empty()) << "cannot read mask '" << path << "'";
-  cv::Mat binary = (mask != 0) / 255;  // 0/1
-  return binary;
 }
 
 void AddPrecisionFlags(CLI::App* app, NetworkOptions* network) {

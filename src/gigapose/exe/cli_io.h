@@ -1,6 +1,6 @@
 #pragma once
 
-// Input parsing shared by the subcommands: cameras, boxes, images, masks. Every function throws
+// Input parsing shared by the subcommands: cameras, boxes, flags (images and masks: image/image_io.h). Every function throws
 // gigapose::Error naming the file or the text and the bad value.
 
 #include <string>
@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 
 #include "gigapose/geometry/camera.h"
+#include "gigapose/image/image_io.h"  // ReadImageRgb, ReadMask (image files live in image/)
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/util/option_registry.h"
 
@@ -28,11 +29,6 @@ CameraIntrinsics ParseCamera(const std::string& spec, int width = 0, int height 
 
 // "x,y,w,h" (pixels, COCO/BOP xywh) -> values; throws on malformed text or non-positive size.
 cv::Rect2d ParseBoxXywh(const std::string& text);
-
-// Reads an 8-bit RGB image (converted from BGR; grey images are expanded to 3 channels).
-cv::Mat ReadImageRgb(const std::string& path);
-// Reads a mask (any 8-bit image; non-zero = object) as CV_8U {0, 1}.
-cv::Mat ReadMask(const std::string& path);
 
 // The precision flags of every command that runs the networks: --bf16 and --force-fp32 (a weight file may
 // record bf16 as its measured precision; gigapose_networks.h), bound to `network`, which must outlive parsing.

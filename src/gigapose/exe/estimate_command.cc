@@ -6,16 +6,16 @@
 
 #include "gigapose/exe/cli_io.h"
 #include "gigapose/exe/model_defaults.h"
+#include "gigapose/image/image_io.h"
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/pipeline/estimator_options.h"
-#include "gigapose/pipeline/line_plot.h"
 #include "gigapose/pipeline/pose_estimator.h"
 #include "gigapose/pipeline/pose_refiner.h"
 #include "gigapose/pipeline/report_json.h"
-#include "gigapose/pipeline/visualization.h"
 #include "gigapose/render/renderer.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
+#include "gigapose/visualization/visualization.h"
 
 namespace gigapose {
 namespace {

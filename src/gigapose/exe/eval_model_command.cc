@@ -1,4 +1,4 @@
-// gigapose eval-model: the held-out metrics of a trained model (train/model_evaluation.h; docs/MODEL.md).
+// gigapose eval-model: the held-out metrics of a trained model (model_eval/model_evaluation.h; docs/MODEL.md).
 
 #include <cstdio>
 #include <sstream>
@@ -8,7 +8,7 @@
 
 #include "gigapose/exe/cli_io.h"
 #include "gigapose/exe/model_defaults.h"
-#include "gigapose/train/model_evaluation.h"
+#include "gigapose/model_eval/model_evaluation.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 

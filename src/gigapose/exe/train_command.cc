@@ -6,12 +6,13 @@
 #include <CLI/CLI.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "gigapose/pipeline/line_plot.h"
+#include "gigapose/image/image_io.h"
 #include "gigapose/train/trainer.h"
 #include "gigapose/train/training_plot.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/logging.h"
+#include "gigapose/visualization/line_plot.h"
 
 namespace gigapose {
 namespace {

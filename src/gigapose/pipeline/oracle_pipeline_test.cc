@@ -14,7 +14,7 @@
 #include "gigapose/pipeline/oracle_backend.h"
 #include "gigapose/pipeline/pose_estimator.h"
 #include "gigapose/pipeline/pose_refiner.h"
-#include "gigapose/pipeline/synthetic_scene.h"
+#include "gigapose/render/synthetic_scene.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/statistics.h"

@@ -1,6 +1,6 @@
-# Layer 'render': see docs/ARCHITECTURE.md. Headless EGL/OpenGL rendering and template generation.
+# Layer 'render': see docs/ARCHITECTURE.md. Headless EGL/OpenGL rendering, template generation, synthetic scenes.
 gigapose_add_library(NAME gigapose_render
-  SRCS depth_render_function.cc egl_context.cc renderer.cc template_renderer.cc
+  SRCS depth_render_function.cc egl_context.cc renderer.cc synthetic_scene.cc template_renderer.cc
   PUBLIC_LINK_LIBS gigapose_mesh opencv_core opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json
   PRIVATE_LINK_LIBS OpenGL::EGL OpenGL::OpenGL)
 target_compile_definitions(gigapose_render PRIVATE GL_GLEXT_PROTOTYPES)

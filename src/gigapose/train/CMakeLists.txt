@@ -1,10 +1,9 @@
 # Layer 'train': GigaPose training (losses, GT correspondences, augmentation, pair sampling, trainer).
-# Sits above nn, render, retrieval and pipeline, below exe; links LibTorch for the losses and the trainer.
+# Sits above nn, render, retrieval, pipeline and visualization, below model_eval; links LibTorch for the losses and the trainer.
 gigapose_add_library(NAME gigapose_train
-  SRCS augmentation.cc evaluation_objects.cc evaluation_report.cc keypoint_sampler.cc losses.cc model_evaluation.cc
-       pair_sampler.cc trainer.cc training_data.cc training_plot.cc
+  SRCS augmentation.cc keypoint_sampler.cc losses.cc pair_sampler.cc trainer.cc training_data.cc training_plot.cc
        validation.cc
-  PUBLIC_LINK_LIBS gigapose_pipeline gigapose_eval gigapose_retrieval gigapose_nn gigapose_render gigapose_mesh opencv_imgcodecs gigapose_geometry gigapose_util ${TORCH_LIBRARIES})
+  PUBLIC_LINK_LIBS gigapose_visualization gigapose_pipeline gigapose_eval gigapose_retrieval gigapose_nn gigapose_render gigapose_mesh opencv_imgcodecs gigapose_geometry gigapose_util ${TORCH_LIBRARIES})
 
 gigapose_add_test(NAME losses_test SRCS losses_test.cc LINK_LIBS gigapose_train)
 gigapose_add_test(NAME keypoint_sampler_test SRCS keypoint_sampler_test.cc LINK_LIBS gigapose_train)
@@ -14,4 +13,3 @@ gigapose_add_test(NAME pair_sampler_test SRCS pair_sampler_test.cc LINK_LIBS gig
 gigapose_add_test(NAME trainer_test SRCS trainer_test.cc LINK_LIBS gigapose_train)
 gigapose_add_test(NAME validation_test SRCS validation_test.cc LINK_LIBS gigapose_train)
 gigapose_add_test(NAME training_plot_test SRCS training_plot_test.cc LINK_LIBS gigapose_train)
-gigapose_add_test(NAME model_evaluation_test SRCS model_evaluation_test.cc LINK_LIBS gigapose_train)

@@ -128,7 +128,7 @@ struct TrainingPair {
   int attempts = 1;
 };
 
-// A full query image (the first half of a training pair, also the evaluation queries of model_evaluation.h).
+// A full query image (the first half of a training pair, also the evaluation queries of model_eval/model_evaluation.h).
 struct QueryScene {
   cv::Mat rgb;              // H x W CV_8UC3 RGB: shaded render over a random background, colour-augmented if enabled
   cv::Mat mask;             // H x W CV_8U {0, 255}: visible mask of the object (occluders cut it)

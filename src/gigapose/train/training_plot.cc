@@ -6,10 +6,10 @@
 #include <sstream>
 #include <vector>
 
-
-#include "gigapose/pipeline/line_plot.h"
+#include "gigapose/image/image_io.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
+#include "gigapose/visualization/line_plot.h"
 
 namespace gigapose {
 namespace {

@@ -7,7 +7,7 @@
 //   LinePlotOptions options;
 //   options.title = "training loss";
 //   cv::Mat panel = DrawLinePlot({loss}, options);        // RGB CV_8UC3, options.width x options.height
-//   WriteImageRgb(path, StackPanels({panel, other}, 2));
+//   WriteImageRgb(path, StackPanels({panel, other}, 2));  // image/image_io.h
 
 #include <optional>
 #include <string>
@@ -37,10 +37,6 @@ cv::Mat DrawLinePlot(const std::vector<PlotSeries>& series, const LinePlotOption
 
 // Panels (same size, RGB) laid out row-major on a grid `columns` wide (white where a row is short).
 cv::Mat StackPanels(const std::vector<cv::Mat>& panels, int columns);
-
-// Writes an RGB CV_8UC3 picture, encoded by the path's extension (.png, .jpg), atomically (a reader never
-// sees half a file: plots are rewritten while a run is watched). Throws naming the path.
-void WriteImageRgb(const std::string& path, const cv::Mat& rgb);
 
 // Moving average over a window of `window` points (centred, shrinking at the ends).
 std::vector<double> MovingAverage(const std::vector<double>& values, int window);

@@ -1,4 +1,4 @@
-#include "gigapose/train/model_evaluation.h"
+#include "gigapose/model_eval/model_evaluation.h"
 
 #include <cmath>
 
@@ -7,7 +7,7 @@
 
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/nn/random_weights_testing.h"
-#include "gigapose/train/evaluation_objects.h"
+#include "gigapose/model_eval/evaluation_objects.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"

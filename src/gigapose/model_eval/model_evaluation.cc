@@ -1,4 +1,4 @@
-#include "gigapose/train/model_evaluation.h"
+#include "gigapose/model_eval/model_evaluation.h"
 
 #include <algorithm>
 #include <cmath>
@@ -15,7 +15,7 @@
 #include "gigapose/nn/network_architecture.h"
 #include "gigapose/nn/weight_file.h"
 #include "gigapose/pipeline/pose_estimator.h"
-#include "gigapose/train/evaluation_objects.h"
+#include "gigapose/model_eval/evaluation_objects.h"
 #include "gigapose/train/keypoint_sampler.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"

@@ -1,4 +1,4 @@
-#include "gigapose/train/evaluation_objects.h"
+#include "gigapose/model_eval/evaluation_objects.h"
 
 #include <algorithm>
 #include <filesystem>

@@ -1,7 +1,7 @@
 #pragma once
 
-// Held-out evaluation of a trained model (the metrics of docs/MODEL.md; train layer, uses pipeline/ and the
-// training query renderer). Objects (evaluation_objects.h): the YCB-V models (textured, metres) and the 13
+// Held-out evaluation of a trained model (the metrics of docs/MODEL.md, `gigapose eval-model`; layer model_eval,
+// above train: uses pipeline/ and the training query renderer). Objects (evaluation_objects.h): the YCB-V models (textured, metres) and the 13
 // true-size T-LESS CAD models (untextured, mm) of ../shared/data/models, and any BOP models folder (the LM-O row:
 // ../shared/data/lmo-mini/models, with the symmetries of its models_eval), never used for training.
 //

@@ -1,4 +1,4 @@
-#include "gigapose/pipeline/visualization.h"
+#include "gigapose/visualization/visualization.h"
 
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>

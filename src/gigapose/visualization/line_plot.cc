@@ -1,15 +1,13 @@
-#include "gigapose/pipeline/line_plot.h"
+#include "gigapose/visualization/line_plot.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/util/check.h"
-#include "gigapose/util/file.h"
 
 namespace gigapose {
 namespace {
@@ -184,18 +182,6 @@ std::vector<double> MovingAverage(const std::vector<double>& values, int window)
     out[i] = count ? sum / count : std::numeric_limits<double>::quiet_NaN();
   }
   return out;
-}
-
-void WriteImageRgb(const std::string& path, const cv::Mat& rgb) {
-  GP_CHECK(!rgb.empty() && rgb.type() == CV_8UC3) << "WriteImageRgb('" << path << "'): expected a non-empty RGB CV_8UC3 image";
-  const size_t dot = path.find_last_of('.');
-  GP_CHECK(dot != std::string::npos && path.find('/', dot) == std::string::npos)
-      << "WriteImageRgb: '" << path << "' has no file extension (.png, .jpg)";
-  cv::Mat bgr;
-  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  std::vector<uchar> bytes;
-  GP_CHECK(cv::imencode(path.substr(dot), bgr, bytes)) << "cannot encode image '" << path << "' (extension?)";
-  WriteBinaryFile(path, bytes.data(), bytes.size());
 }
 
 }  // namespace gigapose

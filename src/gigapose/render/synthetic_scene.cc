@@ -1,4 +1,4 @@
-#include "gigapose/pipeline/synthetic_scene.h"
+#include "gigapose/render/synthetic_scene.h"
 
 #include "gigapose/geometry/rotation.h"
 #include "gigapose/util/check.h"

@@ -6,11 +6,12 @@
 #include <sstream>
 
 #include "gigapose/eval/pose_error.h"
-#include "gigapose/pipeline/line_plot.h"
-#include "gigapose/train/model_evaluation.h"
+#include "gigapose/image/image_io.h"
+#include "gigapose/model_eval/model_evaluation.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/statistics.h"
+#include "gigapose/visualization/line_plot.h"
 
 namespace gigapose {
 namespace {

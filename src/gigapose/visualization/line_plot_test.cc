@@ -1,13 +1,10 @@
-#include "gigapose/pipeline/line_plot.h"
+#include "gigapose/visualization/line_plot.h"
 
 #include <cmath>
 
 #include <gtest/gtest.h>
-#include <opencv2/imgcodecs.hpp>
 
 #include "gigapose/util/check.h"
-#include "gigapose/util/file.h"
-#include "gigapose/util/testing.h"
 
 namespace gigapose {
 namespace {
@@ -75,23 +72,6 @@ TEST(LinePlot, MovingAverageIsCentredAndShrinksAtTheEnds) {
   EXPECT_DOUBLE_EQ(v[2], 6);
   EXPECT_DOUBLE_EQ(v[4], 10.5);
   EXPECT_THROW(MovingAverage({1}, 0), gigapose::Error);
-}
-
-// RGB in, the same pixels back from the PNG (OpenCV reads BGR); bad paths and images are errors naming them.
-TEST(LinePlot, WriteImageRgbWritesThePixelsInRgbOrder) {
-  const std::string dir = testing::CreateTestDir();
-  cv::Mat rgb(4, 5, CV_8UC3, cv::Scalar(10, 20, 30));
-  rgb.at<cv::Vec3b>(1, 2) = cv::Vec3b(255, 0, 0);
-  const std::string path = JoinPaths(dir, "picture.png");
-  WriteImageRgb(path, rgb);
-  const cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
-  ASSERT_EQ(bgr.size(), rgb.size());
-  EXPECT_EQ(bgr.at<cv::Vec3b>(0, 0), cv::Vec3b(30, 20, 10));
-  EXPECT_EQ(bgr.at<cv::Vec3b>(1, 2), cv::Vec3b(0, 0, 255));
-  EXPECT_FALSE(FileExists(path + ".tmp"));
-  EXPECT_THROW(WriteImageRgb(JoinPaths(dir, "no_extension"), rgb), gigapose::Error);
-  EXPECT_THROW(WriteImageRgb(JoinPaths(dir, "missing/dir.png"), rgb), gigapose::Error);
-  EXPECT_THROW(WriteImageRgb(JoinPaths(dir, "grey.png"), cv::Mat(4, 4, CV_8U)), gigapose::Error);
 }
 
 }  // namespace
