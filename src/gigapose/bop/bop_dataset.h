@@ -1,6 +1,6 @@
 #pragma once
 
-// Reading a BOP dataset folder (../shared/docs/bop-metrics.md §A.7, bop_toolkit docs/bop_datasets_format.md):
+// Reading a BOP dataset folder (docs/REFERENCE.md §11.1, bop_toolkit docs/bop_datasets_format.md):
 //
 //   DATASET/ camera.json  test_targets_bop19.json
 //            models/ models_eval/   models_info.json, obj_{obj_id:06d}.ply

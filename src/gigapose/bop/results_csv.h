@@ -1,6 +1,6 @@
 #pragma once
 
-// BOP results CSV (bop_toolkit inout.load_bop_results / save_bop_results, ../shared/docs/bop-metrics.md §A.6):
+// BOP results CSV (bop_toolkit inout.load_bop_results / save_bop_results, docs/REFERENCE.md §11.3):
 //
 //   scene_id,im_id,obj_id,score,R,t,time
 //   2,96,6,0.9998,r11 r12 r13 r21 r22 r23 r31 r32 r33,tx ty tz,37.42
@@ -28,7 +28,7 @@ struct BopEstimate {
 };
 
 struct BopResultsReadOptions {
-  // Max |R R^T - I| entry accepted (BOP GT rotations themselves deviate by ~1e-4, bop-metrics.md data README).
+  // Max |R R^T - I| entry accepted (BOP GT rotations themselves deviate by ~1e-4).
   double orthonormal_tolerance = 1e-2;
   // check_consistent_timings: all rows of one image must have the same time (bop_toolkit tolerance 0.001 s).
   double time_tolerance = 0.001;

@@ -1,7 +1,7 @@
 #pragma once
 
 // Per-detection coarse pose: RANSAC on each retrieved candidate, candidate re-ordering by
-// inliers / 256, and 6D pose recovery (reference-implementation.md §7-§8; gigaPose.py l.538-595,
+// inliers / 256, and 6D pose recovery (docs/REFERENCE.md §7-§8; gigaPose.py l.538-595,
 // poses.py::ObjectPoseRecovery). The method is chosen by RansacOptions.method:
 //   kOneCorrespondence (default) / kTwoCorrespondenceKabsch -> 2D similarity M, then RecoverPoseFromSimilarity;
 //   kPnp -> EstimatePosePnp from the template depth (TemplateSetGeometry.depth required).

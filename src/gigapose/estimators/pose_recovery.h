@@ -1,6 +1,6 @@
 #pragma once
 
-// 6D pose from a retrieved template and the RANSAC 2D similarity (reference-implementation.md §8;
+// 6D pose from a retrieved template and the RANSAC 2D similarity (docs/REFERENCE.md §8;
 // src/models/poses.py::ObjectPoseRecovery._forward_recovery).
 //
 //   R = Rz(M) * R_T, with Rz(M) = [[M00/σ, M01/σ, 0], [M10/σ, M11/σ, 0], [0, 0, 1]], σ = ||M[0:2, 0]||

@@ -1,7 +1,7 @@
 #pragma once
 
 // 2D similarity RANSAC between template-crop and query-crop patch correspondences
-// (reference-implementation.md §7; src/models/ransac.py::RANSAC.forward / forward_).
+// (docs/REFERENCE.md §7; src/models/ransac.py::RANSAC.forward / forward_).
 //
 // Frames: "template crop" and "query crop" are the 224 x 224 crops; a patch (x, y) (integer patch units,
 // column/row on the 16 x 16 grid; geometry/patch_grid.h) becomes the pixel (x, y) * patch_size, the top-left

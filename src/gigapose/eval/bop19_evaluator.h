@@ -1,8 +1,8 @@
 #pragma once
 
 // The BOP'19 6D localization evaluation (scripts/eval_bop19_pose.py = eval_calc_errors.py +
-// eval_calc_scores.py, pose_matching.py, score.py; ../shared/docs/bop-metrics.md §A.1-A.4 and the
-// "Gotchas" of ../shared/fixtures/bop_metrics/README.md):
+// eval_calc_scores.py, pose_matching.py, score.py; docs/REFERENCE.md §12; the "Gotchas" of
+// testdata/bop_metrics/README.md):
 //
 //  * per target (scene, image, obj) the estimates of that object are stable-sorted by descending
 //    score and the first inst_count are evaluated (n_top = -1), against every GT of that object;

@@ -1,7 +1,7 @@
 #pragma once
 
 // BOP pose-error functions, exactly as bop_toolkit_lib/pose_error.py, misc.py and visibility.py
-// (../shared/docs/bop-metrics.md §A.2-A.3, ../shared/fixtures/bop_metrics/README.md "Gotchas").
+// (docs/REFERENCE.md §12.2-§12.3, testdata/bop_metrics/README.md "Gotchas").
 // Poses are cam_from_obj: x_cam = R x_model + t (t in mm). Points: 3xN model vertices (mm).
 // K: 3x3 intrinsics (px). Depth maps: CV_32F, mm along the optical axis, 0 = no depth.
 

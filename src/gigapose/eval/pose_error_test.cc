@@ -1,4 +1,4 @@
-// Parity with the bop_toolkit fixtures of ../shared/fixtures/bop_metrics/ (README "Suggested tolerances").
+// Parity with the bop_toolkit fixtures of testdata/bop_metrics/ (README "Suggested tolerances").
 #include "gigapose/eval/pose_error.h"
 
 #include <cmath>

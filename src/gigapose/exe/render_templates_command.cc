@@ -1,4 +1,4 @@
-// gigapose render-templates: the 162 GigaPose templates of one mesh (reference-implementation.md §2).
+// gigapose render-templates: the 162 GigaPose templates of one mesh (docs/REFERENCE.md §2).
 
 #include <cstdio>
 #include <filesystem>

@@ -1,6 +1,6 @@
 #pragma once
 
-// The reference's CropResizePad (src/utils/crop.py; reference-implementation.md §3.2), bit-exact:
+// The reference's CropResizePad (src/utils/crop.py; docs/REFERENCE.md §3.2), bit-exact:
 //   1. crop the integer box [x1, x2) x [y1, y2);
 //   2. s = target * (1 / max(w, h)) (float32, torch's scalar / tensor); nearest resize by scale factor s (output floor(w*s) x floor(h*s),
 //      source index floorf(dst * (float)(1/s)), PyTorch's upsample_nearest rule);

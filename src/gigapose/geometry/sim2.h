@@ -2,7 +2,7 @@
 
 // 2D similarity / affine transforms as 3x3 homogeneous matrices acting on pixel (x, y) = (column, row).
 //
-// GigaPose uses three of them (reference-implementation.md §3.2, §7, §8):
+// GigaPose uses three of them (docs/REFERENCE.md §3.2, §7, §8):
 //   crop_from_image (the reference's "M"): full image -> 224 crop, [[s,0,tx],[0,s,ty],[0,0,1]];
 //   query_from_template (the RANSAC "M"): template-crop pixels -> query-crop pixels, s*R(theta) | t;
 //   A = image_from_crop(query) * query_from_template * crop_from_image(template).

@@ -1,6 +1,6 @@
 #pragma once
 
-// GigaPose template viewpoints (reference-implementation.md §2.1, src/lib3d/create_template_poses.py).
+// GigaPose template viewpoints (docs/REFERENCE.md §2.1, src/lib3d/create_template_poses.py).
 //
 // Camera positions are the vertices of an icosahedron (poles at +-z, upper ring z = +1/sqrt5 at
 // azimuths 0, 72, ..., 288 deg, lower ring z = -1/sqrt5 at 36 + 72k deg), subdivided `level + 1`

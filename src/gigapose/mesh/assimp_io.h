@@ -3,7 +3,7 @@
 // Loading OBJ+MTL, STL and the other Assimp formats (never PLY, see ply_io.h).
 //
 // The Debian Assimp 5.2.5 is a debug-assert build whose failed asserts abort() the process
-// (../shared/docs/training-data.md §3), so by default the import runs in a forked child process: the
+// (docs/REFERENCE.md §13), so by default the import runs in a forked child process: the
 // child loads the scene with aiProcess_Triangulate | aiProcess_JoinIdenticalVertices |
 // aiProcess_SortByPType (points and lines removed; no ValidateDataStructure, which rejects OBJ `l`
 // elements), applies the node transforms, and sends vertices, faces, normals, texcoords, colours,

@@ -216,7 +216,7 @@ TEST(MeshIo, ErrorsNameTheFile) {
 
 TEST(MeshIo, AssimpAbortInChildBecomesError) {
   // A binary PLY whose first data byte is 0x0A makes the Debian Assimp read every value one byte
-  // off (training-data.md §3): garbage polygons, and its debug build aborts in Triangulate. Our
+  // off (docs/REFERENCE.md §13): garbage polygons, and its debug build aborts in Triangulate. Our
   // LoadMesh never gives PLY to Assimp; here we do so on purpose to check the child-process guard.
   std::string bytes =
       "ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"

@@ -1,6 +1,6 @@
 #pragma once
 
-// Object info as BOP's models_info.json (../shared/docs/bop-metrics.md §A.7): diameter (the largest
+// Object info as BOP's models_info.json (docs/REFERENCE.md §11.1): diameter (the largest
 // vertex-to-vertex distance, mm), bounding box (min_x/y/z, size_x/y/z, mm) and the declared
 // symmetries (symmetries_discrete: row-major 4x4 with translation in mm; symmetries_continuous:
 // axis + offset).

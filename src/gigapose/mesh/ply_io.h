@@ -1,7 +1,7 @@
 #pragma once
 
 // The project's own PLY reader and writer (Assimp is never used for PLY: its binary reader skips a
-// first data byte 0x0A, see ../shared/docs/training-data.md §3).
+// first data byte 0x0A, see docs/REFERENCE.md §13).
 //
 // Reading: formats ascii, binary_little_endian and binary_big_endian. Element "vertex": x/y/z
 // (float or double), optional nx/ny/nz, red/green/blue[/alpha] (uchar -> /255, ushort -> /65535,

@@ -1,7 +1,7 @@
 #pragma once
 
 // F_ae: port of DINOv2's DinoVisionTransformer (dinov2/models/vision_transformer.py, commit 4d83ffd) as used
-// by GigaPose's AENet (src/models/network/ae_net.py); reference-implementation.md §4. LibTorch header: only
+// by GigaPose's AENet (src/models/network/ae_net.py); docs/REFERENCE.md §4. LibTorch header: only
 // the nn layer includes it (upper layers use gigapose_networks.h).
 //
 // Parameter names are the official ones (cls_token, pos_embed, mask_token, patch_embed.proj.*,

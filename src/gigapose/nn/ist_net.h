@@ -1,7 +1,7 @@
 #pragma once
 
 // F_ist: port of GigaPose's ISTNet (src/models/network/ist_net.py) with the modified ResNet backbone
-// (src/models/network/resnet.py, class ResNet) and the Regressor heads; reference-implementation.md §5.
+// (src/models/network/resnet.py, class ResNet) and the Regressor heads; docs/REFERENCE.md §5.
 // LibTorch header, nn layer only. Parameter names are the official ones (backbone.*, regressor.*), BN in
 // eval mode (running statistics).
 //

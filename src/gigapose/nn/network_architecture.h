@@ -1,6 +1,6 @@
 #pragma once
 
-// Architecture descriptions of GigaPose's two networks (torch-free; reference-implementation.md §4, §5).
+// Architecture descriptions of GigaPose's two networks (torch-free; docs/REFERENCE.md §4, §5).
 //
 //   F_ae  = DINOv2 ViT (dinov2/models/vision_transformer.py DinoVisionTransformer), official: ViT-L/14.
 //   F_ist = GigaPose ISTNet (src/models/network/ist_net.py): modified ResNet backbone + Regressor heads.

@@ -1,7 +1,7 @@
 #pragma once
 
 // Network input preparation (torch-free): masking, CropResizePad letterbox (geometry/crop.h) and the CLIP
-// normalisation, as the reference does before F_ae and F_ist (reference-implementation.md §3.2;
+// normalisation, as the reference does before F_ae and F_ist (docs/REFERENCE.md §3.2, §3.3;
 // src/dataloader/train.py process_real, src/utils/crop.py, configs/data/transform.yaml).
 //
 //   rgb01 = rgb_uint8 / 255; m_rgb = rgb01 * mask; RGBA = [m_rgb, mask]   (float, full image)

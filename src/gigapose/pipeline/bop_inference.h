@@ -1,7 +1,7 @@
 #pragma once
 
 // GigaPose coarse inference over a BOP dataset with CNOS-format default detections, in the BOP'19
-// localization setting (reference-implementation.md §3.1, §10.1), writing BOP results CSVs.
+// localization setting (docs/REFERENCE.md §3.1, §10.1), writing BOP results CSVs.
 //
 //   BopInferenceOptions options;
 //   options.dataset_dir = "lmo"; options.detections_path = "cnos_lmo.json"; options.out_path = "gigapose_lmo.csv";

@@ -1,6 +1,6 @@
 #pragma once
 
-// Onboarding (paper §3.1, reference-implementation.md §2 and §6.4): render the templates of a mesh, crop them
+// Onboarding (paper §3.1, docs/REFERENCE.md §2 and §6.4): render the templates of a mesh, crop them
 // to 224 (M_T), run F_ae and F_ist, and collect everything in a TemplateBank.
 
 #include <functional>

@@ -15,7 +15,7 @@
 // full-image object coordinates and pose) and crops it with the crop's own transform.
 //
 // F_ist + heads (oracle): the ground-truth relative scale and in-plane angle of the query w.r.t. the candidate
-// template (reference-implementation.md §5.2, get_relative_scale_inplane):
+// template (docs/REFERENCE.md §5.2, get_relative_scale_inplane):
 //   s = (z_T / z_Q) * (s_Q / s_T) * (f_Q / f_T),   theta = InplaneAngleZxy(R_Q, R_T),
 // with s_X = |M_X[:2, 0]| the crop scales and f = fx, from the query pose given to SetQuery.
 

@@ -1,7 +1,7 @@
 #pragma once
 
 // The onboarded object: everything GigaPose needs about its templates at query time
-// (reference-implementation.md §6.4 keeps these in GPU memory; we store them in a versioned file).
+// (docs/REFERENCE.md §6.4: the reference keeps these in GPU memory; we store them in a versioned file).
 //
 // Shapes (N = number of templates, 162 for level 1; P = 16x16 = 256 patches, row-major (row, col)):
 //   ae_features   [N, ae_dim, 16, 16]  float32, L2-normalised over channels (F_ae)

@@ -2,7 +2,7 @@
 
 // A headless OpenGL 3.3 core context through EGL (no display, no window).
 //
-// Platforms (platform.md §2): EGL_PLATFORM_SURFACELESS_MESA (Mesa llvmpipe on a CPU machine), then the
+// Platforms (docs/REFERENCE.md §13): EGL_PLATFORM_SURFACELESS_MESA (Mesa llvmpipe on a CPU machine), then the
 // EGL_EXT_platform_device devices (e.g. NVIDIA on a GPU machine). The context is made current
 // without a surface (EGL_KHR_surfaceless_context); all drawing goes into framebuffer objects.
 //

@@ -1,6 +1,6 @@
 #pragma once
 
-// GigaPose template rendering (reference-implementation.md §2): the 162 level-1 viewpoints at 400 mm,
+// GigaPose template rendering (docs/REFERENCE.md §2): the 162 level-1 viewpoints at 400 mm,
 // K_T = [[572.4114, 0, 320], [0, 573.57043, 240], [0, 0, 1]], 640x480, flat (ambient-only) lighting on a
 // black transparent background, as the reference's render_bop_templates.py + Panda3D.
 //

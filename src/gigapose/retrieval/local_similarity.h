@@ -1,7 +1,7 @@
 #pragma once
 
 // Nearest-template search with the GigaPose local patch similarity
-// (reference-implementation.md §4 "Patch mask" and §6; src/models/matching.py::LocalSimilarity.test).
+// (docs/REFERENCE.md §4 "Patch mask" and §6; src/models/matching.py::LocalSimilarity.test).
 //
 // Terms: "query" = the detection crop (the reference's "tar"), "template" = a rendered view ("src").
 // Patch grid: G x G patches (G = image_size / patch_size = 16), flat index i = row * G + col,

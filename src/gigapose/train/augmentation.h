@@ -1,6 +1,6 @@
 #pragma once
 
-// Colour augmentation of the full query image (reference-implementation.md §9.4; configs/data/transform.yaml,
+// Colour augmentation of the full query image (docs/REFERENCE.md §9.4; configs/data/transform.yaml,
 // src/megapose/datasets/augmentations.py), on cv::Mat RGB uint8, with PIL semantics. Torch-free.
 //
 // With probability `p_all` (0.8) the whole list runs, in this order, each item with its own probability

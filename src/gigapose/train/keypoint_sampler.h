@@ -2,7 +2,7 @@
 
 // Ground-truth patch correspondences and relative scale / in-plane angle of one query/template pair
 // (torch-free). Port of the reference's KeyPointSampler.sample_pts (src/dataloader/keypoints.py l.97-207,
-// reference-implementation.md §9.3) and get_relative_scale_inplane (src/lib3d/torch.py l.132-147, §5.2).
+// docs/REFERENCE.md §9.3) and get_relative_scale_inplane (src/lib3d/torch.py l.132-147, §5.2).
 //
 // Frames and units: cam_from_obj in mm (OpenCV camera); pixel (x, y) = (column, row) in continuous
 // coordinates, as the reference uses them (pixel (i, j) covers [i, i+1) x [j, j+1)); crops are

@@ -1,6 +1,6 @@
 #pragma once
 
-// GigaPose training losses (reference-implementation.md §9.5; src/models/loss.py and
+// GigaPose training losses (docs/REFERENCE.md §9.5; src/models/loss.py and
 // src/models/gigaPose.py l.146-314; the logged metric geodesic_distance and cosSin from
 // src/lib3d/torch.py). LibTorch header (train layer).
 //

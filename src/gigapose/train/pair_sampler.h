@@ -1,6 +1,6 @@
 #pragma once
 
-// Training pairs (reference-implementation.md §9.2-§9.4; torch-free): a query render of a corpus object in
+// Training pairs (docs/REFERENCE.md §9.2-§9.4; torch-free): a query render of a corpus object in
 // a random pose and the nearest template, as the reference's GigaPoseTrainSet + process_real produce them.
 //
 // Query: the object at a uniformly random rotation (so a random in-plane angle), a random distance (its

@@ -1,6 +1,6 @@
 #pragma once
 
-// GigaPose training loop (reference-implementation.md §9.5-§9.6; LibTorch header, train layer).
+// GigaPose training loop (docs/REFERENCE.md §9.5-§9.6; LibTorch header, train layer).
 //
 //   TrainOptions options = ReadTrainOptions("configs/train_tiny.json");   // checked before any work
 //   Trainer trainer(options, "run/");          // builds the networks, optimisers and the data queue

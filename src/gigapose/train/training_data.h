@@ -1,6 +1,6 @@
 #pragma once
 
-// The training mesh corpus (docs/training-data.md §4.1; torch-free). Source: the Debian package
+// The training mesh corpus (docs/REFERENCE.md §13; torch-free). Source: the Debian package
 // sweethome3d-furniture (five .sh3f zip libraries of OBJ+MTL furniture, CC-BY-3.0 / CC0). YCB-V and T-LESS
 // (../shared) are evaluation objects and are never part of it.
 //
@@ -29,7 +29,7 @@ namespace gigapose {
 struct MeshCorpusOptions {
   std::string furniture_dir = "/usr/share/sweethome3d/furniture";  // sweethome3d-furniture's .sh3f files
   std::string cache_dir;          // empty = $HOME/.cache/gigapose/corpus
-  std::vector<std::string> excluded_categories = {"Doors and windows", "Staircases", "Characters"};  // §4.1
+  std::vector<std::string> excluded_categories = {"Doors and windows", "Staircases", "Characters"};  // docs/REFERENCE.md §13
   double diameter_mm = 150.0;     // normalised bounding-box diagonal (BOP objects are ~40-300 mm, seen at 400 mm)
   int max_texture_size = 1024;    // longer texture side after downscaling (memory of the renderers)
   int min_vertices = 0;           // skip meshes with fewer vertices (0 = keep all)

@@ -3,7 +3,7 @@
 // Process start-up settings that must be in place before any library initialises.
 //
 // libgomp (used by LibTorch) reads OMP_WAIT_POLICY in its load-time constructor, so setenv() inside
-// main() is too late (../shared/docs/platform.md §0: active spin-waiting makes every small op cost
+// main() is too late (docs/REFERENCE.md §13: active spin-waiting makes every small op cost
 // ~6 ms on this VM). EnsureRuntimeEnvironment() therefore sets OMP_WAIT_POLICY=passive and re-executes
 // the current binary once when the variable is missing. Every entry point (the gigapose binary, the
 // tests' main, the benchmarks) calls it first.
