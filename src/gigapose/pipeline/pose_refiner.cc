@@ -10,6 +10,7 @@
 
 #include "gigapose/geometry/rotation.h"
 #include "gigapose/geometry/sim2.h"
+#include "gigapose/mesh/mesh_io.h"
 #include "gigapose/mesh/model_info.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/timer.h"
@@ -452,6 +453,29 @@ MultiHypothesisReport PoseRefiner::RefineHypotheses(const EstimateReport& coarse
   }
   report.total_ms = total.ElapsedMs();
   return report;
+}
+
+cv::Mat RefinementMask(const Detection& detection, const cv::Size& size) {
+  if (!detection.mask.empty()) return detection.mask != 0;
+  cv::Mat mask = cv::Mat::zeros(size, CV_8U);
+  GP_CHECK(detection.box_xywh.has_value()) << "RefinementMask: the detection has neither a mask nor a box";
+  const cv::Rect2d& b = *detection.box_xywh;
+  mask(cv::Rect(cv::Point(static_cast<int>(b.x), static_cast<int>(b.y)),
+                cv::Point(static_cast<int>(b.x + b.width), static_cast<int>(b.y + b.height))) &
+       cv::Rect(0, 0, size.width, size.height)) = 255;
+  return mask;
+}
+
+TriangleMesh LoadBankMesh(const TemplateBank& bank, const std::string& path) {
+  MeshLoadOptions load;
+  load.units = ParseMeshUnits(bank.mesh_units);  // the units the bank was onboarded with
+  return LoadMesh(path.empty() ? bank.mesh_path : path, load);
+}
+
+const RefinedHypothesis* AdoptBestRefinement(const MultiHypothesisReport& refined, EstimateReport* report) {
+  const RefinedHypothesis* best = refined.Best();
+  if (best && !report->hypotheses.empty()) report->hypotheses[0].cam_from_obj = best->cam_from_obj;
+  return best;
 }
 
 }  // namespace gigapose

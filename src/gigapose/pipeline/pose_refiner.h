@@ -131,6 +131,18 @@ struct MultiHypothesisReport {
   const RefinedHypothesis* Best() const { return best >= 0 ? &candidates[best] : nullptr; }
 };
 
+// The full-image mask a refinement is verified against: the detection's mask (non-zero -> 255), or its box filled
+// with 255 when it has only a box. H x W CV_8U of `size`.
+cv::Mat RefinementMask(const Detection& detection, const cv::Size& size);
+
+// The object's mesh for refinement and pictures: `path` (empty = the bank's mesh_path) loaded with the units the
+// bank was onboarded with (mm).
+TriangleMesh LoadBankMesh(const TemplateBank& bank, const std::string& path = "");
+
+// Makes the best verified candidate of `refined` (if any) the top pose of `report` (report->hypotheses[0]
+// .cam_from_obj), so that a picture drawn from the report shows the final pose; returns it (nullptr if none).
+const RefinedHypothesis* AdoptBestRefinement(const MultiHypothesisReport& refined, EstimateReport* report);
+
 class PoseRefiner {
  public:
   // Uploads `mesh` (mm; the object of the bank the coarse estimate used) to a renderer of its own. `backend`

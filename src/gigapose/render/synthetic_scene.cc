@@ -50,4 +50,13 @@ SyntheticScene RenderSyntheticScene(Renderer& renderer, int mesh_id, double diam
   return scene;
 }
 
+SyntheticScene RenderSyntheticScene(const TriangleMesh& mesh, double diameter_mm, const SyntheticSceneOptions& options,
+                                    unsigned seed) {
+  RendererOptions render_options;
+  auto renderer = Renderer::Create(render_options);
+  renderer->AddMesh(0, mesh);
+  std::mt19937 rng(seed);
+  return RenderSyntheticScene(*renderer, 0, diameter_mm, options, rng);
+}
+
 }  // namespace gigapose

@@ -38,5 +38,9 @@ struct SyntheticScene {
 // Renders one scene of the mesh uploaded to `renderer` under `mesh_id`. `diameter_mm` sets the distance range.
 SyntheticScene RenderSyntheticScene(Renderer& renderer, int mesh_id, double diameter_mm,
                                     const SyntheticSceneOptions& options, std::mt19937& rng);
+// The same with a renderer of its own (default RendererOptions) holding only `mesh` (mm), and a std::mt19937
+// seeded with `seed`: one scene of one object.
+SyntheticScene RenderSyntheticScene(const TriangleMesh& mesh, double diameter_mm, const SyntheticSceneOptions& options,
+                                    unsigned seed);
 
 }  // namespace gigapose

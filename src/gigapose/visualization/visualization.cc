@@ -4,6 +4,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "gigapose/render/renderer.h"
+#include "gigapose/render/template_renderer.h"
 #include "gigapose/util/check.h"
 
 namespace gigapose {
@@ -132,6 +134,40 @@ cv::Mat DrawEstimate(const VisualizationInputs& inputs, const EstimateReport& re
   cv::Mat out;
   cv::hconcat(std::vector<cv::Mat>{panel1, column, panel4}, out);
   return out;
+}
+
+cv::Mat DrawEstimateWithMesh(const cv::Mat& rgb, const cv::Mat& detection_mask, const EstimateReport& report,
+                             const TemplateBank& bank, const TriangleMesh* mesh, const CameraIntrinsics& camera,
+                             const Rigid3d* gt) {
+  VisualizationInputs vis;
+  vis.rgb = rgb;
+  vis.detection_mask = detection_mask;
+  if (mesh) {
+    RendererOptions render_options;
+    render_options.width = rgb.cols;
+    render_options.height = rgb.rows;
+    auto renderer = Renderer::Create(render_options);
+    renderer->AddMesh(0, *mesh);
+    if (!report.hypotheses.empty()) {
+      vis.pose_mask = renderer->Render({{0, report.hypotheses[0].cam_from_obj}}, camera).ForegroundMask();
+    }
+    if (gt) vis.gt_mask = renderer->Render({{0, *gt}}, camera).ForegroundMask();
+  }
+  return DrawEstimate(vis, report, bank);
+}
+
+void WriteTemplateContactSheet(const std::string& path, const TemplateBank& bank) {
+  std::vector<cv::Mat> crops;  // the bank's template crops (BGR PNG) as RGBA
+  for (size_t i = 0; i < bank.crop_png.size(); ++i) {
+    const cv::Mat bgr = cv::imdecode(bank.crop_png[i], cv::IMREAD_COLOR);
+    cv::Mat rgba;
+    cv::cvtColor(bgr, rgba, cv::COLOR_BGR2RGBA);
+    const cv::Mat mask(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(i)));
+    cv::Mat alpha = mask > 0;
+    cv::insertChannel(alpha, rgba, 3);
+    crops.push_back(rgba);
+  }
+  if (!crops.empty()) WriteContactSheet(path, crops);
 }
 
 }  // namespace gigapose
