@@ -176,6 +176,144 @@ MetricScores ScoreErrors(const BopDataset& dataset, const std::vector<BopTarget>
   return scores;
 }
 
+namespace {
+
+// The rows that are not evaluated, counted by reason in the report, and one line each (sorted by CSV line).
+struct IgnoredRows {
+  Bop19Report* report;
+  std::vector<std::pair<int, std::string>> issues;  // (CSV line, text)
+  void Ignore(const BopEstimate& e, const std::string& reason) {
+    ++report->rows_ignored[reason];
+    std::ostringstream s;
+    s << "line " << e.line << " (scene " << e.scene_id << ", image " << e.im_id << ", obj " << e.obj_id
+      << ", score " << e.score << "): " << reason;
+    issues.emplace_back(e.line, s.str());
+  }
+};
+
+// Average time per image over every image of the CSV (bop_toolkit: -1 if any time is negative).
+double AverageTimePerImage(const std::vector<BopEstimate>& estimates) {
+  std::map<ImageKey, double> times;
+  for (const BopEstimate& e : estimates) {
+    if (e.time < 0) return -1;
+    times.emplace(ImageKey{e.scene_id, e.im_id}, e.time);
+  }
+  if (times.empty()) return -1;
+  double sum = 0;
+  for (const auto& [k, t] : times) sum += t;
+  return sum / times.size();
+}
+
+// Estimates per image and object, in file order (est_id = index in that list); the rows outside the dataset or
+// its targets are ignored with their reason.
+std::map<ImageKey, std::map<int, std::vector<int>>> GroupEstimates(
+    const BopDataset& dataset, const std::vector<BopEstimate>& estimates,
+    const std::map<ImageKey, std::map<int, int>>& grouped_targets, const std::map<int, ModelInfo>& models_info,
+    IgnoredRows* ignored) {
+  std::map<ImageKey, std::map<int, std::vector<int>>> grouped;
+  std::set<int> scene_ids;
+  for (int s : dataset.SceneIds()) scene_ids.insert(s);
+  for (size_t i = 0; i < estimates.size(); ++i) {
+    const BopEstimate& e = estimates[i];
+    if (!scene_ids.count(e.scene_id)) {
+      ignored->Ignore(e, "scene not in the dataset");
+      continue;
+    }
+    if (!dataset.SceneGt(e.scene_id).count(e.im_id)) {
+      ignored->Ignore(e, "image not in the dataset");
+      continue;
+    }
+    grouped[{e.scene_id, e.im_id}][e.obj_id].push_back(static_cast<int>(i));
+  }
+  for (const auto& [key, objs] : grouped) {
+    auto t = grouped_targets.find(key);
+    for (const auto& [obj_id, list] : objs) {
+      for (int i : list) {
+        const BopEstimate& e = estimates[i];
+        if (!models_info.count(obj_id)) ignored->Ignore(e, "object not in the dataset (models_info.json)");
+        else if (t == grouped_targets.end()) ignored->Ignore(e, "image not a target");
+        else if (!t->second.count(obj_id)) ignored->Ignore(e, "object not a target of its image");
+      }
+    }
+  }
+  return grouped;
+}
+
+// The identity of one evaluated estimate, its errors still empty.
+EstimateErrors ErrorsOf(const BopEstimate& e, int scene_id, int im_id, int obj_id, int est_id) {
+  EstimateErrors out;
+  out.scene_id = scene_id;
+  out.im_id = im_id;
+  out.obj_id = obj_id;
+  out.est_id = est_id;
+  out.score = e.score;
+  out.line = e.line;
+  return out;
+}
+
+// VSD of one estimate against one GT of an image: the test depth's distance map (read once per image) and the
+// GT renders' distance maps (once per GT) are cached in `image`.
+struct VsdImage {
+  cv::Mat depth_test, dist_test;
+  std::map<int, cv::Mat> gt_dist;  // gt_id -> distance map of the GT render
+};
+
+std::vector<double> VsdErrors(const BopDataset& dataset, int scene_id, int im_id, const BopImageCamera& camera,
+                              const DepthRenderer& renderer, int obj_id, double diameter, const BopEstimate& e,
+                              const BopGtInstance& gt, int gid, const Bop19Options& options, VsdImage* image) {
+  if (!OverlappingSphereProjections(0.5 * diameter, e.t, gt.t)) return std::vector<double>(options.vsd.taus.size(), 1.0);
+  if (image->depth_test.empty()) {
+    image->depth_test = dataset.ReadDepthMm(scene_id, im_id);
+    image->dist_test = DepthToDistance(image->depth_test, camera.K);
+  }
+  const cv::Mat& depth_test = image->depth_test;
+  auto render = [&](const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+    const cv::Mat depth = renderer(obj_id, R, t, camera.K, depth_test.cols, depth_test.rows);
+    GP_CHECK(depth.type() == CV_32F && depth.size() == depth_test.size())
+        << "depth renderer returned a " << depth.cols << "x" << depth.rows << " map of type " << depth.type()
+        << ", expected CV_32F " << depth_test.cols << "x" << depth_test.rows;
+    return DepthToDistance(depth, camera.K);
+  };
+  auto d = image->gt_dist.find(gid);
+  if (d == image->gt_dist.end()) d = image->gt_dist.emplace(gid, render(gt.R, gt.t)).first;
+  return VsdFromDistances(image->dist_test, render(e.R, e.t), d->second, diameter, options.vsd).errors;
+}
+
+// The scores of one error type from its errors (MSSD / diameter, MSPD x 640 / width, VSD per tau x threshold).
+MetricScores ScoreMetric(BopErrorType type, const BopDataset& dataset, const std::vector<BopTarget>& targets,
+                         std::vector<EstimateErrors> errors, const std::map<int, ModelInfo>& models_info, int width,
+                         const Bop19Options& options) {
+  MetricScores scores;
+  if (type == BopErrorType::kMssd) {
+    scores = ScoreErrors(dataset, targets, errors, type, options.mssd_thresholds,
+                         std::vector<int>(options.mssd_thresholds.size(), 0),
+                         [&](int obj_id, double raw) { return raw / models_info.at(obj_id).diameter; },
+                         options.keep_matches);
+  } else if (type == BopErrorType::kMspd) {
+    const double factor = 640.0 / static_cast<double>(width);
+    scores = ScoreErrors(dataset, targets, errors, type, options.mspd_thresholds,
+                         std::vector<int>(options.mspd_thresholds.size(), 0),
+                         [factor](int, double raw) { return factor * raw; }, options.keep_matches);
+  } else {
+    std::vector<double> thresholds, taus;
+    std::vector<int> index;
+    for (size_t i = 0; i < options.vsd.taus.size(); ++i) {
+      for (double theta : options.vsd_thresholds) {
+        thresholds.push_back(theta);
+        taus.push_back(options.vsd.taus[i]);
+        index.push_back(static_cast<int>(i));
+      }
+    }
+    scores = ScoreErrors(dataset, targets, errors, type, thresholds, index, [](int, double raw) { return raw; },
+                         options.keep_matches);
+    scores.taus = taus;
+  }
+  scores.errors = std::move(errors);
+  return scores;
+}
+
+}  // namespace
+
 Bop19Report EvaluateBop19(const BopDataset& dataset, const std::vector<BopTarget>& targets,
                           const std::vector<BopEstimate>& estimates, const std::map<int, ModelInfo>& models_info,
                           const ModelPointsProvider& points, const DepthRenderer& renderer,
@@ -188,61 +326,11 @@ Bop19Report EvaluateBop19(const BopDataset& dataset, const std::vector<BopTarget
   Bop19Report report;
   report.rows_total = static_cast<int>(estimates.size());
   report.targets = static_cast<int>(targets.size());
-  std::vector<std::pair<int, std::string>> issues;  // (CSV line, text), sorted by line at the end
-  auto ignore = [&](const BopEstimate& e, const std::string& reason) {
-    ++report.rows_ignored[reason];
-    std::ostringstream s;
-    s << "line " << e.line << " (scene " << e.scene_id << ", image " << e.im_id << ", obj " << e.obj_id
-      << ", score " << e.score << "): " << reason;
-    issues.emplace_back(e.line, s.str());
-  };
+  IgnoredRows ignored{&report, {}};
 
-  // Average time per image over every image of the CSV (bop_toolkit: -1 if any time is negative).
-  {
-    std::map<ImageKey, double> times;
-    bool available = true;
-    for (const BopEstimate& e : estimates) {
-      if (e.time < 0) {
-        available = false;
-        break;
-      }
-      times.emplace(ImageKey{e.scene_id, e.im_id}, e.time);
-    }
-    if (available && !times.empty()) {
-      double sum = 0;
-      for (const auto& [k, t] : times) sum += t;
-      report.average_time_per_image = sum / times.size();
-    }
-  }
-
+  report.average_time_per_image = AverageTimePerImage(estimates);
   const auto grouped_targets = GroupTargets(targets);
-  // Estimates per image and object, in file order (est_id = index in that list).
-  std::map<ImageKey, std::map<int, std::vector<int>>> grouped;
-  std::set<int> scene_ids;
-  for (int s : dataset.SceneIds()) scene_ids.insert(s);
-  for (size_t i = 0; i < estimates.size(); ++i) {
-    const BopEstimate& e = estimates[i];
-    if (!scene_ids.count(e.scene_id)) {
-      ignore(e, "scene not in the dataset");
-      continue;
-    }
-    if (!dataset.SceneGt(e.scene_id).count(e.im_id)) {
-      ignore(e, "image not in the dataset");
-      continue;
-    }
-    grouped[{e.scene_id, e.im_id}][e.obj_id].push_back(static_cast<int>(i));
-  }
-  for (const auto& [key, objs] : grouped) {
-    auto t = grouped_targets.find(key);
-    for (const auto& [obj_id, list] : objs) {
-      for (int i : list) {
-        const BopEstimate& e = estimates[i];
-        if (!models_info.count(obj_id)) ignore(e, "object not in the dataset (models_info.json)");
-        else if (t == grouped_targets.end()) ignore(e, "image not a target");
-        else if (!t->second.count(obj_id)) ignore(e, "object not a target of its image");
-      }
-    }
-  }
+  const auto grouped = GroupEstimates(dataset, estimates, grouped_targets, models_info, &ignored);
 
   // Symmetries, points and diameters of the target objects.
   std::map<int, std::vector<SymmetryTransform>> syms;
@@ -265,8 +353,7 @@ Bop19Report EvaluateBop19(const BopDataset& dataset, const std::vector<BopTarget
     const auto [scene_id, im_id] = key;
     const std::vector<BopGtInstance>& gts = dataset.ImageGt(scene_id, im_id);
     const BopImageCamera& camera = dataset.ImageCamera(scene_id, im_id);
-    cv::Mat depth_test, dist_test;
-    std::map<int, cv::Mat> gt_dist;  // gt_id -> distance map of the GT render
+    VsdImage vsd_image;
     for (const auto& [obj_id, list] : g->second) {
       auto t = im_targets.find(obj_id);
       if (t == im_targets.end() || !models_info.count(obj_id)) continue;
@@ -277,17 +364,13 @@ Bop19Report EvaluateBop19(const BopDataset& dataset, const std::vector<BopTarget
       std::stable_sort(est_ids.begin(), est_ids.end(),
                        [&](int a, int b) { return estimates[list[a]].score > estimates[list[b]].score; });
       const size_t n_top = std::min<size_t>(est_ids.size(), static_cast<size_t>(std::max(0, t->second)));
-      for (size_t r = n_top; r < est_ids.size(); ++r) ignore(estimates[list[est_ids[r]]], "ranked below inst_count");
+      for (size_t r = n_top; r < est_ids.size(); ++r) {
+        ignored.Ignore(estimates[list[est_ids[r]]], "ranked below inst_count");
+      }
       for (size_t r = 0; r < n_top; ++r) {
         const BopEstimate& e = estimates[list[est_ids[r]]];
         ++report.rows_evaluated;
-        EstimateErrors base;
-        base.scene_id = scene_id;
-        base.im_id = im_id;
-        base.obj_id = obj_id;
-        base.est_id = est_ids[r];
-        base.score = e.score;
-        base.line = e.line;
+        const EstimateErrors base = ErrorsOf(e, scene_id, im_id, obj_id, est_ids[r]);
         EstimateErrors mssd = base, mspd = base, vsd = base;
         for (size_t gt_id = 0; gt_id < gts.size(); ++gt_id) {
           const BopGtInstance& gt = gts[gt_id];
@@ -300,24 +383,8 @@ Bop19Report EvaluateBop19(const BopDataset& dataset, const std::vector<BopTarget
           }
           if (want_mspd) mspd.errors[gid] = {Mspd(e.R, e.t, gt.R, gt.t, camera.K, pts[obj_id], syms[obj_id])};
           if (want_vsd) {
-            if (!OverlappingSphereProjections(0.5 * diameter, e.t, gt.t)) {
-              vsd.errors[gid] = std::vector<double>(options.vsd.taus.size(), 1.0);
-            } else {
-              if (depth_test.empty()) {
-                depth_test = dataset.ReadDepthMm(scene_id, im_id);
-                dist_test = DepthToDistance(depth_test, camera.K);
-              }
-              auto render = [&](const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
-                const cv::Mat depth = renderer(obj_id, R, t, camera.K, depth_test.cols, depth_test.rows);
-                GP_CHECK(depth.type() == CV_32F && depth.size() == depth_test.size())
-                    << "depth renderer returned a " << depth.cols << "x" << depth.rows << " map of type "
-                    << depth.type() << ", expected CV_32F " << depth_test.cols << "x" << depth_test.rows;
-                return DepthToDistance(depth, camera.K);
-              };
-              auto d = gt_dist.find(gid);
-              if (d == gt_dist.end()) d = gt_dist.emplace(gid, render(gt.R, gt.t)).first;
-              vsd.errors[gid] = VsdFromDistances(dist_test, render(e.R, e.t), d->second, diameter, options.vsd).errors;
-            }
+            vsd.errors[gid] = VsdErrors(dataset, scene_id, im_id, camera, renderer, obj_id, diameter, e, gt, gid,
+                                        options, &vsd_image);
           }
         }
         if (want_mssd) errors_mssd.push_back(std::move(mssd));
@@ -326,6 +393,7 @@ Bop19Report EvaluateBop19(const BopDataset& dataset, const std::vector<BopTarget
       }
     }
   }
+  std::vector<std::pair<int, std::string>>& issues = ignored.issues;
   std::stable_sort(issues.begin(), issues.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   for (size_t i = 0; i < issues.size() && i < 1000; ++i) report.issues.push_back(issues[i].second);
   report.seconds_errors = timer.ElapsedSeconds();
@@ -333,34 +401,9 @@ Bop19Report EvaluateBop19(const BopDataset& dataset, const std::vector<BopTarget
 
   double ar_sum = 0;
   for (BopErrorType type : options.error_types) {
-    MetricScores scores;
-    if (type == BopErrorType::kMssd) {
-      scores = ScoreErrors(dataset, targets, errors_mssd, type, options.mssd_thresholds,
-                           std::vector<int>(options.mssd_thresholds.size(), 0),
-                           [&](int obj_id, double raw) { return raw / models_info.at(obj_id).diameter; },
-                           options.keep_matches);
-      scores.errors = std::move(errors_mssd);
-    } else if (type == BopErrorType::kMspd) {
-      const double factor = 640.0 / static_cast<double>(width);
-      scores = ScoreErrors(dataset, targets, errors_mspd, type, options.mspd_thresholds,
-                           std::vector<int>(options.mspd_thresholds.size(), 0),
-                           [factor](int, double raw) { return factor * raw; }, options.keep_matches);
-      scores.errors = std::move(errors_mspd);
-    } else {
-      std::vector<double> thresholds, taus;
-      std::vector<int> index;
-      for (size_t i = 0; i < options.vsd.taus.size(); ++i) {
-        for (double theta : options.vsd_thresholds) {
-          thresholds.push_back(theta);
-          taus.push_back(options.vsd.taus[i]);
-          index.push_back(static_cast<int>(i));
-        }
-      }
-      scores = ScoreErrors(dataset, targets, errors_vsd, type, thresholds, index,
-                           [](int, double raw) { return raw; }, options.keep_matches);
-      scores.taus = taus;
-      scores.errors = std::move(errors_vsd);
-    }
+    std::vector<EstimateErrors>& errors =
+        type == BopErrorType::kMssd ? errors_mssd : type == BopErrorType::kMspd ? errors_mspd : errors_vsd;
+    MetricScores scores = ScoreMetric(type, dataset, targets, std::move(errors), models_info, width, options);
     ar_sum += scores.ar;
     report.metrics[type] = std::move(scores);
   }

@@ -93,6 +93,74 @@ struct Row {
   double ms = 0, rss = 0, gflop = 0;
 };
 
+// Runs every (network, batch, dtype) configuration in a child process of this binary (bench-nets --single) and
+// collects its RESULT line; a configuration whose child fails is a row with ok = false.
+std::vector<Row> RunConfigurations(const std::vector<std::string>& nets, const std::vector<int>& batch_list,
+                                   const std::vector<std::string>& dtype_list, int iters, int threads) {
+  // popen runs a shell, so /proc/self/exe must be resolved here (in the shell it would name the shell).
+  char self[4096] = {0};
+  const ssize_t self_len = readlink("/proc/self/exe", self, sizeof(self) - 1);
+  GP_CHECK(self_len > 0) << "cannot resolve /proc/self/exe to start the benchmark child processes";
+  const std::string exe(self, static_cast<size_t>(self_len));
+
+  std::vector<Row> rows;
+  for (const std::string& net : nets) {
+    for (int batch : batch_list) {
+      for (const std::string& dtype : dtype_list) {
+        Row row{net, dtype, batch};
+        const std::string command = "'" + exe + "' bench-nets --single " + net + ":" + std::to_string(batch) + ":" +
+                                    dtype + " --iters " + std::to_string(iters) + " --threads " +
+                                    std::to_string(threads) + " 2>/dev/null";
+        std::fprintf(stderr, "bench-nets: %s batch %d %s ...\n", NetLabel(net).c_str(), batch, dtype.c_str());
+        if (FILE* pipe = popen(command.c_str(), "r")) {
+          char line[512];
+          while (std::fgets(line, sizeof(line), pipe)) {
+            if (std::sscanf(line, "RESULT %lf %lf %lf", &row.ms, &row.rss, &row.gflop) == 3) row.ok = true;
+          }
+          row.ok = pclose(pipe) == 0 && row.ok;
+        }
+        rows.push_back(row);
+      }
+    }
+  }
+
+  return rows;
+}
+
+// The Markdown table of `rows`, then the GigaPose-scale numbers (targets from the issue, 2 cores).
+void PrintRows(const std::vector<Row>& rows, const std::vector<int>& batch_list,
+               const std::vector<std::string>& dtype_list) {
+  std::printf("| network | batch | dtype | ms / image | GFLOP / image | GFLOP/s | peak RSS (MB) |\n");
+  std::printf("|---|---|---|---|---|---|---|\n");
+  for (const Row& r : rows) {
+    if (!r.ok) {
+      std::printf("| %s | %d | %s | failed | | | |\n", NetLabel(r.net).c_str(), r.batch, r.dtype.c_str());
+      continue;
+    }
+    std::printf("| %s | %d | %s | %.1f | %.2f | %.0f | %.0f |\n", NetLabel(r.net).c_str(), r.batch, r.dtype.c_str(),
+                r.ms, r.gflop, r.gflop / (r.ms / 1000.0), r.rss);
+  }
+  auto find = [&](const std::string& net, int batch, const std::string& dtype) -> const Row* {
+    for (const Row& r : rows) {
+      if (r.ok && r.net == net && r.batch == batch && r.dtype == dtype) return &r;
+    }
+    return nullptr;
+  };
+  const int big = *std::max_element(batch_list.begin(), batch_list.end());
+  for (const std::string& dtype : dtype_list) {
+    if (const Row* r = find("vit_l", 1, dtype)) {
+      std::printf("ViT-L/14 query (batch 1, %s): %.0f ms (target <= 400 ms)\n", dtype.c_str(), r->ms);
+    }
+    if (const Row* r = find("vit_l", big, dtype)) {
+      std::printf("ViT-L/14 162 templates (batch %d, %s): %.1f s (target <= 45 s)\n", big, dtype.c_str(),
+                  162 * r->ms / 1000.0);
+    }
+    if (const Row* r = find("vit_s", 1, dtype)) {
+      std::printf("ViT-S/14 query (batch 1, %s): %.0f ms (target <= 50 ms)\n", dtype.c_str(), r->ms);
+    }
+  }
+}
+
 }  // namespace
 
 int RunBenchNets(int argc, char** argv) {
@@ -144,63 +212,8 @@ int RunBenchNets(int argc, char** argv) {
   const std::vector<std::string> dtype_list = Split(dtypes);
   for (const std::string& d : dtype_list) GP_CHECK(d == "fp32" || d == "bf16") << "--dtype: unknown '" << d << "'";
 
-  // popen runs a shell, so /proc/self/exe must be resolved here (in the shell it would name the shell).
-  char self[4096] = {0};
-  const ssize_t self_len = readlink("/proc/self/exe", self, sizeof(self) - 1);
-  GP_CHECK(self_len > 0) << "cannot resolve /proc/self/exe to start the benchmark child processes";
-  const std::string exe(self, static_cast<size_t>(self_len));
-
-  std::vector<Row> rows;
-  for (const std::string& net : nets) {
-    for (int batch : batch_list) {
-      for (const std::string& dtype : dtype_list) {
-        Row row{net, dtype, batch};
-        const std::string command = "'" + exe + "' bench-nets --single " + net + ":" + std::to_string(batch) + ":" +
-                                    dtype + " --iters " + std::to_string(iters) + " --threads " +
-                                    std::to_string(threads) + " 2>/dev/null";
-        std::fprintf(stderr, "bench-nets: %s batch %d %s ...\n", NetLabel(net).c_str(), batch, dtype.c_str());
-        if (FILE* pipe = popen(command.c_str(), "r")) {
-          char line[512];
-          while (std::fgets(line, sizeof(line), pipe)) {
-            if (std::sscanf(line, "RESULT %lf %lf %lf", &row.ms, &row.rss, &row.gflop) == 3) row.ok = true;
-          }
-          row.ok = pclose(pipe) == 0 && row.ok;
-        }
-        rows.push_back(row);
-      }
-    }
-  }
-
-  std::printf("| network | batch | dtype | ms / image | GFLOP / image | GFLOP/s | peak RSS (MB) |\n");
-  std::printf("|---|---|---|---|---|---|---|\n");
-  for (const Row& r : rows) {
-    if (!r.ok) {
-      std::printf("| %s | %d | %s | failed | | | |\n", NetLabel(r.net).c_str(), r.batch, r.dtype.c_str());
-      continue;
-    }
-    std::printf("| %s | %d | %s | %.1f | %.2f | %.0f | %.0f |\n", NetLabel(r.net).c_str(), r.batch, r.dtype.c_str(),
-                r.ms, r.gflop, r.gflop / (r.ms / 1000.0), r.rss);
-  }
-  // The GigaPose-scale numbers (targets from the issue, 2 cores).
-  auto find = [&](const std::string& net, int batch, const std::string& dtype) -> const Row* {
-    for (const Row& r : rows) {
-      if (r.ok && r.net == net && r.batch == batch && r.dtype == dtype) return &r;
-    }
-    return nullptr;
-  };
-  const int big = *std::max_element(batch_list.begin(), batch_list.end());
-  for (const std::string& dtype : dtype_list) {
-    if (const Row* r = find("vit_l", 1, dtype)) {
-      std::printf("ViT-L/14 query (batch 1, %s): %.0f ms (target <= 400 ms)\n", dtype.c_str(), r->ms);
-    }
-    if (const Row* r = find("vit_l", big, dtype)) {
-      std::printf("ViT-L/14 162 templates (batch %d, %s): %.1f s (target <= 45 s)\n", big, dtype.c_str(),
-                  162 * r->ms / 1000.0);
-    }
-    if (const Row* r = find("vit_s", 1, dtype)) {
-      std::printf("ViT-S/14 query (batch 1, %s): %.0f ms (target <= 50 ms)\n", dtype.c_str(), r->ms);
-    }
-  }
+  const std::vector<Row> rows = RunConfigurations(nets, batch_list, dtype_list, iters, threads);
+  PrintRows(rows, batch_list, dtype_list);
   for (const Row& r : rows) {
     if (!r.ok) return 1;
   }

@@ -44,6 +44,23 @@ void WritePairsPreview(const TrainOptions& options, int count, const std::string
   WriteImageRgb(path, StackPanels(panels, 3));
 }
 
+// --export-weights: the weights of the latest checkpoint of the run in `out` (its options from `config`, default
+// <out>/options.json) written to `export_path` with the given recommendations.
+void ExportWeights(const std::string& config, const std::string& out, const std::string& export_path,
+                   const std::string& inference_dtype, int query_rotations) {
+  GP_CHECK(!out.empty()) << "--export-weights needs --out RUN_DIR";
+  TrainOptions run_options = ReadTrainOptions(config.empty() ? JoinPaths(out, "options.json") : config);
+  Trainer trainer(run_options, out, /*resume=*/true);
+  GP_CHECK(inference_dtype.empty() || inference_dtype == "bf16" || inference_dtype == "fp32")
+      << "--inference-dtype must be bf16 or fp32, got '" << inference_dtype << "'";
+  GP_CHECK(query_rotations >= 0 && query_rotations <= 64) << "--query-rotations must be in [0, 64]";
+  WeightRecommendations recommendations;
+  recommendations.inference_dtype = inference_dtype;
+  recommendations.query_rotations = query_rotations;
+  trainer.SaveWeights(export_path, recommendations);
+  std::printf("%s (step %lld)\n", export_path.c_str(), static_cast<long long>(trainer.step()));
+}
+
 }  // namespace
 
 int RunTrain(int argc, char** argv) {
@@ -117,17 +134,7 @@ int RunTrain(int argc, char** argv) {
     return 0;
   }
   if (!export_path.empty()) {
-    GP_CHECK(!out.empty()) << "--export-weights needs --out RUN_DIR";
-    TrainOptions run_options = ReadTrainOptions(config.empty() ? JoinPaths(out, "options.json") : config);
-    Trainer trainer(run_options, out, /*resume=*/true);
-    GP_CHECK(inference_dtype.empty() || inference_dtype == "bf16" || inference_dtype == "fp32")
-        << "--inference-dtype must be bf16 or fp32, got '" << inference_dtype << "'";
-    GP_CHECK(query_rotations >= 0 && query_rotations <= 64) << "--query-rotations must be in [0, 64]";
-    WeightRecommendations recommendations;
-    recommendations.inference_dtype = inference_dtype;
-    recommendations.query_rotations = query_rotations;
-    trainer.SaveWeights(export_path, recommendations);
-    std::printf("%s (step %lld)\n", export_path.c_str(), static_cast<long long>(trainer.step()));
+    ExportWeights(config, out, export_path, inference_dtype, query_rotations);
     return 0;
   }
   if (config.empty() && resume && !out.empty()) config = JoinPaths(out, "options.json");

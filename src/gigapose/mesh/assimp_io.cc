@@ -274,6 +274,42 @@ std::string ResolveTexturePath(const std::string& model_path, const std::string&
   return "";
 }
 
+// One material of the loader's stream: name, diffuse colour, and its texture resolved beside the model (and read
+// when options.load_textures); embedded and missing textures fall back to the diffuse colour with a warning.
+MeshMaterial ReadMaterial(Reader& r, const std::string& path, const AssimpLoadOptions& options) {
+  MeshMaterial material;
+  material.name = r.GetString();
+  r.Get<uint8_t>();
+  float rgb[3];
+  r.GetFloats(rgb, 3);
+  material.diffuse_color = Eigen::Vector3f(rgb[0], rgb[1], rgb[2]);
+  const std::string raw_texture = Trim(r.GetString());
+  if (!raw_texture.empty()) {
+    if (raw_texture[0] == '*') {
+      GP_LOG(WARNING) << "'" << path << "' material '" << material.name
+                      << "': embedded textures are not supported; using its diffuse colour";
+    } else {
+      const std::string resolved = ResolveTexturePath(path, raw_texture);
+      if (resolved.empty()) {
+        GP_LOG(WARNING) << "'" << path << "' material '" << material.name << "': texture '" << raw_texture
+                        << "' not found (nor its basename beside the model); using the Kd colour";
+      } else {
+        material.texture_path = resolved;
+        if (options.load_textures) {
+          const cv::Mat bgr = cv::imread(resolved, cv::IMREAD_COLOR);
+          if (bgr.empty()) {
+            GP_LOG(WARNING) << "'" << path << "' material '" << material.name << "': texture '" << resolved
+                            << "' is unreadable; using the Kd colour";
+          } else {
+            cv::cvtColor(bgr, material.texture, cv::COLOR_BGR2RGB);
+          }
+        }
+      }
+    }
+  }
+  return material;
+}
+
 TriangleMesh Deserialize(const std::vector<char>& bytes, const std::string& path, const AssimpLoadOptions& options) {
   Reader r(bytes, path);
   GP_CHECK(r.Get<uint32_t>() == kMagic) << "'" << path << "': the Assimp loader sent malformed data";
@@ -282,37 +318,7 @@ TriangleMesh Deserialize(const std::vector<char>& bytes, const std::string& path
   const uint32_t num_materials = r.Get<uint32_t>();
   r.Need(num_materials);  // at least one byte per material: rejects absurd counts
   for (uint32_t m = 0; m < num_materials; ++m) {
-    MeshMaterial material;
-    material.name = r.GetString();
-    r.Get<uint8_t>();
-    float rgb[3];
-    r.GetFloats(rgb, 3);
-    material.diffuse_color = Eigen::Vector3f(rgb[0], rgb[1], rgb[2]);
-    const std::string raw_texture = Trim(r.GetString());
-    if (!raw_texture.empty()) {
-      if (raw_texture[0] == '*') {
-        GP_LOG(WARNING) << "'" << path << "' material '" << material.name
-                        << "': embedded textures are not supported; using its diffuse colour";
-      } else {
-        const std::string resolved = ResolveTexturePath(path, raw_texture);
-        if (resolved.empty()) {
-          GP_LOG(WARNING) << "'" << path << "' material '" << material.name << "': texture '" << raw_texture
-                          << "' not found (nor its basename beside the model); using the Kd colour";
-        } else {
-          material.texture_path = resolved;
-          if (options.load_textures) {
-            const cv::Mat bgr = cv::imread(resolved, cv::IMREAD_COLOR);
-            if (bgr.empty()) {
-              GP_LOG(WARNING) << "'" << path << "' material '" << material.name << "': texture '" << resolved
-                              << "' is unreadable; using the Kd colour";
-            } else {
-              cv::cvtColor(bgr, material.texture, cv::COLOR_BGR2RGB);
-            }
-          }
-        }
-      }
-    }
-    mesh.materials.push_back(std::move(material));
+    mesh.materials.push_back(ReadMaterial(r, path, options));
   }
 
   struct Part {

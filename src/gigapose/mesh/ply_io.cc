@@ -166,17 +166,27 @@ class ValueReader {
 
 }  // namespace
 
-TriangleMesh ParsePly(const char* data, size_t size, const std::string& name, const PlyReadOptions& options) {
-  options.Check();
-  // --- Header.
-  GP_CHECK(size >= 4 && std::memcmp(data, "ply", 3) == 0 && (data[3] == '\n' || data[3] == '\r'))
-      << "'" << name << "' is not a PLY file (it does not start with 'ply')";
+namespace {
+
+// The header of a PLY file: format, elements with their properties, the texture named by a "comment TextureFile"
+// line, and where the data starts.
+struct PlyHeader {
   PlyFormat format = PlyFormat::kAscii;
-  bool have_format = false;
   std::vector<PlyElement> elements;
   std::string texture_file;
-  size_t pos = 0;
   size_t data_start = 0;
+};
+
+PlyHeader ParsePlyHeader(const char* data, size_t size, const std::string& name) {
+  GP_CHECK(size >= 4 && std::memcmp(data, "ply", 3) == 0 && (data[3] == '\n' || data[3] == '\r'))
+      << "'" << name << "' is not a PLY file (it does not start with 'ply')";
+  PlyHeader header;
+  PlyFormat& format = header.format;
+  std::vector<PlyElement>& elements = header.elements;
+  std::string& texture_file = header.texture_file;
+  size_t& data_start = header.data_start;
+  bool have_format = false;
+  size_t pos = 0;
   int line_number = 0;
   while (true) {
     GP_CHECK(pos < size) << "'" << name << "': corrupt PLY header: no 'end_header' line";
@@ -237,20 +247,215 @@ TriangleMesh ParsePly(const char* data, size_t size, const std::string& name, co
     }
   }
   GP_CHECK(have_format) << "'" << name << "': corrupt PLY header: no 'format' line";
+  return header;
+}
 
-  // --- Data.
+// Reads past one list property of instance k of `element` (its count, then the values).
+void SkipList(const PlyProperty& p, const PlyElement& element, size_t k, ValueReader& reader, const std::string& name) {
+  const char* ename = element.name.c_str();
+  const double c = reader.Read(p.count_type, ename, k);
+  GP_CHECK(c >= 0 && c < 1e9) << "'" << name << "': corrupt PLY: list count " << c << " in element '" << element.name
+                              << "' instance " << k;
+  reader.Skip(p.type, static_cast<size_t>(c), ename, k);
+}
+
+// The first "vertex" element: positions, and normals, colours (scaled to [0, 1]) and texture coordinates when the
+// element has them.
+void ReadVertexElement(const PlyElement& element, ValueReader& reader, const std::string& name, TriangleMesh* out) {
+  TriangleMesh& mesh = *out;
+  const char* ename = element.name.c_str();
+  const int n = static_cast<int>(element.properties.size());
+  int ix = -1, iy = -1, iz = -1, inx = -1, iny = -1, inz = -1, ir = -1, ig = -1, ib = -1, iu = -1, iv = -1;
+  for (int i = 0; i < n; ++i) {
+    const PlyProperty& p = element.properties[i];
+    if (p.is_list) continue;
+    const std::string& s = p.name;
+    if (s == "x") ix = i;
+    else if (s == "y") iy = i;
+    else if (s == "z") iz = i;
+    else if (s == "nx") inx = i;
+    else if (s == "ny") iny = i;
+    else if (s == "nz") inz = i;
+    else if (s == "red" || s == "diffuse_red" || s == "r") ir = i;
+    else if (s == "green" || s == "diffuse_green" || s == "g") ig = i;
+    else if (s == "blue" || s == "diffuse_blue" || s == "b") ib = i;
+    else if ((s == "texture_u" || s == "s" || s == "u") && iu < 0) iu = i;
+    else if ((s == "texture_v" || s == "t" || s == "v") && iv < 0) iv = i;
+  }
+  GP_CHECK(ix >= 0 && iy >= 0 && iz >= 0) << "'" << name << "': PLY vertex element lacks x, y or z";
+  const bool has_normals = inx >= 0 && iny >= 0 && inz >= 0;
+  const bool has_colors = ir >= 0 && ig >= 0 && ib >= 0;
+  const bool has_uv = iu >= 0 && iv >= 0;
+  mesh.vertices.resize(element.count);
+  if (has_normals) mesh.normals.resize(element.count);
+  if (has_colors) mesh.colors.resize(element.count);
+  if (has_uv) mesh.texcoords.resize(element.count);
+  const float color_scale[3] = {has_colors ? ColorScale(element.properties[ir].type) : 1.0f,
+                                has_colors ? ColorScale(element.properties[ig].type) : 1.0f,
+                                has_colors ? ColorScale(element.properties[ib].type) : 1.0f};
+  std::vector<double> row(n, 0.0);
+  for (size_t k = 0; k < element.count; ++k) {
+    for (int i = 0; i < n; ++i) {
+      const PlyProperty& p = element.properties[i];
+      if (p.is_list) {
+        SkipList(p, element, k, reader, name);
+      } else {
+        row[i] = reader.Read(p.type, ename, k);
+      }
+    }
+    mesh.vertices[k] = Eigen::Vector3f(static_cast<float>(row[ix]), static_cast<float>(row[iy]),
+                                       static_cast<float>(row[iz]));
+    if (has_normals) {
+      mesh.normals[k] = Eigen::Vector3f(static_cast<float>(row[inx]), static_cast<float>(row[iny]),
+                                        static_cast<float>(row[inz]));
+    }
+    if (has_colors) {
+      mesh.colors[k] = Eigen::Vector3f(static_cast<float>(row[ir]) * color_scale[0],
+                                       static_cast<float>(row[ig]) * color_scale[1],
+                                       static_cast<float>(row[ib]) * color_scale[2]);
+    }
+    if (has_uv) mesh.texcoords[k] = Eigen::Vector2f(static_cast<float>(row[iu]), static_cast<float>(row[iv]));
+  }
+}
+
+// A "face" element: polygons fanned into triangles (indices checked against `max_index`), and the per-corner
+// texture coordinates of a `list ... texcoord` property appended to `face_uvs`.
+void ReadFaceElement(const PlyElement& element, ValueReader& reader, const std::string& name, double max_index,
+                     TriangleMesh* out, std::vector<Eigen::Vector2f>* face_uvs_out) {
+  TriangleMesh& mesh = *out;
+  std::vector<Eigen::Vector2f>& face_uvs = *face_uvs_out;
+  const char* ename = element.name.c_str();
+  int index_property = -1, uv_property = -1;
+  for (int i = 0; i < static_cast<int>(element.properties.size()); ++i) {
+    const PlyProperty& p = element.properties[i];
+    if (p.is_list && (p.name == "vertex_indices" || p.name == "vertex_index") && index_property < 0) {
+      index_property = i;
+    }
+    if (p.is_list && p.name == "texcoord" && uv_property < 0) uv_property = i;
+  }
+  GP_CHECK(index_property >= 0 || element.count == 0)
+      << "'" << name << "': PLY face element has no 'vertex_indices' list property";
+  mesh.faces.reserve(element.count);
+  std::vector<int> polygon;
+  std::vector<float> polygon_uv;
+  for (size_t k = 0; k < element.count; ++k) {
+    polygon.clear();
+    polygon_uv.clear();
+    for (int i = 0; i < static_cast<int>(element.properties.size()); ++i) {
+      const PlyProperty& p = element.properties[i];
+      if (!p.is_list) {
+        reader.Skip(p.type, 1, ename, k);
+        continue;
+      }
+      const double c = reader.Read(p.count_type, ename, k);
+      GP_CHECK(c >= 0 && c < 1e6 && c == std::floor(c))
+          << "'" << name << "': corrupt PLY: list count " << c << " in face " << k;
+      const size_t count = static_cast<size_t>(c);
+      if (i == index_property) {
+        polygon.resize(count);
+        for (size_t j = 0; j < count; ++j) {
+          const double v = reader.Read(p.type, ename, k);
+          GP_CHECK(v >= 0 && v < max_index)
+              << "'" << name << "': corrupt PLY: face " << k << " has vertex index " << v << " outside [0, "
+              << static_cast<size_t>(max_index) << ")";
+          polygon[j] = static_cast<int>(v);
+        }
+      } else if (i == uv_property) {
+        polygon_uv.resize(count);
+        for (size_t j = 0; j < count; ++j) polygon_uv[j] = static_cast<float>(reader.Read(p.type, ename, k));
+      } else {
+        reader.Skip(p.type, count, ename, k);
+      }
+    }
+    const size_t count = polygon.size();
+    const bool with_uv = uv_property >= 0 && polygon_uv.size() == 2 * count;
+    for (size_t j = 1; j + 1 < count; ++j) {
+      mesh.faces.emplace_back(polygon[0], polygon[j], polygon[j + 1]);
+      if (uv_property >= 0) {
+        for (size_t corner : {size_t{0}, j, j + 1}) {
+          face_uvs.emplace_back(with_uv ? polygon_uv[2 * corner] : 0.0f,
+                                with_uv ? polygon_uv[2 * corner + 1] : 0.0f);
+        }
+      }
+    }
+  }
+}
+
+// Any other element with properties: read past its data.
+void SkipElement(const PlyElement& element, ValueReader& reader, const std::string& name) {
+  const char* ename = element.name.c_str();
+  for (size_t k = 0; k < element.count; ++k) {
+    for (const PlyProperty& p : element.properties) {
+      if (p.is_list) {
+        SkipList(p, element, k, reader, name);
+      } else {
+        reader.Skip(p.type, 1, ename, k);
+      }
+    }
+  }
+}
+
+// Per-corner texture coordinates: gives every face corner its own vertex, with `face_uvs` as its coordinates.
+void SplitCornerTexcoords(std::vector<Eigen::Vector2f> face_uvs, TriangleMesh* out) {
+  const TriangleMesh& mesh = *out;
+  TriangleMesh split;
+  split.source_path = mesh.source_path;
+  const size_t corners = mesh.faces.size() * 3;
+  split.vertices.reserve(corners);
+  for (size_t f = 0; f < mesh.faces.size(); ++f) {
+    for (int c = 0; c < 3; ++c) {
+      const int v = mesh.faces[f][c];
+      split.vertices.push_back(mesh.vertices[v]);
+      if (mesh.HasNormals()) split.normals.push_back(mesh.normals[v]);
+      if (mesh.HasColors()) split.colors.push_back(mesh.colors[v]);
+    }
+    const int base = static_cast<int>(3 * f);
+    split.faces.emplace_back(base, base + 1, base + 2);
+  }
+  split.texcoords = std::move(face_uvs);
+  *out = std::move(split);
+}
+
+// The texture named by the header (beside the file) as the mesh's material; loaded when options.load_texture.
+void AttachTexture(const std::string& texture_file, const std::string& name, const PlyReadOptions& options,
+                   TriangleMesh* out) {
+  TriangleMesh& mesh = *out;
+  const std::filesystem::path dir = std::filesystem::path(name).parent_path();
+  const std::string texture_path = (dir / texture_file).string();
+  MeshMaterial material;
+  material.name = "texture";
+  material.texture_path = texture_path;
+  if (!mesh.HasTexcoords()) {
+    GP_LOG(WARNING) << "'" << name << "' names texture '" << texture_file
+                    << "' but has no texture coordinates; texture ignored";
+  } else if (options.load_texture) {
+    cv::Mat bgr = cv::imread(texture_path, cv::IMREAD_COLOR);
+    if (bgr.empty()) {
+      GP_LOG(WARNING) << "'" << name << "': texture '" << texture_path
+                      << "' is missing or unreadable; using the default colour";
+    } else {
+      cv::cvtColor(bgr, material.texture, cv::COLOR_BGR2RGB);
+    }
+  }
+  mesh.materials.push_back(material);
+}
+
+}  // namespace
+
+TriangleMesh ParsePly(const char* data, size_t size, const std::string& name, const PlyReadOptions& options) {
+  options.Check();
+  const PlyHeader header = ParsePlyHeader(data, size, name);
   TriangleMesh mesh;
   mesh.source_path = name;
-  ValueReader reader(data + data_start, data + size, format, name);
+  ValueReader reader(data + header.data_start, data + size, header.format, name);
   bool have_vertices = false;
   size_t num_vertices = 0;
   std::vector<Eigen::Vector2f> face_uvs;  // per face corner (MeshLab-style `list uchar float texcoord`)
-  for (const PlyElement& element : elements) {
-    const char* ename = element.name.c_str();
+  for (const PlyElement& element : header.elements) {
     // Minimal bytes per instance, to reject absurd counts before allocating.
     size_t min_bytes = 0;
     for (const PlyProperty& p : element.properties) {
-      min_bytes += format == PlyFormat::kAscii ? 2 : TypeSize(p.is_list ? p.count_type : p.type);
+      min_bytes += header.format == PlyFormat::kAscii ? 2 : TypeSize(p.is_list ? p.count_type : p.type);
     }
     if (element.count > 0 && min_bytes > 0) {
       GP_CHECK(element.count <= reader.Remaining() / min_bytes)
@@ -260,132 +465,14 @@ TriangleMesh ParsePly(const char* data, size_t size, const std::string& name, co
     if (element.name == "vertex" && !have_vertices) {
       have_vertices = true;
       num_vertices = element.count;
-      const int n = static_cast<int>(element.properties.size());
-      int ix = -1, iy = -1, iz = -1, inx = -1, iny = -1, inz = -1, ir = -1, ig = -1, ib = -1, iu = -1, iv = -1;
-      for (int i = 0; i < n; ++i) {
-        const PlyProperty& p = element.properties[i];
-        if (p.is_list) continue;
-        const std::string& s = p.name;
-        if (s == "x") ix = i;
-        else if (s == "y") iy = i;
-        else if (s == "z") iz = i;
-        else if (s == "nx") inx = i;
-        else if (s == "ny") iny = i;
-        else if (s == "nz") inz = i;
-        else if (s == "red" || s == "diffuse_red" || s == "r") ir = i;
-        else if (s == "green" || s == "diffuse_green" || s == "g") ig = i;
-        else if (s == "blue" || s == "diffuse_blue" || s == "b") ib = i;
-        else if ((s == "texture_u" || s == "s" || s == "u") && iu < 0) iu = i;
-        else if ((s == "texture_v" || s == "t" || s == "v") && iv < 0) iv = i;
-      }
-      GP_CHECK(ix >= 0 && iy >= 0 && iz >= 0) << "'" << name << "': PLY vertex element lacks x, y or z";
-      const bool has_normals = inx >= 0 && iny >= 0 && inz >= 0;
-      const bool has_colors = ir >= 0 && ig >= 0 && ib >= 0;
-      const bool has_uv = iu >= 0 && iv >= 0;
-      mesh.vertices.resize(element.count);
-      if (has_normals) mesh.normals.resize(element.count);
-      if (has_colors) mesh.colors.resize(element.count);
-      if (has_uv) mesh.texcoords.resize(element.count);
-      const float color_scale[3] = {has_colors ? ColorScale(element.properties[ir].type) : 1.0f,
-                                    has_colors ? ColorScale(element.properties[ig].type) : 1.0f,
-                                    has_colors ? ColorScale(element.properties[ib].type) : 1.0f};
-      std::vector<double> row(n, 0.0);
-      for (size_t k = 0; k < element.count; ++k) {
-        for (int i = 0; i < n; ++i) {
-          const PlyProperty& p = element.properties[i];
-          if (p.is_list) {
-            const double c = reader.Read(p.count_type, ename, k);
-            GP_CHECK(c >= 0 && c < 1e9) << "'" << name << "': corrupt PLY: list count " << c << " in element '"
-                                        << element.name << "' instance " << k;
-            reader.Skip(p.type, static_cast<size_t>(c), ename, k);
-          } else {
-            row[i] = reader.Read(p.type, ename, k);
-          }
-        }
-        mesh.vertices[k] = Eigen::Vector3f(static_cast<float>(row[ix]), static_cast<float>(row[iy]),
-                                           static_cast<float>(row[iz]));
-        if (has_normals) {
-          mesh.normals[k] = Eigen::Vector3f(static_cast<float>(row[inx]), static_cast<float>(row[iny]),
-                                            static_cast<float>(row[inz]));
-        }
-        if (has_colors) {
-          mesh.colors[k] = Eigen::Vector3f(static_cast<float>(row[ir]) * color_scale[0],
-                                           static_cast<float>(row[ig]) * color_scale[1],
-                                           static_cast<float>(row[ib]) * color_scale[2]);
-        }
-        if (has_uv) mesh.texcoords[k] = Eigen::Vector2f(static_cast<float>(row[iu]), static_cast<float>(row[iv]));
-      }
+      ReadVertexElement(element, reader, name, &mesh);
     } else if (element.name == "face") {
-      int index_property = -1, uv_property = -1;
-      for (int i = 0; i < static_cast<int>(element.properties.size()); ++i) {
-        const PlyProperty& p = element.properties[i];
-        if (p.is_list && (p.name == "vertex_indices" || p.name == "vertex_index") && index_property < 0) {
-          index_property = i;
-        }
-        if (p.is_list && p.name == "texcoord" && uv_property < 0) uv_property = i;
-      }
-      GP_CHECK(index_property >= 0 || element.count == 0)
-          << "'" << name << "': PLY face element has no 'vertex_indices' list property";
-      mesh.faces.reserve(element.count);
-      std::vector<int> polygon;
-      std::vector<float> polygon_uv;
       // Indices of faces that come before the vertices are checked against the vertex count below.
       const double max_index = have_vertices ? static_cast<double>(std::min<size_t>(num_vertices, 2147483647))
                                              : 2147483647.0;
-      for (size_t k = 0; k < element.count; ++k) {
-        polygon.clear();
-        polygon_uv.clear();
-        for (int i = 0; i < static_cast<int>(element.properties.size()); ++i) {
-          const PlyProperty& p = element.properties[i];
-          if (!p.is_list) {
-            reader.Skip(p.type, 1, ename, k);
-            continue;
-          }
-          const double c = reader.Read(p.count_type, ename, k);
-          GP_CHECK(c >= 0 && c < 1e6 && c == std::floor(c))
-              << "'" << name << "': corrupt PLY: list count " << c << " in face " << k;
-          const size_t count = static_cast<size_t>(c);
-          if (i == index_property) {
-            polygon.resize(count);
-            for (size_t j = 0; j < count; ++j) {
-              const double v = reader.Read(p.type, ename, k);
-              GP_CHECK(v >= 0 && v < max_index)
-                  << "'" << name << "': corrupt PLY: face " << k << " has vertex index " << v << " outside [0, "
-                  << static_cast<size_t>(max_index) << ")";
-              polygon[j] = static_cast<int>(v);
-            }
-          } else if (i == uv_property) {
-            polygon_uv.resize(count);
-            for (size_t j = 0; j < count; ++j) polygon_uv[j] = static_cast<float>(reader.Read(p.type, ename, k));
-          } else {
-            reader.Skip(p.type, count, ename, k);
-          }
-        }
-        const size_t count = polygon.size();
-        const bool with_uv = uv_property >= 0 && polygon_uv.size() == 2 * count;
-        for (size_t j = 1; j + 1 < count; ++j) {
-          mesh.faces.emplace_back(polygon[0], polygon[j], polygon[j + 1]);
-          if (uv_property >= 0) {
-            for (size_t corner : {size_t{0}, j, j + 1}) {
-              face_uvs.emplace_back(with_uv ? polygon_uv[2 * corner] : 0.0f,
-                                    with_uv ? polygon_uv[2 * corner + 1] : 0.0f);
-            }
-          }
-        }
-      }
+      ReadFaceElement(element, reader, name, max_index, &mesh, &face_uvs);
     } else if (!element.properties.empty()) {  // an element without properties has no data, whatever its count
-      for (size_t k = 0; k < element.count; ++k) {
-        for (const PlyProperty& p : element.properties) {
-          if (p.is_list) {
-            const double c = reader.Read(p.count_type, ename, k);
-            GP_CHECK(c >= 0 && c < 1e9) << "'" << name << "': corrupt PLY: list count " << c << " in element '"
-                                        << element.name << "' instance " << k;
-            reader.Skip(p.type, static_cast<size_t>(c), ename, k);
-          } else {
-            reader.Skip(p.type, 1, ename, k);
-          }
-        }
-      }
+      SkipElement(element, reader, name);
     }
   }
   GP_CHECK(have_vertices) << "'" << name << "': PLY has no 'vertex' element";
@@ -396,46 +483,8 @@ TriangleMesh ParsePly(const char* data, size_t size, const std::string& name, co
           << " outside [0, " << num_vertices << ")";
     }
   }
-  if (!face_uvs.empty() && !mesh.HasTexcoords()) {
-    // Per-corner texture coordinates: give every face corner its own vertex.
-    TriangleMesh split;
-    split.source_path = mesh.source_path;
-    const size_t corners = mesh.faces.size() * 3;
-    split.vertices.reserve(corners);
-    for (size_t f = 0; f < mesh.faces.size(); ++f) {
-      for (int c = 0; c < 3; ++c) {
-        const int v = mesh.faces[f][c];
-        split.vertices.push_back(mesh.vertices[v]);
-        if (mesh.HasNormals()) split.normals.push_back(mesh.normals[v]);
-        if (mesh.HasColors()) split.colors.push_back(mesh.colors[v]);
-      }
-      const int base = static_cast<int>(3 * f);
-      split.faces.emplace_back(base, base + 1, base + 2);
-    }
-    split.texcoords = std::move(face_uvs);
-    mesh = std::move(split);
-  }
-
-  if (!texture_file.empty()) {
-    const std::filesystem::path dir = std::filesystem::path(name).parent_path();
-    const std::string texture_path = (dir / texture_file).string();
-    MeshMaterial material;
-    material.name = "texture";
-    material.texture_path = texture_path;
-    if (!mesh.HasTexcoords()) {
-      GP_LOG(WARNING) << "'" << name << "' names texture '" << texture_file
-                      << "' but has no texture coordinates; texture ignored";
-    } else if (options.load_texture) {
-      cv::Mat bgr = cv::imread(texture_path, cv::IMREAD_COLOR);
-      if (bgr.empty()) {
-        GP_LOG(WARNING) << "'" << name << "': texture '" << texture_path
-                        << "' is missing or unreadable; using the default colour";
-      } else {
-        cv::cvtColor(bgr, material.texture, cv::COLOR_BGR2RGB);
-      }
-    }
-    mesh.materials.push_back(material);
-  }
+  if (!face_uvs.empty() && !mesh.HasTexcoords()) SplitCornerTexcoords(std::move(face_uvs), &mesh);
+  if (!header.texture_file.empty()) AttachTexture(header.texture_file, name, options, &mesh);
   return mesh;
 }
 

@@ -306,17 +306,50 @@ cv::Mat DegradeMask(const cv::Mat& mask, double target_iou, MaskDegradation kind
   return best;
 }
 
+namespace {
+
+// The weight file's summary in the report: path, architecture, parameter counts, training step.
+nlohmann::json WeightsInfo(const std::string& path) {
+  const WeightFile weights = ReadWeightFile(path);
+  return {{"path", path},
+          {"architecture", ToJson(weights.architecture)},
+          {"ae_parameters", weights.architecture.has_ae ? NumParameters(weights.architecture.ae) : 0},
+          {"ist_parameters", weights.architecture.has_ist ? NumParameters(weights.architecture.ist) : 0},
+          {"step", weights.provenance.value("step", -1)}};
+}
+
+// One object set's rows aggregated into the report: metrics per distribution and mask condition, factor bins and
+// the in-plane sweep (with its range in accuracy points).
+void AggregateSet(const std::string& name, const std::vector<EvaluatedQuery>& rows,
+                  const ModelEvaluationOptions& options, ModelEvaluationReport* report) {
+  std::vector<ConditionMetrics>& metrics = report->sets[name];
+  std::vector<double> conditions = {1.0};
+  conditions.insert(conditions.end(), options.mask_ious.begin(), options.mask_ious.end());
+  for (const std::string& distribution : options.distributions) {
+    for (double target : conditions) {
+      std::vector<EvaluatedQuery> in;
+      for (const EvaluatedQuery& r : rows) {
+        if (r.distribution == distribution && r.condition == ConditionName(target)) in.push_back(r);
+      }
+      metrics.push_back(AggregateQueries(distribution, ConditionName(target), target, in));
+    }
+  }
+  report->factors[name] = FactorBins(rows);
+  if (options.sweep_scenes_per_object > 0) {
+    const std::vector<FactorBin> sweep = SweepBins(rows, options.sweep_angles_deg);
+    double lo = 1, hi = 0;
+    for (const FactorBin& b : sweep) lo = std::min(lo, b.top1_accuracy), hi = std::max(hi, b.top1_accuracy);
+    report->inplane_sweep[name] = sweep;
+    report->inplane_sweep_range_points[name] = 100 * (hi - lo);
+  }
+}
+
+}  // namespace
+
 ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   options.Check();
   ModelEvaluationReport report;
-  {
-    const WeightFile weights = ReadWeightFile(options.weights);
-    report.weights_info = {{"path", options.weights},
-                           {"architecture", ToJson(weights.architecture)},
-                           {"ae_parameters", weights.architecture.has_ae ? NumParameters(weights.architecture.ae) : 0},
-                           {"ist_parameters", weights.architecture.has_ist ? NumParameters(weights.architecture.ist) : 0},
-                           {"step", weights.provenance.value("step", -1)}};
-  }
+  report.weights_info = WeightsInfo(options.weights);
   PoseEstimatorOptions estimator_options;
   estimator_options.weights = options.weights;
   estimator_options.network = options.network;
@@ -382,26 +415,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
       base.sweep_angle_deg = 0;
     }
     bar.Finish();
-    std::vector<ConditionMetrics>& metrics = report.sets[spec.name];
-    std::vector<double> conditions = {1.0};
-    conditions.insert(conditions.end(), options.mask_ious.begin(), options.mask_ious.end());
-    for (const std::string& distribution : options.distributions) {
-      for (double target : conditions) {
-        std::vector<EvaluatedQuery> in;
-        for (const EvaluatedQuery& r : rows) {
-          if (r.distribution == distribution && r.condition == ConditionName(target)) in.push_back(r);
-        }
-        metrics.push_back(AggregateQueries(distribution, ConditionName(target), target, in));
-      }
-    }
-    report.factors[spec.name] = FactorBins(rows);
-    if (options.sweep_scenes_per_object > 0) {
-      const std::vector<FactorBin> sweep = SweepBins(rows, options.sweep_angles_deg);
-      double lo = 1, hi = 0;
-      for (const FactorBin& b : sweep) lo = std::min(lo, b.top1_accuracy), hi = std::max(hi, b.top1_accuracy);
-      report.inplane_sweep[spec.name] = sweep;
-      report.inplane_sweep_range_points[spec.name] = 100 * (hi - lo);
-    }
+    AggregateSet(spec.name, rows, options, &report);
     report.queries.insert(report.queries.end(), rows.begin(), rows.end());
   }
 

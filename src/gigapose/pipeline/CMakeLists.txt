@@ -1,6 +1,6 @@
 # The orchestration layer: onboarding -> template bank, PoseEstimator, feature backends, PoseRefiner, BOP runs.
 gigapose_add_library(NAME gigapose_pipeline
-  SRCS bop_evaluation.cc bop_inference.cc estimator_options.cc feature_backend.cc network_backend.cc onboarding.cc
+  SRCS bop_evaluation.cc bop_inference.cc bop_resume.cc estimator_options.cc feature_backend.cc network_backend.cc onboarding.cc
        oracle_backend.cc pose_estimator.cc pose_refiner.cc report_json.cc template_bank.cc
   PUBLIC_LINK_LIBS gigapose_estimators gigapose_retrieval gigapose_eval gigapose_nn gigapose_render gigapose_mesh
                    gigapose_geometry gigapose_util ${OpenCV_LIBS})
@@ -8,3 +8,4 @@ gigapose_add_library(NAME gigapose_pipeline
 gigapose_add_test(NAME template_bank_test SRCS template_bank_test.cc LINK_LIBS gigapose_pipeline)
 gigapose_add_test(NAME oracle_pipeline_test SRCS oracle_pipeline_test.cc LINK_LIBS gigapose_pipeline)
 gigapose_add_test(NAME bop_inference_test SRCS bop_inference_test.cc LINK_LIBS gigapose_pipeline)
+gigapose_add_test(NAME inplane_invariance_test SRCS inplane_invariance_test.cc LINK_LIBS gigapose_pipeline gigapose_render)

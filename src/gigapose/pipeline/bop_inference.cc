@@ -14,6 +14,7 @@
 #include "gigapose/bop/results_csv.h"
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/mesh/model_info.h"
+#include "gigapose/pipeline/bop_resume.h"
 #include "gigapose/pipeline/pose_estimator.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
@@ -24,7 +25,7 @@
 namespace gigapose {
 namespace {
 
-using ImageKey = std::pair<int, int>;  // (scene_id, im_id)
+using ImageKey = BopImageKey;
 
 std::string DatasetFolderName(std::string dir) {
   while (dir.size() > 1 && dir.back() == '/') dir.pop_back();
@@ -32,97 +33,10 @@ std::string DatasetFolderName(std::string dir) {
   return slash == std::string::npos ? dir : dir.substr(slash + 1);
 }
 
-// The complete lines of `path` ("" if the file does not exist); sets `had_partial` if the last line has no newline.
-std::string ReadCompleteLines(const std::string& path, bool* had_partial) {
-  *had_partial = false;
-  if (!FileExists(path)) return "";
-  std::string text = ReadTextFile(path);
-  if (!text.empty() && text.back() != '\n') {
-    *had_partial = true;
-    const size_t newline = text.find_last_of('\n');
-    text = newline == std::string::npos ? "" : text.substr(0, newline + 1);
-  }
-  return text;
-}
-
-void AppendText(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::app | std::ios::binary);
-  GP_CHECK(out.good()) << "cannot open '" << path << "' for appending";
-  out << text;
-  out.flush();
-  GP_CHECK(out.good()) << "writing '" << path << "' failed";
-}
-
-// "<out>.progress": the last image completed (rows of both CSVs appended and flushed), as "scene_id im_id".
-std::string ProgressPath(const std::string& csv_path) { return csv_path + ".progress"; }
-
-std::optional<ImageKey> ReadProgress(const std::string& path) {
-  if (!FileExists(path)) return std::nullopt;
-  int scene_id = 0, im_id = 0;
-  if (std::sscanf(ReadTextFile(path).c_str(), "%d %d", &scene_id, &im_id) != 2) return std::nullopt;
-  return ImageKey(scene_id, im_id);
-}
-
-// Resume state: rows of the images already complete, kept and rewritten; `complete` tells the images to skip.
-struct ResumeState {
-  std::vector<BopEstimate> rows, multi_rows;
-  std::optional<ImageKey> before;    // images < before are complete
-  std::optional<ImageKey> up_to;     // images <= up_to are complete
-  int dropped = 0;
-  bool Complete(const ImageKey& key) const { return (before && key < *before) || (up_to && key <= *up_to); }
-};
-
-// An image is complete if it is before the last image found in the CSV, or if it is at most the image recorded in
-// the progress file while the CSV ends with a complete line (the rows are appended before the progress is
-// recorded, so a crash in between redoes that image).
-ResumeState PrepareResume(const std::string& csv_path, const std::string& multi_path) {
-  ResumeState state;
-  bool partial = false, multi_partial = false;
-  const std::string text = ReadCompleteLines(csv_path, &partial);
-  BopResults results, multi;
-  if (!text.empty()) results = ParseBopResults(text, csv_path);  // refuses to overwrite what is not a results CSV
-  if (!FileExists(csv_path) || !FileExists(multi_path)) {  // start from scratch
-    state.dropped = static_cast<int>(results.estimates.size());
-    return state;
-  }
-  const std::string multi_text = ReadCompleteLines(multi_path, &multi_partial);
-  if (!multi_text.empty()) multi = ParseBopResults(multi_text, multi_path);
-  GP_CHECK(multi.estimates.empty() || multi.has_instance_id)
-      << "'" << multi_path << "' exists but is not a MultiHypothesis CSV (no instance_id column)";
-  const std::optional<ImageKey> progress = ReadProgress(ProgressPath(csv_path));
-  std::optional<ImageKey> last;
-  if (!results.estimates.empty()) last = ImageKey(results.estimates.back().scene_id, results.estimates.back().im_id);
-  if (last) state.before = *last;
-  if (!partial && progress && (!last || *progress >= *last)) state.up_to = *progress;
-  for (const BopEstimate& e : results.estimates) {
-    if (state.Complete({e.scene_id, e.im_id})) state.rows.push_back(e);
-  }
-  for (const BopEstimate& e : multi.estimates) {
-    if (state.Complete({e.scene_id, e.im_id})) state.multi_rows.push_back(e);
-  }
-  state.dropped = static_cast<int>(results.estimates.size() - state.rows.size()) + (partial ? 1 : 0);
-  return state;
-}
-
 constexpr const char* kHypothesesHeader =
     "scene_id,im_id,obj_id,instance_id,hypothesis,template_id,query_rotation_deg,coarse_score,retrieval_score,"
     "num_inliers,num_correspondences,refined,rejected,mask_iou,feature_agreement,inlier_ratio,depth_agreement,"
     "icp_iterations,verification_score,refinement_ms\n";
-
-// The side file's lines of the complete images (its first two fields are scene_id, im_id).
-std::string CompleteHypothesisLines(const std::string& path, const ResumeState& resume) {
-  bool partial = false;
-  std::istringstream in(ReadCompleteLines(path, &partial));
-  std::string out = kHypothesesHeader, line;
-  std::getline(in, line);  // header
-  while (std::getline(in, line)) {
-    int scene_id = 0, im_id = 0;
-    if (std::sscanf(line.c_str(), "%d,%d", &scene_id, &im_id) == 2 && resume.Complete({scene_id, im_id})) {
-      out += line + "\n";
-    }
-  }
-  return out;
-}
 
 // One estimated detection: the coarse report and, when refining, the verified candidates.
 struct Candidate {
@@ -258,7 +172,7 @@ std::vector<ImageKey> BopInferenceRun::Resume() {
   const ResumeState resume = PrepareResume(report_.csv_path, report_.multi_csv_path);
   report_.rows_dropped_on_resume = resume.dropped;
   const std::string side = HypothesesPath(report_.csv_path);
-  const std::string side_text = FileExists(side) && FileExists(report_.csv_path) ? CompleteHypothesisLines(side, resume)
+  const std::string side_text = FileExists(side) && FileExists(report_.csv_path) ? CompleteHypothesisLines(side, resume, kHypothesesHeader)
                                                                                  : std::string(kHypothesesHeader);
   WriteTextFile(report_.csv_path, FormatBopResults(resume.rows, /*header=*/true));
   WriteTextFile(report_.multi_csv_path, FormatBopResults(resume.multi_rows, /*header=*/true, /*with_instance_id=*/true));

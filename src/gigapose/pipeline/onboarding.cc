@@ -35,6 +35,56 @@ cv::Mat ObjectCoordinatesFromDepth(const cv::Mat& depth, const CameraIntrinsics&
   return xyz;
 }
 
+namespace {
+
+// Step 2 of OnboardObject for one template view: the crop (tight alpha box, CropResizePad, M_T), its pose, box,
+// 224 and 16 x 16 masks, the object coordinates of its patches (and its crop PNG) appended to `bank`; returns the
+// crop as the feature backends' input (RGB in [0, 1], black background, mask 0/1, object coordinates).
+CropInput AddTemplateCrop(const TemplateView& view, const CameraIntrinsics& camera, bool keep_crop_png,
+                          TemplateBank* bank) {
+  CropInput input;
+  const int size = kCropSize;
+  const TemplateCrop crop = CropTemplate(view.rgba, size);
+  bank->poses.push_back(view.cam_from_obj);
+  bank->crop_from_image.push_back(crop.transform.crop_from_image);
+  bank->boxes.push_back(crop.transform.box);
+  cv::Mat channels[4];
+  cv::split(crop.rgba, channels);
+  const cv::Mat mask = channels[3] > 0;  // 0/255
+  cv::Mat mask01 = mask / 255;
+  cv::Mat rgb8;
+  cv::merge(channels, 3, rgb8);
+  cv::Mat rgb;
+  rgb8.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
+  rgb.setTo(cv::Scalar::all(0), mask == 0);  // the reference relies on the black background; make it explicit
+  input.rgb = rgb;
+  input.mask = mask01;
+  const cv::Mat xyz_full = ObjectCoordinatesFromDepth(view.depth, camera, view.cam_from_obj);
+  input.xyz = ApplyCropResizePad(xyz_full, crop.transform);
+  input.cam_from_obj = view.cam_from_obj;
+  bank->masks.insert(bank->masks.end(), mask01.data, mask01.data + size * size);
+  const std::vector<uint8_t> patch_mask = PatchMaskFromImageMask(mask01.ptr<uint8_t>(), size, size, 16);
+  bank->patch_masks.insert(bank->patch_masks.end(), patch_mask.begin(), patch_mask.end());
+  for (int row = 0; row < 16; ++row) {
+    for (int col = 0; col < 16; ++col) {
+      const int y = 14 * row, x = 14 * col;  // RANSAC's patch -> pixel convention (top-left)
+      const cv::Vec3f p = input.xyz.at<cv::Vec3f>(y, x);
+      const bool valid = mask01.at<uint8_t>(y, x) != 0;
+      for (int k = 0; k < 3; ++k) bank->patch_xyz.push_back(valid ? p[k] : NAN);
+    }
+  }
+  if (keep_crop_png) {
+    cv::Mat bgr;
+    cv::cvtColor(rgb8, bgr, cv::COLOR_RGB2BGR);
+    std::vector<uint8_t> png;
+    cv::imencode(".png", bgr, png);
+    bank->crop_png.push_back(std::move(png));
+  }
+  return input;
+}
+
+}  // namespace
+
 TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_path, FeatureBackend& backend,
                            const OnboardingOptions& options, OnboardingReport* report) {
   options.Check();
@@ -76,45 +126,8 @@ TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_pat
   // 2. Crop (tight alpha box, CropResizePad, M_T), masks, object coordinates.
   timer.Restart();
   std::vector<CropInput> crops(bank.num_templates);
-  const int size = kCropSize;
   for (int n = 0; n < bank.num_templates; ++n) {
-    const TemplateView& view = templates.views[n];
-    const TemplateCrop crop = CropTemplate(view.rgba, size);
-    bank.poses.push_back(view.cam_from_obj);
-    bank.crop_from_image.push_back(crop.transform.crop_from_image);
-    bank.boxes.push_back(crop.transform.box);
-    cv::Mat channels[4];
-    cv::split(crop.rgba, channels);
-    const cv::Mat mask = channels[3] > 0;  // 0/255
-    cv::Mat mask01 = mask / 255;
-    cv::Mat rgb8;
-    cv::merge(channels, 3, rgb8);
-    cv::Mat rgb;
-    rgb8.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
-    rgb.setTo(cv::Scalar::all(0), mask == 0);  // the reference relies on the black background; make it explicit
-    crops[n].rgb = rgb;
-    crops[n].mask = mask01;
-    const cv::Mat xyz_full = ObjectCoordinatesFromDepth(view.depth, templates.camera, view.cam_from_obj);
-    crops[n].xyz = ApplyCropResizePad(xyz_full, crop.transform);
-    crops[n].cam_from_obj = view.cam_from_obj;
-    bank.masks.insert(bank.masks.end(), mask01.data, mask01.data + size * size);
-    const std::vector<uint8_t> patch_mask = PatchMaskFromImageMask(mask01.ptr<uint8_t>(), size, size, 16);
-    bank.patch_masks.insert(bank.patch_masks.end(), patch_mask.begin(), patch_mask.end());
-    for (int row = 0; row < 16; ++row) {
-      for (int col = 0; col < 16; ++col) {
-        const int y = 14 * row, x = 14 * col;  // RANSAC's patch -> pixel convention (top-left)
-        const cv::Vec3f p = crops[n].xyz.at<cv::Vec3f>(y, x);
-        const bool valid = mask01.at<uint8_t>(y, x) != 0;
-        for (int k = 0; k < 3; ++k) bank.patch_xyz.push_back(valid ? p[k] : NAN);
-      }
-    }
-    if (options.keep_crop_png) {
-      cv::Mat bgr;
-      cv::cvtColor(rgb8, bgr, cv::COLOR_RGB2BGR);
-      std::vector<uint8_t> png;
-      cv::imencode(".png", bgr, png);
-      bank.crop_png.push_back(std::move(png));
-    }
+    crops[n] = AddTemplateCrop(templates.views[n], templates.camera, options.keep_crop_png, &bank);
   }
   local_report.crop_seconds = timer.ElapsedSeconds();
 

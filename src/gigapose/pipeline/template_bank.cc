@@ -162,6 +162,49 @@ const nlohmann::json& ArrayField(const nlohmann::json& v, size_t n, const std::s
   return v;
 }
 
+// The per-template geometry of the header: poses (R, t), crop matrices M_T and boxes, one entry per template.
+void ReadTemplateGeometry(const nlohmann::json& header, const std::string& path, TemplateBank* bank) {
+  const size_t n = static_cast<size_t>(bank->num_templates);
+  const nlohmann::json& poses = ArrayField(header.at("poses"), n, path, "poses");
+  const nlohmann::json& crops = ArrayField(header.at("crop_from_image"), n, path, "crop_from_image");
+  const nlohmann::json& boxes = ArrayField(header.at("boxes_xyxy"), n, path, "boxes_xyxy");
+  for (size_t i = 0; i < n; ++i) {
+    const std::string index = "[" + std::to_string(i) + "]";
+    const std::vector<double> r = NumbersField(poses[i].at("R"), 9, path, "poses" + index + ".R");
+    const std::vector<double> t = NumbersField(poses[i].at("t"), 3, path, "poses" + index + ".t");
+    const std::vector<double> m = NumbersField(crops[i], 9, path, "crop_from_image" + index);
+    bank->poses.push_back(RigidFromBop(r.data(), t.data()));
+    Eigen::Matrix3d crop;
+    for (int k = 0; k < 9; ++k) crop(k / 3, k % 3) = m[k];
+    bank->crop_from_image.push_back(crop);
+    const nlohmann::json& b = ArrayField(boxes[i], 4, path, "boxes_xyxy" + index);
+    const std::string box = "boxes_xyxy" + index;
+    bank->boxes.push_back(BoxXyxy{IntField(b[0], path, box), IntField(b[1], path, box), IntField(b[2], path, box),
+                                  IntField(b[3], path, box)});
+  }
+}
+
+// A float blob of `nbytes` bytes at `p`, stored as float16 or float32 (`dtype`), into `out`.
+void ReadFloatBlob(const char* p, uint64_t nbytes, const std::string& dtype, const std::string& path,
+                   const std::string& name, std::vector<float>* out) {
+  if (dtype == "float16") {
+    GP_CHECK(nbytes % 2 == 0) << "template bank '" << path << "': float16 blob '" << name
+                              << "' has an odd size " << nbytes;
+    out->resize(nbytes / 2);
+    for (size_t i = 0; i < out->size(); ++i) {
+      uint16_t h;
+      std::memcpy(&h, p + 2 * i, 2);
+      (*out)[i] = HalfToFloat(h);
+    }
+  } else {
+    GP_CHECK(dtype == "float32") << "template bank '" << path << "': unknown dtype '" << dtype << "'";
+    GP_CHECK(nbytes % 4 == 0) << "template bank '" << path << "': float32 blob '" << name << "' has size "
+                              << nbytes << ", not a multiple of 4";
+    out->resize(nbytes / 4);
+    std::memcpy(out->data(), p, nbytes);
+  }
+}
+
 }  // namespace
 
 TemplateBank TemplateBank::Load(const std::string& path) {
@@ -207,23 +250,7 @@ TemplateBank TemplateBank::Load(const std::string& path) {
     bank.ae_dim = IntField(header.at("ae_dim"), path, "ae_dim");
     bank.ist_dim = IntField(header.at("ist_dim"), path, "ist_dim");
     const size_t n = static_cast<size_t>(bank.num_templates);
-    const nlohmann::json& poses = ArrayField(header.at("poses"), n, path, "poses");
-    const nlohmann::json& crops = ArrayField(header.at("crop_from_image"), n, path, "crop_from_image");
-    const nlohmann::json& boxes = ArrayField(header.at("boxes_xyxy"), n, path, "boxes_xyxy");
-    for (size_t i = 0; i < n; ++i) {
-      const std::string index = "[" + std::to_string(i) + "]";
-      const std::vector<double> r = NumbersField(poses[i].at("R"), 9, path, "poses" + index + ".R");
-      const std::vector<double> t = NumbersField(poses[i].at("t"), 3, path, "poses" + index + ".t");
-      const std::vector<double> m = NumbersField(crops[i], 9, path, "crop_from_image" + index);
-      bank.poses.push_back(RigidFromBop(r.data(), t.data()));
-      Eigen::Matrix3d crop;
-      for (int k = 0; k < 9; ++k) crop(k / 3, k % 3) = m[k];
-      bank.crop_from_image.push_back(crop);
-      const nlohmann::json& b = ArrayField(boxes[i], 4, path, "boxes_xyxy" + index);
-      const std::string box = "boxes_xyxy" + index;
-      bank.boxes.push_back(BoxXyxy{IntField(b[0], path, box), IntField(b[1], path, box), IntField(b[2], path, box),
-                                   IntField(b[3], path, box)});
-    }
+    ReadTemplateGeometry(header, path, &bank);
     bank.crop_png.resize(n);
     bool has_png = false;
     for (const auto& blob : header.at("blobs")) {
@@ -237,24 +264,7 @@ TemplateBank TemplateBank::Load(const std::string& path) {
           << "template bank '" << path << "' is truncated (blob '" << name << "': " << nbytes << " bytes at offset "
           << offset << ", the data has " << data_size << ")";
       const char* p = file.data() + data_start + offset;
-      auto floats = [&](std::vector<float>* out) {
-        if (dtype == "float16") {
-          GP_CHECK(nbytes % 2 == 0) << "template bank '" << path << "': float16 blob '" << name
-                                    << "' has an odd size " << nbytes;
-          out->resize(nbytes / 2);
-          for (size_t i = 0; i < out->size(); ++i) {
-            uint16_t h;
-            std::memcpy(&h, p + 2 * i, 2);
-            (*out)[i] = HalfToFloat(h);
-          }
-        } else {
-          GP_CHECK(dtype == "float32") << "template bank '" << path << "': unknown dtype '" << dtype << "'";
-          GP_CHECK(nbytes % 4 == 0) << "template bank '" << path << "': float32 blob '" << name << "' has size "
-                                    << nbytes << ", not a multiple of 4";
-          out->resize(nbytes / 4);
-          std::memcpy(out->data(), p, nbytes);
-        }
-      };
+      auto floats = [&](std::vector<float>* out) { ReadFloatBlob(p, nbytes, dtype, path, name, out); };
       if (name == "ae_features") {
         floats(&bank.ae_features);
       } else if (name == "ist_features") {

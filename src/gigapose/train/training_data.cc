@@ -265,25 +265,18 @@ MeshCorpusReport ReadMeshCorpus(const std::string& cache_dir) {
   return report;
 }
 
-MeshCorpusReport BuildMeshCorpus(const MeshCorpusOptions& options) {
-  options.Check();
-  Timer timer;
-  const std::string cache_dir = options.ResolvedCacheDir();
-  const std::string index_path = JoinPaths(cache_dir, "corpus.json");
-  if (!options.force && FileExists(index_path)) {
-    try {
-      const nlohmann::json j = ReadJsonFile(index_path);
-      if (j.value("signature", std::string()) == options.Signature()) {
-        MeshCorpusReport report = ReadMeshCorpus(cache_dir);
-        report.seconds = timer.ElapsedSeconds();
-        return report;
-      }
-      GP_LOG(INFO) << "corpus options changed; rebuilding " << cache_dir;
-    } catch (const Error& e) {
-      GP_LOG(WARNING) << "rebuilding the corpus: " << e.what();
-    }
-  }
+namespace {
 
+// One furniture model of the catalogues: its library, catalogue index, name, category and model file.
+struct CorpusCandidate {
+  std::string library, index, name, category, model_path;
+};
+
+// The models of every .sh3f library of options.furniture_dir (unzipped once into <cache_dir>/raw/), read from their
+// PluginFurnitureCatalog.properties, the excluded categories counted and listed in `report`; sorted by library and
+// catalogue index, at most options.max_meshes.
+std::vector<CorpusCandidate> CatalogCandidates(const MeshCorpusOptions& options, const std::string& cache_dir,
+                                               MeshCorpusReport* report) {
   GP_CHECK(DirExists(options.furniture_dir))
       << "furniture directory '" << options.furniture_dir
       << "' does not exist (install the Debian package sweethome3d-furniture: scripts/setup.sh)";
@@ -294,12 +287,7 @@ MeshCorpusReport BuildMeshCorpus(const MeshCorpusOptions& options) {
   std::sort(libraries.begin(), libraries.end());
   GP_CHECK(!libraries.empty()) << "no .sh3f library in '" << options.furniture_dir << "'";
 
-  struct Candidate {
-    std::string library, index, name, category, model_path;
-  };
-  std::vector<Candidate> candidates;
-  MeshCorpusReport report;
-  report.cache_dir = cache_dir;
+  std::vector<CorpusCandidate> candidates;
   for (const fs::path& library : libraries) {
     const std::string name = library.stem().string();
     const std::string raw = JoinPaths(JoinPaths(cache_dir, "raw"), name);
@@ -321,27 +309,81 @@ MeshCorpusReport BuildMeshCorpus(const MeshCorpusOptions& options) {
       if (!fields.count("model")) continue;
       std::string model = fields["model"];
       while (!model.empty() && model.front() == '/') model.erase(model.begin());  // zip-root relative
-      Candidate c{name, index, fields["name"], fields["category"], JoinPaths(raw, model)};
+      CorpusCandidate c{name, index, fields["name"], fields["category"], JoinPaths(raw, model)};
       if (std::find(options.excluded_categories.begin(), options.excluded_categories.end(), c.category) !=
           options.excluded_categories.end()) {
-        ++report.num_excluded_category;
-        report.skipped.push_back(c.model_path + ": excluded category '" + c.category + "'");
+        ++report->num_excluded_category;
+        report->skipped.push_back(c.model_path + ": excluded category '" + c.category + "'");
         continue;
       }
       candidates.push_back(c);
     }
   }
-  std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
+  std::sort(candidates.begin(), candidates.end(), [](const CorpusCandidate& a, const CorpusCandidate& b) {
     return a.library != b.library ? a.library < b.library : std::stoi(a.index) < std::stoi(b.index);
   });
   if (options.max_meshes > 0 && static_cast<int>(candidates.size()) > options.max_meshes) {
     candidates.resize(options.max_meshes);
   }
+  return candidates;
+}
+
+// Loads one model (cm), normalises it, downsizes its textures, saves it into entry->dir with its info.json and
+// fills the entry's counts. Throws gigapose::Error when the model cannot be used.
+void ConvertCorpusMesh(const CorpusCandidate& c, const MeshCorpusOptions& options, CorpusEntry* entry) {
+  MeshLoadOptions load;
+  load.units = MeshUnits::kCentimetres;  // Sweet Home 3D models are in cm (irrelevant once normalised)
+  TriangleMesh mesh = LoadMesh(c.model_path, load);
+  GP_CHECK(static_cast<int>(mesh.vertices.size()) >= options.min_vertices)
+      << "only " << mesh.vertices.size() << " vertices (< min_vertices " << options.min_vertices << ")";
+  NormalizeMesh(&mesh, options.diameter_mm);
+  for (MeshMaterial& m : mesh.materials) {
+    if (m.texture.empty()) continue;
+    const int longer = std::max(m.texture.cols, m.texture.rows);
+    if (longer > options.max_texture_size) {
+      const double f = static_cast<double>(options.max_texture_size) / longer;
+      cv::resize(m.texture, m.texture, cv::Size(), f, f, cv::INTER_AREA);
+    }
+  }
+  SaveCorpusMesh(entry->dir, mesh);
+  entry->num_vertices = static_cast<int>(mesh.vertices.size());
+  entry->num_faces = static_cast<int>(mesh.faces.size());
+  entry->textured = mesh.HasTexture();
+  WriteJsonFile(JoinPaths(entry->dir, "info.json"), {{"signature", options.Signature()},
+                                                     {"num_vertices", entry->num_vertices},
+                                                     {"num_faces", entry->num_faces},
+                                                     {"textured", entry->textured}});
+}
+
+}  // namespace
+
+MeshCorpusReport BuildMeshCorpus(const MeshCorpusOptions& options) {
+  options.Check();
+  Timer timer;
+  const std::string cache_dir = options.ResolvedCacheDir();
+  const std::string index_path = JoinPaths(cache_dir, "corpus.json");
+  if (!options.force && FileExists(index_path)) {
+    try {
+      const nlohmann::json j = ReadJsonFile(index_path);
+      if (j.value("signature", std::string()) == options.Signature()) {
+        MeshCorpusReport report = ReadMeshCorpus(cache_dir);
+        report.seconds = timer.ElapsedSeconds();
+        return report;
+      }
+      GP_LOG(INFO) << "corpus options changed; rebuilding " << cache_dir;
+    } catch (const Error& e) {
+      GP_LOG(WARNING) << "rebuilding the corpus: " << e.what();
+    }
+  }
+
+  MeshCorpusReport report;
+  report.cache_dir = cache_dir;
+  const std::vector<CorpusCandidate> candidates = CatalogCandidates(options, cache_dir, &report);
   GP_LOG(INFO) << "converting " << candidates.size() << " furniture models into " << cache_dir;
 
   const std::string meshes_dir = JoinPaths(cache_dir, "meshes");
   ProgressBar bar("converting corpus meshes", static_cast<int>(candidates.size()));
-  for (const Candidate& c : candidates) {
+  for (const CorpusCandidate& c : candidates) {
     CorpusEntry entry;
     entry.id = c.library + "_" + c.index;
     entry.name = c.name;
@@ -363,28 +405,7 @@ MeshCorpusReport BuildMeshCorpus(const MeshCorpusOptions& options) {
       }
     }
     try {
-      MeshLoadOptions load;
-      load.units = MeshUnits::kCentimetres;  // Sweet Home 3D models are in cm (irrelevant once normalised)
-      TriangleMesh mesh = LoadMesh(c.model_path, load);
-      GP_CHECK(static_cast<int>(mesh.vertices.size()) >= options.min_vertices)
-          << "only " << mesh.vertices.size() << " vertices (< min_vertices " << options.min_vertices << ")";
-      NormalizeMesh(&mesh, options.diameter_mm);
-      for (MeshMaterial& m : mesh.materials) {
-        if (m.texture.empty()) continue;
-        const int longer = std::max(m.texture.cols, m.texture.rows);
-        if (longer > options.max_texture_size) {
-          const double f = static_cast<double>(options.max_texture_size) / longer;
-          cv::resize(m.texture, m.texture, cv::Size(), f, f, cv::INTER_AREA);
-        }
-      }
-      SaveCorpusMesh(entry.dir, mesh);
-      entry.num_vertices = static_cast<int>(mesh.vertices.size());
-      entry.num_faces = static_cast<int>(mesh.faces.size());
-      entry.textured = mesh.HasTexture();
-      WriteJsonFile(JoinPaths(entry.dir, "info.json"), {{"signature", options.Signature()},
-                                                         {"num_vertices", entry.num_vertices},
-                                                         {"num_faces", entry.num_faces},
-                                                         {"textured", entry.textured}});
+      ConvertCorpusMesh(c, options, &entry);
       report.meshes.push_back(entry);
     } catch (const Error& e) {
       ++report.num_failed;
