@@ -6,7 +6,7 @@ namespace gigapose {
 
 void CoarsePoseOptions::Check() const {
   ransac.Check();
-  if (ransac.method == CorrespondenceMethod::kPnp) pnp.Check();
+  if (method == CoarsePoseMethod::kPnp) pnp.Check();
 }
 
 CoarsePoseReport EstimateCoarsePose(const std::vector<CoarseCandidate>& candidates,
@@ -17,7 +17,7 @@ CoarsePoseReport EstimateCoarsePose(const std::vector<CoarseCandidate>& candidat
   GP_CHECK(templates.cam_from_obj.size() == templates.crop_from_image.size())
       << "EstimateCoarsePose: " << templates.cam_from_obj.size() << " template poses vs "
       << templates.crop_from_image.size() << " crop matrices";
-  const bool pnp = options.ransac.method == CorrespondenceMethod::kPnp;
+  const bool pnp = options.method == CoarsePoseMethod::kPnp;
   if (pnp) {
     GP_CHECK(templates.depth.size() == templates.cam_from_obj.size())
         << "EstimateCoarsePose: method kPnp needs one template depth per view, got " << templates.depth.size()

@@ -2,9 +2,10 @@
 
 // Per-detection coarse pose: RANSAC on each retrieved candidate, candidate re-ordering by
 // inliers / 256, and 6D pose recovery (docs/REFERENCE.md §7-§8; gigaPose.py l.538-595,
-// poses.py::ObjectPoseRecovery). The method is chosen by RansacOptions.method:
-//   kOneCorrespondence (default) / kTwoCorrespondenceKabsch -> 2D similarity M, then RecoverPoseFromSimilarity;
-//   kPnp -> EstimatePosePnp from the template depth (TemplateSetGeometry.depth required).
+// poses.py::ObjectPoseRecovery). The method is chosen by CoarsePoseOptions::method:
+//   kSimilarity2d (default): RANSAC for a 2D similarity M (RansacOptions.method: the reference's one
+//     correspondence, or two with Kabsch), then RecoverPoseFromSimilarity;
+//   kPnp (ablation): EstimatePosePnp from the template depth (TemplateSetGeometry.depth required).
 // Torch-free.
 
 #include <Eigen/Core>
@@ -19,9 +20,15 @@
 
 namespace gigapose {
 
+enum class CoarsePoseMethod {
+  kSimilarity2d,  // the reference: 2D similarity RANSAC + closed-form recovery
+  kPnp,           // ablation: 3D-to-2D EPnP from template depth (see pnp_pose.h)
+};
+
 struct CoarsePoseOptions {
-  RansacOptions ransac;  // pixel_threshold 14, method (default: the reference's one-correspondence RANSAC)
-  PnpOptions pnp;        // only for RansacOptions.method == kPnp
+  CoarsePoseMethod method = CoarsePoseMethod::kSimilarity2d;
+  RansacOptions ransac;  // kSimilarity2d: pixel_threshold 14, method (default: the reference's one correspondence)
+  PnpOptions pnp;        // only for method == kPnp
   PoseRecoveryOptions recovery;  // 2D methods: the reference's recovery unless an improvement is switched on
   void Check() const;
 };
@@ -40,7 +47,7 @@ struct CoarseCandidate {
   // The candidate's query points live in a crop of their own (an in-plane rotated query crop, see
   // PoseEstimatorOptions::query_rotations): this 2D similarity maps its pixels to the detection's crop
   // (query_crop_from_image). RANSAC runs in the candidate's crop; its M is mapped by it before the pose
-  // recovery. Identity = the reference (one crop). Not supported by kPnp.
+  // recovery. Identity = the reference (one crop). Not supported by CoarsePoseMethod::kPnp.
   Eigen::Matrix3d detection_crop_from_candidate_crop = Eigen::Matrix3d::Identity();
 };
 

@@ -132,7 +132,7 @@ TEST(CoarsePose, EndToEndParityWithReferenceFixture) {
       }
     }
     CoarsePoseOptions pnp;
-    pnp.ransac.method = CorrespondenceMethod::kPnp;
+    pnp.method = CoarsePoseMethod::kPnp;
     EXPECT_THROW(EstimateCoarsePose(cands, tset, Mat3(f.qM, b), Mat3(f.qK, b), pnp), Error);
   }
 }

@@ -181,8 +181,6 @@ bool FitSimilarity2d(const std::vector<Eigen::Vector2d>& src, const std::vector<
 
 RansacReport EstimateSimilarityRansac(const std::vector<PatchMatch>& matches, const RansacOptions& options) {
   options.Check();
-  GP_CHECK(options.method != CorrespondenceMethod::kPnp)
-      << "EstimateSimilarityRansac: method kPnp estimates a 6D pose, use EstimatePosePnp (pnp_pose.h)";
   RansacReport r;
   const Valid v = GatherValid(matches, options);
   r.num_valid = static_cast<int>(matches.size());

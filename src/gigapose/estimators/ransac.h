@@ -34,8 +34,7 @@ namespace gigapose {
 enum class CorrespondenceMethod {
   kOneCorrespondence,         // the reference: one correspondence + predicted scale / in-plane rotation
   kTwoCorrespondenceKabsch,   // ablation: two correspondences, 2D similarity fit
-  kPnp,                       // ablation: 3D-to-2D EPnP from template depth (see pnp_pose.h)
-};
+};  // (the 3D-to-2D PnP ablation is not a 2D similarity: CoarsePoseOptions::method, coarse_pose.h)
 
 struct RansacOptions {
   double pixel_threshold = 14;      // inlier radius in crop pixels, inclusive (ObjectPoseRecovery pixel_threshold=14)

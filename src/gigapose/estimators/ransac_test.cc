@@ -232,9 +232,6 @@ TEST(Ransac, FitSimilarityAndChecks) {
   RansacOptions bad;
   bad.pixel_threshold = -1;
   EXPECT_THROW(bad.Check(), Error);
-  RansacOptions pnp;
-  pnp.method = CorrespondenceMethod::kPnp;
-  EXPECT_THROW(EstimateSimilarityRansac({}, pnp), Error) << "PnP is not a 2D similarity method";
 }
 
 }  // namespace

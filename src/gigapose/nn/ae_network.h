@@ -28,6 +28,9 @@ class AeNetworkImpl : public torch::nn::Module {
   virtual void InitRandom() = 0;
   // Drops values cached from the parameters (call after changing them).
   virtual void ClearCache() {}
+  // The largest batch worth running at inference (0 = no limit): per-image time grows with the batch for some
+  // designs on the CPU (docs/BENCHMARKS.md, "F_ae batch size").
+  virtual int PreferredBatchSize() const { return 0; }
 };
 
 // ResNet F_ae: IstBackbone (ist_net.h; registered as "backbone", so tensors are "backbone.*" as in

@@ -60,7 +60,7 @@ struct GigaPoseNetworks::Impl {
   }
 
   template <typename Fn>
-  Features Run(const float* chw, int n, int channels, const char* what, Fn&& net) {
+  Features Run(const float* chw, int n, int channels, int preferred_batch, const char* what, Fn&& net) {
     GP_CHECK(n >= 0) << what << ": negative image count " << n;
     GP_CHECK(n == 0 || chw != nullptr) << what << ": null input for " << n << " images";
     Features out;
@@ -69,8 +69,9 @@ struct GigaPoseNetworks::Impl {
     std::lock_guard<std::mutex> lock(mutex);
     c10::InferenceMode guard;
     const size_t image_floats = 3 * static_cast<size_t>(kCropSize) * kCropSize;
-    for (int start = 0; start < n; start += options.batch_size) {
-      const int count = std::min(options.batch_size, n - start);
+    const int batch = preferred_batch > 0 ? std::min(options.batch_size, preferred_batch) : options.batch_size;
+    for (int start = 0; start < n; start += batch) {
+      const int count = std::min(batch, n - start);
       const torch::Tensor f = net(Input(chw + start * image_floats, count)).to(torch::kCPU, torch::kFloat32).contiguous();
       GP_CHECK(f.dim() == 4 && f.size(1) == channels && f.size(2) == kPatchGrid && f.size(3) == kPatchGrid)
           << what << ": the network produced " << f.sizes() << ", expected " << count << " x " << channels << " x "
@@ -170,7 +171,7 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::CreateRandom(const NetworkAr
 Features GigaPoseNetworks::AeFeatures(const float* chw, int n) const {
   GP_CHECK(impl_->ae) << "these weights have no F_ae network";
   AeNetworkImpl& ae = *impl_->ae;
-  return impl_->Run(chw, n, impl_->architecture.ae.embed_dim, "F_ae",
+  return impl_->Run(chw, n, impl_->architecture.ae.embed_dim, ae.PreferredBatchSize(), "F_ae",
                     [&](const torch::Tensor& x) { return ae.AeFeatures(x); });
 }
 
@@ -184,7 +185,7 @@ Features GigaPoseNetworks::IstFeatures(const float* chw, int n) const {
   GP_CHECK(impl_->architecture.ist.input_size / 16 == kPatchGrid)
       << "ISTNet input_size " << impl_->architecture.ist.input_size << " does not give a 16x16 feature grid";
   IstNet& ist = impl_->ist;
-  return impl_->Run(chw, n, impl_->architecture.ist.descriptor_size, "F_ist",
+  return impl_->Run(chw, n, impl_->architecture.ist.descriptor_size, /*preferred_batch=*/0, "F_ist",
                     [&](const torch::Tensor& x) { return ist->backbone->forward(x); });
 }
 

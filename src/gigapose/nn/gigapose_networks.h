@@ -15,7 +15,7 @@
 //   Features q_ist = nets->IstFeatures(crop.chw.data(), 1);    // 1 x 256 x 16 x 16
 //   nets->RegressInference(q_ist, 0, template_ist, k, &matches);   // matches[i].scale / cos / sin
 //
-// Inputs are CLIP-normalised RGB crops of exactly kNetworkInputSize^2 pixels, either as contiguous float
+// Inputs are CLIP-normalised RGB crops of exactly kCropSize^2 pixels (geometry/patch_grid.h), either as contiguous float
 // CHW arrays (n x 3 x 224 x 224) or as CV_32FC3 HWC cv::Mats. A call is not thread-safe against another
 // call on the same object (calls are serialised internally).
 
@@ -32,8 +32,6 @@
 
 namespace gigapose {
 
-inline constexpr int kNetworkInputSize = 224;  // crop size (CropResizePad target, reference §3.2)
-inline constexpr int kFeatureGridSize = 16;    // 224 / patch 14 (and ISTNet stride 16 at 256)
 
 struct NetworkOptions {
   std::string device = "cpu";  // "cpu" or "cuda" (needs a CUDA build of LibTorch)
@@ -42,7 +40,9 @@ struct NetworkOptions {
   // shipped model after measuring that bf16 holds its accuracy; converted official checkpoints have none and
   // run fp32 as the reference does). Load() follows it unless force_fp32 is set.
   bool force_fp32 = false;
-  int batch_size = 8;          // images per forward pass (the reference uses chunks of 64)
+  // Images per forward pass (the reference uses chunks of 64), capped by the network's own preference
+  // (AeNetworkImpl::PreferredBatchSize: MobileNetV2's depthwise layers get slower per image in larger batches).
+  int batch_size = 8;
   int num_threads = 0;         // intra-op threads (at::set_num_threads); 0 = all cores (torch starts with 1 here)
   void Check() const;
 };

@@ -57,6 +57,9 @@ class MobileNetV2AeImpl : public AeNetworkImpl {
   // Trunk: Keras initialisers (Glorot-uniform kernels, BN 1 / 0 / 0 / 1); projection: a random (semi-)orthogonal
   // matrix and zero bias, which keeps the trunk's cosine similarities exactly when embed_dim >= its channels.
   void InitRandom() override;
+  // 1: in LibTorch 1.13 on the CPU the depthwise convolutions run slower per image in batches of 8 than one by
+  // one (measured 3-4x in fp32 and bf16; docs/BENCHMARKS.md, "F_ae batch size").
+  int PreferredBatchSize() const override { return 1; }
   const AeNetArchitecture& arch() const { return arch_; }
   MobileNetV2Trunk& trunk() { return trunk_; }
 

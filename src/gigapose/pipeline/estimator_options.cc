@@ -8,7 +8,6 @@ std::string CorrespondenceMethodName(CorrespondenceMethod method) {
   switch (method) {
     case CorrespondenceMethod::kOneCorrespondence: return "one";
     case CorrespondenceMethod::kTwoCorrespondenceKabsch: return "kabsch";
-    case CorrespondenceMethod::kPnp: return "pnp";
   }
   return "?";
 }
@@ -16,7 +15,6 @@ std::string CorrespondenceMethodName(CorrespondenceMethod method) {
 CorrespondenceMethod ParseCorrespondenceMethod(const std::string& name) {
   if (name == "one") return CorrespondenceMethod::kOneCorrespondence;
   if (name == "kabsch") return CorrespondenceMethod::kTwoCorrespondenceKabsch;
-  if (name == "pnp") return CorrespondenceMethod::kPnp;
   GP_THROW() << "unknown correspondence method '" << name << "' (one, kabsch, pnp)";
 }
 
@@ -25,9 +23,17 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
   r->Add("similarity.sim_threshold", &o->similarity.sim_threshold, "patch similarities below are set to 0");
   r->Add("similarity.patch_threshold", &o->similarity.patch_threshold, "cycle-consistency radius (patches)");
   r->Add("ransac.pixel_threshold", &o->coarse.ransac.pixel_threshold, "RANSAC inlier radius (query-crop pixels)");
-  RansacOptions* ransac = &o->coarse.ransac;
-  r->AddText("ransac.method", [ransac] { return CorrespondenceMethodName(ransac->method); },
-             [ransac](const std::string& s) { ransac->method = ParseCorrespondenceMethod(s); },
+  CoarsePoseOptions* coarse = &o->coarse;
+  r->AddText("ransac.method",
+             [coarse] {
+               return coarse->method == CoarsePoseMethod::kPnp ? std::string("pnp")
+                                                               : CorrespondenceMethodName(coarse->ransac.method);
+             },
+             [coarse](const std::string& s) {
+               // "pnp" selects the PnP coarse method (CoarsePoseOptions::method); the others are RANSAC's.
+               coarse->method = s == "pnp" ? CoarsePoseMethod::kPnp : CoarsePoseMethod::kSimilarity2d;
+               if (s != "pnp") coarse->ransac.method = ParseCorrespondenceMethod(s);
+             },
              "one (the reference: one correspondence + predicted scale / rotation), kabsch (two-correspondence "
              "2D similarity), pnp (EPnP from the template depth)");
   r->Add("ransac.refine_translation", &o->coarse.ransac.refine_translation,

@@ -20,7 +20,7 @@ namespace gigapose {
 void RegisterOptions(PoseEstimatorOptions* options, OptionRegistry* registry);
 void RegisterOptions(RefinementOptions* options, OptionRegistry* registry, const std::string& prefix = "refine.");
 
-// "one" / "kabsch" / "pnp".
+// "one" / "kabsch" (the option "ransac.method" also takes "pnp": CoarsePoseOptions::method = kPnp).
 std::string CorrespondenceMethodName(CorrespondenceMethod method);
 CorrespondenceMethod ParseCorrespondenceMethod(const std::string& name);  // throws naming the value
 

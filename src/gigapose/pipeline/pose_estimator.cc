@@ -111,7 +111,7 @@ void PoseEstimatorOptions::Check() const {
   GP_CHECK(min_correspondences >= 1) << "min_correspondences must be >= 1, got " << min_correspondences;
   GP_CHECK(query_rotations >= 0 && query_rotations <= 64)
       << "query_rotations must be in [0, 64] (0 = the weight file's recommendation), got " << query_rotations;
-  GP_CHECK(query_rotations <= 1 || coarse.ransac.method != CorrespondenceMethod::kPnp)
+  GP_CHECK(query_rotations <= 1 || coarse.method != CoarsePoseMethod::kPnp)
       << "query_rotations > 1 is not supported with the PnP correspondence method";
 }
 
@@ -135,7 +135,7 @@ std::unique_ptr<PoseEstimator> PoseEstimator::Create(const PoseEstimatorOptions&
 int PoseEstimator::query_rotations() const {
   if (options_.query_rotations > 0) return options_.query_rotations;
   const int recommended = backend_->RecommendedQueryRotations();
-  return options_.coarse.ransac.method == CorrespondenceMethod::kPnp ? 1 : std::max(1, recommended);
+  return options_.coarse.method == CoarsePoseMethod::kPnp ? 1 : std::max(1, recommended);
 }
 
 TemplateBank PoseEstimator::Onboard(const TriangleMesh& mesh, const std::string& mesh_path,
@@ -335,7 +335,7 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
   geometry.cam_from_obj = bank.poses;
   geometry.crop_from_image = bank.crop_from_image;
   geometry.K = bank.template_camera.K();
-  if (options_.coarse.ransac.method == CorrespondenceMethod::kPnp) {
+  if (options_.coarse.method == CoarsePoseMethod::kPnp) {
     geometry.depth.resize(bank.num_templates);
     for (const RetrievalCandidate& candidate : retrieval.candidates) {
       geometry.depth[candidate.template_id] = SparseTemplateDepth(bank, candidate.template_id);

@@ -19,7 +19,7 @@
 //     const Rigid3d& cam_from_obj = report.hypotheses[0].cam_from_obj;   // R, t (mm)
 //   }
 //
-// The steps (paper Fig. 2; reference-implementation.md §3, §6–§8): mask the RGB, crop the detection box,
+// The steps (paper Fig. 2; docs/REFERENCE.md §3, §6–§8): mask the RGB, crop the detection box,
 // letterbox to 224 (M_Q), F_ae features, patch-level nearest-neighbour template retrieval (top-5), F_ist
 // features + heads per correspondence (scale, in-plane), one-correspondence RANSAC per candidate, candidates
 // re-ranked by inliers / 256, pose = (in-plane rotation from M) o (template rotation), translation from
