@@ -41,6 +41,12 @@ int RunEvalModel(int argc, char** argv) {
   app.add_option("--query-rotations", options.query_rotations,
                  "in-plane rotated query crops (1 = the reference; 0 = the weight file's recommendation)")
       ->capture_default_str();
+  app.add_option("--refine", options.refine.iterations,
+                 "render-and-match refinement iterations of every synthetic query (not in the reference; 0 = off)")
+      ->capture_default_str();
+  app.add_option("--hypotheses", options.refine.hypotheses,
+                 "top coarse hypotheses refined and verified per query (the best is scored; 1 = the top one)")
+      ->capture_default_str();
   app.add_option("--max-objects", options.max_objects_per_set, "objects per set (0 = all)")->capture_default_str();
   app.add_option("--queries", options.queries_per_object, "synthetic queries per object and distribution")
       ->capture_default_str();

@@ -160,9 +160,18 @@ QueryScene RenderScene(PairSampler& sampler, int oi, uint64_t seed, const EvalOb
 }
 
 // Runs the estimator on a scene under every mask condition (or only the GT mask); appends the rows.
-void EstimateScene(PoseEstimator& estimator, const TemplateBank& bank, const EvalObject& object,
-                   const std::vector<Rigid3d>& templates, const QueryScene& scene, const std::vector<double>& ious,
-                   uint64_t seed, EvaluatedQuery base, std::vector<EvaluatedQuery>* rows) {
+// A refiner of `mesh` over the estimator's networks, or none when `refine` is Off().
+std::unique_ptr<PoseRefiner> MakeRefiner(const RefinementOptions& refine, const TriangleMesh& mesh,
+                                         PoseEstimator& estimator) {
+  if (refine.iterations == 0 && refine.hypotheses <= 1) return nullptr;
+  return std::make_unique<PoseRefiner>(mesh, estimator.backend(), refine);
+}
+
+// With `refiner`, the best refined and verified hypothesis becomes the scored pose.
+void EstimateScene(PoseEstimator& estimator, PoseRefiner* refiner, const TemplateBank& bank,
+                   const EvalObject& object, const std::vector<Rigid3d>& templates, const QueryScene& scene,
+                   const std::vector<double>& ious, uint64_t seed, EvaluatedQuery base,
+                   std::vector<EvaluatedQuery>* rows) {
   std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
   SetSceneFactors(scene, object, templates, &base);
   std::vector<double> conditions = {1.0};
@@ -178,7 +187,10 @@ void EstimateScene(PoseEstimator& estimator, const TemplateBank& bank, const Eva
     } else {
       detection.mask = scene.mask;
     }
-    const EstimateReport estimate = estimator.Estimate(scene.rgb, detection, scene.camera, bank);
+    EstimateReport estimate = estimator.Estimate(scene.rgb, detection, scene.camera, bank);
+    if (refiner != nullptr && estimate.success) {
+      AdoptBestRefinement(refiner->RefineHypotheses(estimate, detection.mask, scene.camera), &estimate);
+    }
     EvaluatedQuery row = Score(estimate, bank, object, scene);
     row.set = base.set;
     row.object = base.object;
@@ -238,6 +250,7 @@ void ModelEvaluationOptions::Check() const {
   }
   scene.Check();
   network.Check();
+  refine.Check();
 }
 
 const char* MaskDegradationName(MaskDegradation kind) {
@@ -378,6 +391,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
       const EvalObject& object = objects[oi];
       OnboardingReport onboarding;
       const TemplateBank bank = estimator->Onboard(object.mesh, object.name, &onboarding);
+      const std::unique_ptr<PoseRefiner> refiner = MakeRefiner(options.refine, object.mesh, *estimator);
       onboard_total.push_back(onboarding.total_seconds);
       onboard_render.push_back(onboarding.render_seconds + onboarding.crop_seconds);
       onboard_ae.push_back(onboarding.ae_seconds);
@@ -393,7 +407,8 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
           const QueryScene scene = RenderScene(sampler, static_cast<int>(oi), seed, object, options.scene.max_attempts);
           base.query = q;
           const size_t first = rows.size();
-          EstimateScene(*estimator, bank, object, templates, scene, options.mask_ious, seed, base, &rows);
+          EstimateScene(*estimator, refiner.get(), bank, object, templates, scene, options.mask_ious, seed, base,
+                        &rows);
           if (base.distribution == "uniform" && static_cast<int>(speed_samples.size()) < options.speed_detections) {
             speed_samples.push_back(rows[first].timings);
           }
@@ -408,7 +423,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
           sampler.set_inplane_mode("fixed", options.upright_scale_deg, angle);
           const QueryScene scene = RenderScene(sampler, static_cast<int>(oi), seed, object, options.scene.max_attempts);
           base.sweep_angle_deg = angle;
-          EstimateScene(*estimator, bank, object, templates, scene, {}, seed, base, &rows);
+          EstimateScene(*estimator, refiner.get(), bank, object, templates, scene, {}, seed, base, &rows);
         }
         bar.Tick();
       }

@@ -43,6 +43,7 @@
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/pipeline/onboarding.h"
 #include "gigapose/pipeline/pose_estimator.h"
+#include "gigapose/pipeline/pose_refiner.h"
 #include "gigapose/train/pair_sampler.h"
 
 namespace gigapose {
@@ -59,6 +60,10 @@ struct ModelEvaluationOptions {
   int sweep_scenes_per_object = 2;                    // in-plane sweep scenes (0 = no sweep)
   std::vector<double> sweep_angles_deg = {0, 22.5, 45, 67.5, 90, 112.5, 135, 157.5, 180};
   int query_rotations = 0;                            // PoseEstimatorOptions::query_rotations (0 = the file's)
+  // Render-and-match refinement of every synthetic query (not in the reference; Off() = the coarse output): the
+  // top `refine.hypotheses` coarse hypotheses refined `refine.iterations` times and verified, the best becomes the
+  // pose that is scored (retrieval and in-plane errors stay the coarse top-1's; timings exclude refinement).
+  RefinementOptions refine = RefinementOptions::Off();
   std::vector<double> mask_ious = {0.9, 0.7, 0.5};    // degraded-mask conditions (the GT mask is always run)
   uint64_t seed = 20261214;                           // scenes and mask degradations
   PairSamplerOptions scene;                           // query rendering (constructor: BOP-like 640x480, no colour aug.)

@@ -43,17 +43,6 @@ struct PyBank {
   std::optional<OnboardingReport> onboarding;  // set when made by Model.onboard
 };
 
-// The mask refinement verifies against when only a box is given (exe/estimate_command.cc DetectionMask).
-cv::Mat DetectionMask(const Detection& detection, const cv::Size& size) {
-  if (!detection.mask.empty()) return detection.mask != 0;
-  cv::Mat mask = cv::Mat::zeros(size, CV_8U);
-  const cv::Rect2d& b = *detection.box_xywh;
-  mask(cv::Rect(cv::Point(static_cast<int>(b.x), static_cast<int>(b.y)),
-                cv::Point(static_cast<int>(b.x + b.width), static_cast<int>(b.y + b.height))) &
-       cv::Rect(0, 0, size.width, size.height)) = 255;
-  return mask;
-}
-
 class PyModel {
  public:
   PyModel(const std::string& weights, bool bf16, bool force_fp32, int threads, const std::string& device,
@@ -192,7 +181,7 @@ class PyModel {
         const TriangleMesh mesh = LoadMesh(mesh_file, load);
         PoseRefiner refiner(mesh, *backend_, refine);
         const MultiHypothesisReport refined =
-            refiner.RefineHypotheses(report, DetectionMask(detection, rgb.size()), camera);
+            refiner.RefineHypotheses(report, RefinementMask(detection, rgb.size()), camera);
         out = WithRefinement(out, report, refined);
       }
     }
