@@ -271,5 +271,47 @@ TEST(PoseEstimator, RefusesABankMadeWithOtherFeatures) {
   }
 }
 
+// A bank freed and another allocated at the same address (eval-model's loop over objects) must not be searched
+// with the old bank's index: the second object's estimate equals a fresh estimator's.
+TEST(PoseEstimator, NewBankAtTheAddressOfAnOldOneGetsItsOwnIndex) {
+  const TriangleMesh box_a = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
+  const TriangleMesh box_b = MakeBoxMesh(Eigen::Vector3f(30, 90, 60));
+  auto backend = std::make_shared<OracleBackend>(MeshDiameter(box_b.vertices));
+  PoseEstimatorOptions options;
+  options.onboarding.show_progress = false;
+  options.onboarding.render.level = 0;
+  auto estimator = PoseEstimator::Create(options, backend);
+  TemplateBank bank = estimator->Onboard(box_a);
+  const TemplateBank bank_b = estimator->Onboard(box_b);
+  ASSERT_EQ(bank.ae_features.size(), bank_b.ae_features.size());
+
+  auto renderer = Renderer::Create(RendererOptions());
+  renderer->AddMesh(0, box_b);
+  std::mt19937 rng(7);
+  const SyntheticScene scene = RenderSyntheticScene(*renderer, 0, MeshDiameter(box_b.vertices),
+                                                    SyntheticSceneOptions(), rng);
+  Detection detection;
+  detection.mask = scene.mask;
+  backend->SetQuery(scene.xyz, scene.cam_from_obj);
+  estimator->Estimate(scene.rgb, detection, scene.camera, bank);  // indexes box A at bank.ae_features.data()
+
+  // Box B's bank in the storage of box A's features (the same address, as a reallocation can give).
+  const float* address = bank.ae_features.data();
+  std::vector<float> storage = std::move(bank.ae_features);
+  bank = bank_b;
+  std::copy(bank_b.ae_features.begin(), bank_b.ae_features.end(), storage.begin());
+  bank.ae_features = std::move(storage);
+  ASSERT_EQ(bank.ae_features.data(), address);
+
+  const EstimateReport reused = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
+  auto fresh_estimator = PoseEstimator::Create(options, backend);
+  const EstimateReport fresh = fresh_estimator->Estimate(scene.rgb, detection, scene.camera, bank_b);
+  ASSERT_EQ(reused.hypotheses.size(), fresh.hypotheses.size());
+  for (size_t k = 0; k < fresh.hypotheses.size(); ++k) {
+    EXPECT_EQ(reused.hypotheses[k].template_id, fresh.hypotheses[k].template_id) << "hypothesis " << k;
+    EXPECT_EQ(reused.hypotheses[k].score, fresh.hypotheses[k].score) << "hypothesis " << k;
+  }
+}
+
 }  // namespace
 }  // namespace gigapose

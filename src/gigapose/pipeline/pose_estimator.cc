@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 
 #include <opencv2/imgproc.hpp>
@@ -143,11 +144,42 @@ TemplateBank PoseEstimator::Onboard(const TriangleMesh& mesh, const std::string&
   return OnboardObject(mesh, mesh_path, *backend_, options_.onboarding, report);
 }
 
+namespace {
+
+// The sizes and up to 4096 evenly spaced feature values (their bits) of a bank, hashed (FNV-1a): two banks of
+// different objects differ; computing it costs microseconds.
+uint64_t BankFingerprint(const TemplateBank& bank) {
+  uint64_t h = 1469598103934665603ULL;
+  auto mix = [&h](uint64_t v) {
+    for (int byte = 0; byte < 8; ++byte) {
+      h ^= (v >> (8 * byte)) & 0xff;
+      h *= 1099511628211ULL;
+    }
+  };
+  mix(static_cast<uint64_t>(bank.num_templates));
+  mix(static_cast<uint64_t>(bank.ae_dim));
+  const size_t n = bank.ae_features.size();
+  mix(n);
+  const size_t step = std::max<size_t>(1, n / 4096);
+  for (size_t i = 0; i < n; i += step) {
+    uint32_t bits;
+    std::memcpy(&bits, &bank.ae_features[i], sizeof(bits));
+    mix(bits);
+  }
+  for (size_t i = 0; i < bank.patch_masks.size(); i += std::max<size_t>(1, bank.patch_masks.size() / 512)) {
+    mix(bank.patch_masks[i]);
+  }
+  return h;
+}
+
+}  // namespace
+
 const TemplateIndex& PoseEstimator::IndexFor(const TemplateBank& bank) {
+  const uint64_t fingerprint = BankFingerprint(bank);
   auto it = indices_.find(bank.ae_features.data());
-  if (it != indices_.end() && it->second->num_templates() == bank.num_templates &&
-      it->second->channels() == bank.ae_dim) {
-    return *it->second;
+  if (it != indices_.end() && it->second.fingerprint == fingerprint &&
+      it->second.index->num_templates() == bank.num_templates && it->second.index->channels() == bank.ae_dim) {
+    return *it->second.index;
   }
   FeatureMapsView view;
   view.data = bank.ae_features.data();
@@ -156,7 +188,7 @@ const TemplateIndex& PoseEstimator::IndexFor(const TemplateBank& bank) {
   view.grid = kPatchGrid;
   auto index = std::make_unique<TemplateIndex>(view, bank.patch_masks, options_.similarity);
   const TemplateIndex& ref = *index;
-  indices_[bank.ae_features.data()] = std::move(index);
+  indices_[bank.ae_features.data()] = CachedIndex{fingerprint, std::move(index)};
   return ref;
 }
 

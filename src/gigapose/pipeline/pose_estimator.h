@@ -149,8 +149,14 @@ class PoseEstimator {
 
   PoseEstimatorOptions options_;
   std::shared_ptr<FeatureBackend> backend_;
-  // Search indices of the banks seen so far (keyed by the address of their feature storage).
-  std::map<const float*, std::unique_ptr<TemplateIndex>> indices_;
+  // Search indices of the banks seen so far, keyed by the address of their feature storage. A bank freed and
+  // another allocated at the same address (one object after the other in a loop) must not get the old index:
+  // each entry also holds a fingerprint of the features it was built from (BankFingerprint), checked on use.
+  struct CachedIndex {
+    uint64_t fingerprint = 0;
+    std::unique_ptr<TemplateIndex> index;
+  };
+  std::map<const float*, CachedIndex> indices_;
 };
 
 }  // namespace gigapose
