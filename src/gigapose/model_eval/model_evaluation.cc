@@ -73,9 +73,10 @@ void SetSceneFactors(const QueryScene& scene, const EvalObject& object, const st
   row->flat_light = scene.flat_light;
 }
 
+// The row of `base` (set, object, distribution, query and scene factors) with the errors of `report`.
 EvaluatedQuery Score(const EstimateReport& report, const TemplateBank& bank, const EvalObject& object,
-                     const QueryScene& scene) {
-  EvaluatedQuery r;
+                     const QueryScene& scene, const EvaluatedQuery& base) {
+  EvaluatedQuery r = base;
   r.top1_view_err = r.best5_view_err = r.final_view_err = kInf;
   r.inplane_err = r.scale_err = kNaN;
   r.mssd_rel = r.mspd_px = kInf;
@@ -191,18 +192,7 @@ void EstimateScene(PoseEstimator& estimator, PoseRefiner* refiner, const Templat
     if (refiner != nullptr && estimate.success) {
       AdoptBestRefinement(refiner->RefineHypotheses(estimate, detection.mask, scene.camera), &estimate);
     }
-    EvaluatedQuery row = Score(estimate, bank, object, scene);
-    row.set = base.set;
-    row.object = base.object;
-    row.distribution = base.distribution;
-    row.query = base.query;
-    row.sweep_angle_deg = base.sweep_angle_deg;
-    row.inplane_deg = base.inplane_deg;
-    row.off_axis_deg = base.off_axis_deg;
-    row.size_px = base.size_px;
-    row.visible_fraction = base.visible_fraction;
-    row.num_occluders = base.num_occluders;
-    row.flat_light = base.flat_light;
+    EvaluatedQuery row = Score(estimate, bank, object, scene, base);
     row.condition = ConditionName(target);
     row.iou = iou;
     row.degradation = degradation;
