@@ -1,6 +1,7 @@
 #include "gigapose/nn/network_architecture.h"
 
 #include <algorithm>
+#include <set>
 
 #include <nlohmann/json.hpp>
 
@@ -157,53 +158,53 @@ void NetworkArchitecture::Check() const {
   if (has_ist) ist.Check();
 }
 
-json ToJson(const AeNetArchitecture& a) {
-  if (a.type == "mobilenet_v2") {
-    return json{{"type", "mobilenet_v2"}, {"embed_dim", a.embed_dim}, {"input_size", a.input_size},
-                {"width_multiplier", a.width_multiplier}, {"cut_block", a.cut_block}, {"bn_eps", a.bn_eps}};
-  }
-  if (a.type == "resnet") {
-    return json{{"type", "resnet"},           {"embed_dim", a.embed_dim},   {"input_size", a.input_size},
-                {"initial_dim", a.initial_dim}, {"block_dims", a.block_dims}, {"bn_eps", a.bn_eps}};
-  }
-  return json{{"type", "dinov2_vit"},
-              {"embed_dim", a.embed_dim},
-              {"depth", a.depth},
-              {"num_heads", a.num_heads},
-              {"patch_size", a.patch_size},
-              {"img_size", a.img_size},
-              {"ffn_hidden", a.ffn_hidden},
-              {"ffn_layer", a.ffn_layer},
-              {"layerscale", a.layerscale},
-              {"qkv_bias", a.qkv_bias},
-              {"ffn_bias", a.ffn_bias},
-              {"proj_bias", a.proj_bias},
-              {"layernorm_eps", a.layernorm_eps},
-              {"interpolate_offset", a.interpolate_offset},
-              {"num_register_tokens", a.num_register_tokens}};
-}
-
-json ToJson(const IstNetArchitecture& a) {
-  return json{{"type", "gigapose_istnet_resnet"},
-              {"input_dim", a.input_dim},
-              {"input_size", a.input_size},
-              {"initial_dim", a.initial_dim},
-              {"block_dims", a.block_dims},
-              {"descriptor_size", a.descriptor_size},
-              {"hidden_dim", a.hidden_dim},
-              {"use_tanh_act", a.use_tanh_act},
-              {"normalize_output", a.normalize_output},
-              {"bn_eps", a.bn_eps}};
-}
-
-json ToJson(const NetworkArchitecture& a) {
-  json j = json::object();
-  if (a.has_ae) j["ae"] = ToJson(a.ae);
-  if (a.has_ist) j["ist"] = ToJson(a.ist);
-  return j;
-}
-
 namespace {
+
+// The JSON fields of each F_ae type besides "type", named once for ToJson and AeNetArchitectureFromJson (which
+// reads them in this order). A is AeNetArchitecture or const AeNetArchitecture; visit(key, field).
+template <typename A, typename Visit>
+void VisitAeFields(A& a, const std::string& type, Visit&& visit) {
+  visit("embed_dim", a.embed_dim);
+  if (type == "mobilenet_v2") {
+    visit("input_size", a.input_size);
+    visit("width_multiplier", a.width_multiplier);
+    visit("cut_block", a.cut_block);
+    visit("bn_eps", a.bn_eps);
+  } else if (type == "resnet") {
+    visit("input_size", a.input_size);
+    visit("initial_dim", a.initial_dim);
+    visit("block_dims", a.block_dims);
+    visit("bn_eps", a.bn_eps);
+  } else {
+    visit("depth", a.depth);
+    visit("num_heads", a.num_heads);
+    visit("patch_size", a.patch_size);
+    visit("img_size", a.img_size);
+    visit("ffn_hidden", a.ffn_hidden);
+    visit("ffn_layer", a.ffn_layer);
+    visit("layerscale", a.layerscale);
+    visit("qkv_bias", a.qkv_bias);
+    visit("ffn_bias", a.ffn_bias);
+    visit("proj_bias", a.proj_bias);
+    visit("layernorm_eps", a.layernorm_eps);
+    visit("interpolate_offset", a.interpolate_offset);
+    visit("num_register_tokens", a.num_register_tokens);
+  }
+}
+
+// The JSON fields of F_ist besides "type", likewise.
+template <typename A, typename Visit>
+void VisitIstFields(A& a, Visit&& visit) {
+  visit("input_dim", a.input_dim);
+  visit("input_size", a.input_size);
+  visit("initial_dim", a.initial_dim);
+  visit("block_dims", a.block_dims);
+  visit("descriptor_size", a.descriptor_size);
+  visit("hidden_dim", a.hidden_dim);
+  visit("use_tanh_act", a.use_tanh_act);
+  visit("normalize_output", a.normalize_output);
+  visit("bn_eps", a.bn_eps);
+}
 
 template <typename T>
 void Read(const json& j, const char* section, const char* key, T* out) {
@@ -220,58 +221,41 @@ void Read(const json& j, const char* section, const char* key, T* out) {
 
 }  // namespace
 
+json ToJson(const AeNetArchitecture& a) {
+  json j{{"type", a.type}};
+  VisitAeFields(a, a.type, [&](const char* key, const auto& field) { j[key] = field; });
+  return j;
+}
+
+json ToJson(const IstNetArchitecture& a) {
+  json j{{"type", "gigapose_istnet_resnet"}};
+  VisitIstFields(a, [&](const char* key, const auto& field) { j[key] = field; });
+  return j;
+}
+
+json ToJson(const NetworkArchitecture& a) {
+  json j = json::object();
+  if (a.has_ae) j["ae"] = ToJson(a.ae);
+  if (a.has_ist) j["ist"] = ToJson(a.ist);
+  return j;
+}
+
 AeNetArchitecture AeNetArchitectureFromJson(const json& j) {
   AeNetArchitecture a;
   std::string type;
   Read(j, "ae", "type", &type);
   GP_CHECK(type == "dinov2_vit" || type == "resnet" || type == "mobilenet_v2")
       << "architecture 'ae.type' is '" << type << "', expected 'dinov2_vit', 'resnet' or 'mobilenet_v2'";
-  if (type == "mobilenet_v2") {
+  if (type != "dinov2_vit") {  // the CNN types reject fields they do not use (a ViT section's extras are ignored)
+    std::set<std::string> known = {"type"};
+    VisitAeFields(a, type, [&](const char* key, const auto&) { known.insert(key); });
     for (const auto& item : j.items()) {
-      const std::string& k = item.key();
-      GP_CHECK(k == "type" || k == "embed_dim" || k == "input_size" || k == "width_multiplier" || k == "cut_block" ||
-               k == "bn_eps")
-          << "architecture section 'ae' (type mobilenet_v2) has an unknown field '" << k << "'";
+      GP_CHECK(known.count(item.key()))
+          << "architecture section 'ae' (type " << type << ") has an unknown field '" << item.key() << "'";
     }
-    a.type = type;
-    Read(j, "ae", "embed_dim", &a.embed_dim);
-    Read(j, "ae", "input_size", &a.input_size);
-    Read(j, "ae", "width_multiplier", &a.width_multiplier);
-    Read(j, "ae", "cut_block", &a.cut_block);
-    Read(j, "ae", "bn_eps", &a.bn_eps);
-    a.Check();
-    return a;
   }
-  if (type == "resnet") {
-    for (const auto& item : j.items()) {
-      const std::string& k = item.key();
-      GP_CHECK(k == "type" || k == "embed_dim" || k == "input_size" || k == "initial_dim" || k == "block_dims" ||
-               k == "bn_eps")
-          << "architecture section 'ae' (type resnet) has an unknown field '" << k << "'";
-    }
-    a.type = type;
-    Read(j, "ae", "embed_dim", &a.embed_dim);
-    Read(j, "ae", "input_size", &a.input_size);
-    Read(j, "ae", "initial_dim", &a.initial_dim);
-    Read(j, "ae", "block_dims", &a.block_dims);
-    Read(j, "ae", "bn_eps", &a.bn_eps);
-    a.Check();
-    return a;
-  }
-  Read(j, "ae", "embed_dim", &a.embed_dim);
-  Read(j, "ae", "depth", &a.depth);
-  Read(j, "ae", "num_heads", &a.num_heads);
-  Read(j, "ae", "patch_size", &a.patch_size);
-  Read(j, "ae", "img_size", &a.img_size);
-  Read(j, "ae", "ffn_hidden", &a.ffn_hidden);
-  Read(j, "ae", "ffn_layer", &a.ffn_layer);
-  Read(j, "ae", "layerscale", &a.layerscale);
-  Read(j, "ae", "qkv_bias", &a.qkv_bias);
-  Read(j, "ae", "ffn_bias", &a.ffn_bias);
-  Read(j, "ae", "proj_bias", &a.proj_bias);
-  Read(j, "ae", "layernorm_eps", &a.layernorm_eps);
-  Read(j, "ae", "interpolate_offset", &a.interpolate_offset);
-  Read(j, "ae", "num_register_tokens", &a.num_register_tokens);
+  a.type = type;
+  VisitAeFields(a, type, [&](const char* key, auto& field) { Read(j, "ae", key, &field); });
   a.Check();
   return a;
 }
@@ -282,15 +266,7 @@ IstNetArchitecture IstNetArchitectureFromJson(const json& j) {
   Read(j, "ist", "type", &type);
   GP_CHECK(type == "gigapose_istnet_resnet") << "architecture 'ist.type' is '" << type
                                              << "', expected 'gigapose_istnet_resnet'";
-  Read(j, "ist", "input_dim", &a.input_dim);
-  Read(j, "ist", "input_size", &a.input_size);
-  Read(j, "ist", "initial_dim", &a.initial_dim);
-  Read(j, "ist", "block_dims", &a.block_dims);
-  Read(j, "ist", "descriptor_size", &a.descriptor_size);
-  Read(j, "ist", "hidden_dim", &a.hidden_dim);
-  Read(j, "ist", "use_tanh_act", &a.use_tanh_act);
-  Read(j, "ist", "normalize_output", &a.normalize_output);
-  Read(j, "ist", "bn_eps", &a.bn_eps);
+  VisitIstFields(a, [&](const char* key, auto& field) { Read(j, "ist", key, &field); });
   a.Check();
   return a;
 }
