@@ -36,7 +36,8 @@ int main(int argc, char** argv) {
     const std::string path = corpus + "/weight_file/tiny_" + std::string(kind) + ".gpw";
     WriteWeightFile(path, fuzz::TinyWeights(kind));
     ReadWeightFile(path);
-    WriteTextFile(corpus + "/weight_pickle/tiny_" + std::string(kind) + ".pkl", fuzz::ZipRecords(path).at("data.pkl"));
+    WriteTextFile(corpus + "/weight_pickle/tiny_" + std::string(kind) + ".pkl",
+                  gigapose::testing::ZipRecords(path).at("data.pkl"));
   }
   std::printf("seeds written under %s\n", corpus.c_str());
   return 0;

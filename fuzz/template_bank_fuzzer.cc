@@ -4,20 +4,13 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "bank_check.h"
 #include "fuzz_common.h"
-#include "gigapose/pipeline/template_bank.h"
 
 using namespace gigapose;
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string path = fuzz::WriteInput("fuzz-input.bank", data, size);
-  fuzz::ExpectCleanError(path, [&] {
-    const TemplateBank bank = TemplateBank::Load(path);
-    try {
-      bank.Check();
-    } catch (const Error& e) {
-      fuzz::Fail(std::string("a bank that fails Check() was returned: ") + e.what());
-    }
-  });
+  fuzz::LoadBankExpectingCleanResult(path);
   return 0;
 }

@@ -7,8 +7,8 @@
 #include <cstdint>
 #include <cstring>
 
+#include "bank_check.h"
 #include "fuzz_common.h"
-#include "gigapose/pipeline/template_bank.h"
 #include "tiny_inputs.h"
 
 using namespace gigapose;
@@ -34,13 +34,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       fuzz::AssembleBankFile(std::string(reinterpret_cast<const char*>(data), size), Blobs());
   const std::string path =
       fuzz::WriteInput("fuzz-header.bank", reinterpret_cast<const uint8_t*>(file.data()), file.size());
-  fuzz::ExpectCleanError(path, [&] {
-    const TemplateBank bank = TemplateBank::Load(path);
-    try {
-      bank.Check();
-    } catch (const Error& e) {
-      fuzz::Fail(std::string("a bank that fails Check() was returned: ") + e.what());
-    }
-  });
+  fuzz::LoadBankExpectingCleanResult(path);
   return 0;
 }

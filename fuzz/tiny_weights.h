@@ -1,13 +1,13 @@
 #pragma once
 
 // The smallest valid weight files (nn/weight_file.h), made with the library: two architectures, a ViT F_ae alone
-// (embed_dim 2, one block, a 14 px image) and an ISTNet F_ist alone (every width 1), every tensor zero.
+// (embed_dim 2, one block, a 14 px image) and an ISTNet F_ist alone (every width 1), every tensor zero. The zip
+// helpers (ZipRecords, TorchZip) are the nn tests' (gigapose/nn/torch_test_util.h).
 
 #include <string>
 #include <vector>
 
-#include <caffe2/serialize/inline_container.h>
-
+#include "gigapose/nn/torch_test_util.h"
 #include "gigapose/nn/weight_file.h"
 
 namespace gigapose::fuzz {
@@ -42,17 +42,6 @@ inline WeightFile TinyWeights(const std::string& kind) {
     w.tensors[spec.name] = torch::zeros(spec.shape, spec.dtype == "int64" ? torch::kInt64 : torch::kFloat32);
   }
   return w;
-}
-
-// The records of a torch zip archive, by name without the archive folder ("data.pkl", "data/0", "version").
-inline std::map<std::string, std::string> ZipRecords(const std::string& path) {
-  caffe2::serialize::PyTorchStreamReader reader(path);
-  std::map<std::string, std::string> records;
-  for (const std::string& name : reader.getAllRecords()) {
-    auto [data, size] = reader.getRecord(name);
-    records[name] = std::string(static_cast<const char*>(data.get()), size);
-  }
-  return records;
 }
 
 }  // namespace gigapose::fuzz

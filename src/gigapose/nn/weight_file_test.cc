@@ -2,8 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include <caffe2/serialize/inline_container.h>
-
 #include "gigapose/nn/ae_net.h"
 #include "gigapose/nn/ist_net.h"
 #include "gigapose/nn/torch_test_util.h"
@@ -176,29 +174,9 @@ TEST(WeightFile, LoadModuleTensorsChecksShapes) {
 // A torch zip holding `pickle` as data.pkl and `records` as data/<key>, laid out as torch::pickle_save does.
 std::string WriteZip(const std::string& path, const std::string& pickle,
                      const std::map<std::string, std::string>& records = {}) {
-  std::vector<char> zip;
-  {
-    caffe2::serialize::PyTorchStreamWriter writer([&](const void* data, size_t n) -> size_t {
-      zip.insert(zip.end(), static_cast<const char*>(data), static_cast<const char*>(data) + n);
-      return n;
-    });
-    writer.writeRecord("data.pkl", pickle.data(), pickle.size());
-    for (const auto& [key, bytes] : records) writer.writeRecord("data/" + key, bytes.data(), bytes.size());
-    writer.writeEndOfFile();
-  }
+  const std::vector<char> zip = gigapose::testing::TorchZip(pickle, records);
   WriteBinaryFile(path, zip.data(), zip.size());
   return path;
-}
-
-// The records of a torch zip, by name without the archive folder ("data.pkl", "data/0", ...).
-std::map<std::string, std::string> ZipRecords(const std::string& path) {
-  caffe2::serialize::PyTorchStreamReader reader(path);
-  std::map<std::string, std::string> records;
-  for (const std::string& name : reader.getAllRecords()) {
-    auto [data, size] = reader.getRecord(name);
-    records[name] = std::string(static_cast<const char*>(data.get()), size);
-  }
-  return records;
 }
 
 TEST(WeightFile, FuzzLengthsAndMemoIdsPastThePickleAreErrorsNotHugeAllocations) {
@@ -220,7 +198,7 @@ TEST(WeightFile, FuzzTensorPastItsDataRecordIsAnError) {
   const std::string dir = gigapose::testing::CreateTestDir();
   const std::string good = dir + "/good.gpw";
   WriteWeightFile(good, RandomWeights(SmallArchitecture()));
-  std::map<std::string, std::string> records = ZipRecords(good), tensors;
+  std::map<std::string, std::string> records = gigapose::testing::ZipRecords(good), tensors;
   for (const auto& [name, bytes] : records) {
     if (name.rfind("data/", 0) == 0) tensors[name.substr(5)] = bytes.substr(0, bytes.size() / 2);
   }
