@@ -46,15 +46,8 @@ int RunBopEval(int argc, char** argv) {
                  "Image width (px) for the MSPD factor 640/width; default: camera.json width of the dataset");
   CLI11_PARSE(app, argc, argv);
 
-  BopEvaluationRequest request;
-  request.dataset_dir = dataset_dir;
-  request.results_path = results_path;
-  request.split = split;
-  request.targets_path = targets_path;
-  request.options.error_types = ParseBopErrorTypes(errors_text);
-  request.options.vsd.delta = vsd_delta;
-  request.options.image_width = image_width;
-  const nlohmann::json json = EvaluateBopResultsFile(request);
+  const nlohmann::json json = EvaluateBopResultsFile(MakeBopEvaluationRequest(
+      dataset_dir, results_path, split, targets_path, errors_text, vsd_delta, image_width));
   if (!out_path.empty()) WriteJsonFile(out_path, json);
 
   std::printf("BOP19 evaluation of %s (%d rows, %d evaluated, %d ignored; %d targets)\n", results_path.c_str(),

@@ -14,6 +14,20 @@
 
 namespace gigapose {
 
+BopEvaluationRequest MakeBopEvaluationRequest(const std::string& dataset_dir, const std::string& results_path,
+                                              const std::string& split, const std::string& targets_path,
+                                              const std::string& error_types, double vsd_delta, int image_width) {
+  BopEvaluationRequest request;
+  request.dataset_dir = dataset_dir;
+  request.results_path = results_path;
+  request.split = split;
+  request.targets_path = targets_path;
+  request.options.error_types = ParseBopErrorTypes(error_types);
+  request.options.vsd.delta = vsd_delta;
+  request.options.image_width = image_width;
+  return request;
+}
+
 nlohmann::json EvaluateBopResultsFile(const BopEvaluationRequest& request) {
   request.options.Check();
   const Bop19Options& options = request.options;

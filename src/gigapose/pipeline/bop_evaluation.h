@@ -25,6 +25,13 @@ struct BopEvaluationRequest {
   Bop19Options options;           // error types, VSD delta, thresholds
 };
 
+// The request as its two front ends state it: the error types as comma-separated text ("vsd,mssd,mspd",
+// ParseBopErrorTypes), the VSD delta in mm and the MSPD image width (0 = the dataset's camera.json); the other
+// Bop19Options keep the BOP'19 values.
+BopEvaluationRequest MakeBopEvaluationRequest(const std::string& dataset_dir, const std::string& results_path,
+                                              const std::string& split, const std::string& targets_path,
+                                              const std::string& error_types, double vsd_delta, int image_width);
+
 nlohmann::json EvaluateBopResultsFile(const BopEvaluationRequest& request);
 
 }  // namespace gigapose

@@ -207,14 +207,8 @@ void BindBop(py::module_& parent) {
          const std::string& split, const std::string& targets, double vsd_delta, int image_width) {
         std::string error_text;
         for (const std::string& e : errors) error_text += (error_text.empty() ? "" : ",") + e;
-        BopEvaluationRequest request;
-        request.dataset_dir = dataset;
-        request.results_path = results;
-        request.split = split;
-        request.targets_path = targets;
-        request.options.error_types = ParseBopErrorTypes(error_text);
-        request.options.vsd.delta = vsd_delta;
-        request.options.image_width = image_width;
+        const BopEvaluationRequest request =
+            MakeBopEvaluationRequest(dataset, results, split, targets, error_text, vsd_delta, image_width);
         nlohmann::json report;
         {
           py::gil_scoped_release release;
