@@ -14,3 +14,4 @@ gigapose_add_test(NAME pair_sampler_test SRCS pair_sampler_test.cc LINK_LIBS gig
 gigapose_add_test(NAME trainer_test SRCS trainer_test.cc LINK_LIBS gigapose_train)
 gigapose_add_test(NAME validation_test SRCS validation_test.cc LINK_LIBS gigapose_train)
 gigapose_add_test(NAME training_plot_test SRCS training_plot_test.cc LINK_LIBS gigapose_train)
+gigapose_add_test(NAME train_options_test SRCS train_options_test.cc LINK_LIBS gigapose_train)
