@@ -124,12 +124,66 @@ void CheckPickleLengths(const char* data, size_t size, const std::string& path) 
   GP_THROW() << "weight file '" << path << "' is corrupt: its pickle has no STOP opcode";
 }
 
-// torch::pickle_load, with the file's bounds respected: the zip is read through BoundedReadAdapter, the pickle is
-// checked by CheckPickleLengths, and every tensor record data/<key> is loaded first as a storage of the record's
-// true size (the unpickler otherwise sizes a storage by the element count the pickle states, whatever the record
-// holds), so that CheckTensorBytes can compare each tensor with the bytes it has.
+// A little-endian unsigned integer of n bytes at offset `at` of the file, which must hold them.
+uint64_t ReadLe(const std::vector<char>& bytes, uint64_t at, int n, const std::string& path) {
+  GP_CHECK(at <= bytes.size() && static_cast<uint64_t>(n) <= bytes.size() - at)
+      << "weight file '" << path << "' is corrupt: its zip directory points to byte " << at << " of "
+      << bytes.size();
+  uint64_t v = 0;
+  for (int i = 0; i < n; ++i) v |= static_cast<uint64_t>(static_cast<unsigned char>(bytes[at + i])) << (8 * i);
+  return v;
+}
+
+// Every record's uncompressed size, as the zip's central directory states it, must fit in the file: LibTorch's
+// getRecord allocates that size before reading. miniz compares a stored record's size with the file, but not when
+// the 32-bit field holds the zip64 marker 0xFFFFFFFF (the size is then the zip64 extra field's, or the marker
+// itself when there is none), nor a compressed record's. PyTorchStreamWriter and torch.save store records
+// uncompressed, so no record of a real weight file is larger than the file. The layout is PKWARE's APPNOTE
+// (4.3.12 central directory header, 4.3.14-4.3.16 zip64 and end of central directory records, 4.5.3 zip64 extra
+// field); the archive already opened with miniz, which found the same directory.
+void CheckZipRecordSizes(const std::vector<char>& bytes, const std::string& path) {
+  const uint64_t size = bytes.size();
+  auto signature_at = [&](uint64_t at, uint32_t sig) { return at + 4 <= size && ReadLe(bytes, at, 4, path) == sig; };
+  uint64_t end = size >= 22 ? size - 22 : 0;  // the end of central directory record, after at most a 64 KiB comment
+  while (end > 0 && size - end < 22 + 65536 && !signature_at(end, 0x06054b50)) --end;
+  GP_CHECK(signature_at(end, 0x06054b50)) << "weight file '" << path << "' is corrupt: no zip directory";
+  uint64_t entries = ReadLe(bytes, end + 10, 2, path), offset = ReadLe(bytes, end + 16, 4, path);
+  if (end >= 20 && signature_at(end - 20, 0x07064b50)) {  // the zip64 end record (PyTorchStreamWriter writes one)
+    const uint64_t record = ReadLe(bytes, end - 20 + 8, 8, path);
+    GP_CHECK(signature_at(record, 0x06064b50)) << "weight file '" << path << "' is corrupt: no zip64 directory";
+    entries = ReadLe(bytes, record + 32, 8, path);
+    offset = ReadLe(bytes, record + 48, 8, path);
+  }
+  for (uint64_t i = 0, at = offset; i < entries; ++i) {
+    GP_CHECK(signature_at(at, 0x02014b50)) << "weight file '" << path << "' is corrupt: zip directory entry " << i
+                                           << " at byte " << at << " has no signature";
+    uint64_t record_size = ReadLe(bytes, at + 24, 4, path);
+    const uint64_t name_size = ReadLe(bytes, at + 28, 2, path), extra_size = ReadLe(bytes, at + 30, 2, path);
+    const uint64_t comment_size = ReadLe(bytes, at + 32, 2, path);
+    const uint64_t name_at = at + 46, extra_end = name_at + name_size + extra_size;
+    GP_CHECK(extra_end + comment_size <= size) << "weight file '" << path << "' is corrupt: zip directory entry "
+                                               << i << " at byte " << at << " ends past the file";
+    for (uint64_t e = name_at + name_size; record_size == 0xFFFFFFFF && e + 4 <= extra_end;) {
+      const uint64_t id = ReadLe(bytes, e, 2, path), n = ReadLe(bytes, e + 2, 2, path);
+      if (id == 0x0001 && n >= 8) record_size = ReadLe(bytes, e + 4, 8, path);  // zip64: the size comes first
+      if (id == 0x0001) break;
+      e += 4 + n;
+    }
+    const std::string name(bytes.data() + name_at, static_cast<size_t>(name_size));
+    GP_CHECK(record_size <= size) << "weight file '" << path << "' is corrupt: zip record '" << name << "' states "
+                                  << record_size << " bytes, more than the file's " << size;
+    at = extra_end + comment_size;
+  }
+}
+
+// torch::pickle_load, with the file's bounds respected: the zip is read through BoundedReadAdapter, no record may
+// state more bytes than the file has (CheckZipRecordSizes), the pickle is checked by CheckPickleLengths, and every
+// tensor record data/<key> is loaded first as a storage of the record's true size (the unpickler otherwise sizes
+// a storage by the element count the pickle states, whatever the record holds), so that CheckTensorBytes can
+// compare each tensor with the bytes it has.
 c10::IValue LoadPickle(const std::vector<char>& bytes, const std::string& path) {
   caffe2::serialize::PyTorchStreamReader reader(std::make_shared<BoundedReadAdapter>(bytes));
+  CheckZipRecordSizes(bytes, path);
   GP_CHECK(reader.hasRecord("data.pkl")) << "weight file '" << path << "' has no data.pkl (not a torch pickle)";
   {
     auto [pickle, pickle_size] = reader.getRecord("data.pkl");

@@ -1,5 +1,7 @@
 #include "gigapose/nn/weight_file.h"
 
+#include <algorithm>
+
 #include <gtest/gtest.h>
 
 #include "gigapose/nn/ae_net.h"
@@ -208,6 +210,26 @@ TEST(WeightFile, FuzzTensorPastItsDataRecordIsAnError) {
   for (auto& [key, bytes] : tensors) bytes = records.at("data/" + key);
   EXPECT_EQ(ReadWeightFile(WriteZip(dir + "/full.gpw", records.at("data.pkl"), tensors)).tensors.size(),
             RandomWeights(SmallArchitecture()).tensors.size());
+}
+
+TEST(WeightFile, FuzzRecordSizeMarkerIsAnErrorNotA4GiBAllocation) {
+  // The tiny ISTNet weight file (fuzz/corpus/weight_file/tiny_ist.gpw) with the mutation the weight_file fuzzer
+  // found: the central directory states 0xFFFFFFFF (the zip64 marker, without a zip64 extra field) as the size of
+  // archive/data/2, so miniz skipped its size check and getRecord allocated 4 GiB before reading.
+  const std::string path = gigapose::testing::TestDataPath("fuzz/weight_file_record_size_marker.gpw");
+  const std::string message = ReadError(path);
+  EXPECT_NE(message.find("weight file '" + path + "' is corrupt: zip record 'archive/data/2' states 4294967295 bytes"),
+            std::string::npos)
+      << message;
+  // The same file with the true size (4) reads.
+  std::vector<char> bytes = ReadBinaryFile(path);
+  const std::string marker("\xff\xff\xff\xff", 4);
+  const auto at = std::search(bytes.begin(), bytes.end(), marker.begin(), marker.end());
+  ASSERT_NE(at, bytes.end());
+  std::copy_n("\x04\x00\x00\x00", 4, at);
+  const std::string fixed = gigapose::testing::CreateTestDir() + "/fixed.gpw";
+  WriteBinaryFile(fixed, bytes.data(), bytes.size());
+  EXPECT_FALSE(ReadWeightFile(fixed).tensors.empty());
 }
 
 TEST(WeightFile, FuzzCorruptZipIsAnErrorWithoutLibTorchsStackTrace) {
