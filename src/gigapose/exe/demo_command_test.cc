@@ -51,12 +51,16 @@ TEST(DemoCommand, EstimatesTheRealAndTheSyntheticCaseAndWritesThePictures) {
 }
 
 // The shipped default model (docs/MODEL.md): present, within the 30 MB budget, loadable by the production path
-// (fp32: bf16 was measured and not recommended), and the README's main job runs on it.
+// with the recommendations measured for it (bf16, 8 in-plane rotated query crops: docs/MODEL.md "Recommendations
+// recorded in the weight file"), and the README's main job runs on it.
 TEST(DemoCommand, RunsOnTheShippedDefaultModel) {
   const std::string weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
   ASSERT_TRUE(FileExists(weights)) << weights;
   EXPECT_LE(std::filesystem::file_size(weights), 30u * 1000 * 1000);
-  EXPECT_NE(GigaPoseNetworks::Load(weights, NetworkOptions())->Description().find("F_ae ResNet"), std::string::npos);
+  const std::unique_ptr<GigaPoseNetworks> networks = GigaPoseNetworks::Load(weights, NetworkOptions());
+  EXPECT_NE(networks->Description().find("F_ae ResNet"), std::string::npos);
+  EXPECT_NE(networks->Description().find("bf16"), std::string::npos) << networks->Description();
+  EXPECT_EQ(networks->recommended_query_rotations(), 8);
   const std::string out = JoinPaths(testing::CreateTestDir(), "demo");
   ASSERT_EQ(RunCli({"gigapose", "demo", "--weights", weights, "--example",
                     JoinPaths(testing::SourceDir(), "examples/lmo_obj5"), "--out", out, "--level", "0"}),

@@ -2,7 +2,8 @@
 // shipped example object (every 8th of 162), rotated in-plane about the object centre by 0..330 degrees (image and
 // mask). With the test-time option PoseEstimatorOptions::query_rotations = 8 (the query also cropped rotated by
 // k * 45 degrees, each template keeping its best score), the top-1 retrieved template must lie within 20 degrees
-// of the source view for >= 90 % of them. The shipped F_ae alone (query_rotations = 1, the reference) is not
+// of the source view for >= 90 % of them, and for >= 80 % at every angle (the shipped weight file recommends
+// these 8 crops, so the commands use them by default). The shipped F_ae alone (query_rotations = 1, the reference) is not
 // invariant: about half of them (docs/MODEL.md, "In-plane invariance"); the test records that count and asserts
 // only that the option retrieves more.
 
@@ -25,6 +26,7 @@ namespace {
 // Hits (top-1 within 20 degrees) and queries over the rotated templates, with `query_rotations` crops.
 struct Hits {
   int hits = 0, total = 0;
+  std::vector<int> hits_by_angle, total_by_angle;  // per angle 0, 30, ..., 330 degrees
 };
 
 Hits RetrieveRotatedTemplates(int query_rotations) {
@@ -75,7 +77,7 @@ Hits RetrieveRotatedTemplates(int query_rotations) {
     std::printf("  %5.0f deg: %d / %d within 20 deg\n", 30.0 * k, hits_by_angle[k], total_by_angle[k]);
   }
   std::printf("query crops per detection: %d: %d / %d within 20 deg\n", estimator->query_rotations(), hits, total);
-  return {hits, total};
+  return {hits, total, hits_by_angle, total_by_angle};
 }
 
 TEST(InplaneInvariance, RotatedQueryCropsRetrieveItsOwnTemplatesAtAnyAngle) {
@@ -83,6 +85,10 @@ TEST(InplaneInvariance, RotatedQueryCropsRetrieveItsOwnTemplatesAtAnyAngle) {
   ASSERT_GT(rotated.total, 200);
   EXPECT_GE(rotated.hits, 0.9 * rotated.total)
       << rotated.hits << " of " << rotated.total << " rotated templates retrieved within 20 deg";
+  // Flat over the angles: no angle below 80 % (measured 2026-12-17, bf16: 19-21 of 21 at every angle).
+  for (size_t k = 0; k < rotated.hits_by_angle.size(); ++k) {
+    EXPECT_GE(rotated.hits_by_angle[k], 0.8 * rotated.total_by_angle[k]) << "at " << 30 * k << " deg";
+  }
   // The reference's single crop, for the record: fewer.
   const Hits one = RetrieveRotatedTemplates(1);
   EXPECT_LT(one.hits, rotated.hits) << "query_rotations 1: " << one.hits << ", 8: " << rotated.hits;
