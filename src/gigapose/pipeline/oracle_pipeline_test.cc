@@ -214,6 +214,79 @@ TEST(PoseRefiner, RejectsBadOptionsAndReportsWithoutQueryFeatures) {
       << "a camera without the image size";
 }
 
+void ExpectSamePose(const Rigid3d& a, const Rigid3d& b, const std::string& what) {
+  EXPECT_TRUE(a.rotation == b.rotation && a.translation == b.translation)
+      << what << ": t " << a.translation.transpose() << " vs " << b.translation.transpose();
+}
+
+void ExpectSameVerification(const Verification& a, const Verification& b, const std::string& what) {
+  EXPECT_EQ(a.mask_iou, b.mask_iou) << what;
+  EXPECT_EQ(a.feature_agreement, b.feature_agreement) << what;
+  EXPECT_EQ(a.inlier_ratio, b.inlier_ratio) << what;
+  EXPECT_EQ(a.rendered_patches, b.rendered_patches) << what;
+  EXPECT_EQ(a.score, b.score) << what;
+}
+
+// The speed paths do not change the results: F_ae calls of 1, 4 (the unshifted crop in a middle pass, a last pass
+// of one) or 25 crops, and the render (and unshifted-crop F_ae) shared by the verification of a coarse pose and
+// the first iteration of its refinement, give bit-identical refined poses, iterations and verification terms.
+TEST(PoseRefiner, CropsPerPassAndSharedRendersGiveIdenticalResults) {
+  const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
+  const double diameter = MeshDiameter(mesh.vertices);
+  auto backend = std::make_shared<OracleBackend>(diameter);
+  PoseEstimatorOptions options;
+  options.onboarding.show_progress = false;
+  auto estimator = PoseEstimator::Create(options, backend);
+  const TemplateBank bank = estimator->Onboard(mesh, "box");
+  const SyntheticScene scene = RenderSyntheticScene(mesh, diameter, SyntheticSceneOptions(), 7);
+  Detection detection;
+  detection.mask = scene.mask;
+  backend->SetQuery(scene.xyz, scene.cam_from_obj);
+  const EstimateReport coarse = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
+  ASSERT_TRUE(coarse.success) << coarse.failure_reason;
+  ASSERT_GE(coarse.hypotheses.size(), 2u);
+  const cv::Mat mask = RefinementMask(detection, scene.rgb.size());
+
+  RefinementOptions refine;
+  refine.hypotheses = 2;
+  // The reference: a refiner used once per call (nothing shared between calls), one F_ae pass of all 25 crops.
+  refine.crops_per_pass = 25;
+  std::vector<RefinementReport> alone;
+  std::vector<Verification> coarse_alone;
+  for (int h = 0; h < 2; ++h) {
+    const Rigid3d& pose = coarse.hypotheses[h].cam_from_obj;
+    alone.push_back(PoseRefiner(mesh, *backend, refine).Refine(coarse, scene.camera, pose));
+    coarse_alone.push_back(PoseRefiner(mesh, *backend, refine)
+                               .Verify(coarse, mask, scene.camera, pose, coarse.hypotheses[h].num_inliers));
+  }
+  ASSERT_TRUE(alone[0].refined) << alone[0].stop_reason;
+  for (int per_pass : {1, 4, 25}) {
+    refine.crops_per_pass = per_pass;
+    PoseRefiner refiner(mesh, *backend, refine);
+    const MultiHypothesisReport multi = refiner.RefineHypotheses(coarse, mask, scene.camera);
+    ASSERT_EQ(multi.candidates.size(), 2u);
+    for (int h = 0; h < 2; ++h) {
+      const std::string what = "crops_per_pass " + std::to_string(per_pass) + ", hypothesis " + std::to_string(h);
+      const RefinementReport& r = multi.candidates[h].refinement;
+      ExpectSamePose(r.cam_from_obj, alone[h].cam_from_obj, what);
+      ASSERT_EQ(r.iterations.size(), alone[h].iterations.size()) << what;
+      for (size_t i = 0; i < r.iterations.size(); ++i) {
+        EXPECT_EQ(r.iterations[i].matches, alone[h].iterations[i].matches) << what;
+        EXPECT_EQ(r.iterations[i].inliers, alone[h].iterations[i].inliers) << what;
+        EXPECT_EQ(r.iterations[i].mean_inlier_error_px, alone[h].iterations[i].mean_inlier_error_px) << what;
+      }
+      ExpectSameVerification(multi.candidates[h].coarse_verification, coarse_alone[h], what + " (coarse)");
+      if (!r.refined || multi.candidates[h].rejected) continue;
+      // The refined pose verified again by a refiner that shares nothing.
+      const Verification refined = PoseRefiner(mesh, *backend, refine)
+          .Verify(coarse, mask, scene.camera, r.cam_from_obj, r.iterations.back().inliers);
+      ExpectSameVerification(multi.candidates[h].verification, refined, what);
+    }
+  }
+  refine.crops_per_pass = 0;
+  EXPECT_THROW(PoseRefiner(mesh, *backend, refine), gigapose::Error);
+}
+
 TEST(PoseEstimator, RejectsBadDetections) {
   const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
   auto backend = std::make_shared<OracleBackend>(MeshDiameter(mesh.vertices));

@@ -61,18 +61,28 @@ void RefinementOptions::Check() const {
   GP_CHECK(min_inliers >= 4) << "RefinementOptions.min_inliers must be >= 4 (PnP), got " << min_inliers;
   GP_CHECK(temperature > 0) << "RefinementOptions.temperature must be > 0, got " << temperature;
   GP_CHECK(converged_mm >= 0) << "RefinementOptions.converged_mm must be >= 0, got " << converged_mm;
+  GP_CHECK(crops_per_pass >= 1) << "RefinementOptions.crops_per_pass must be >= 1, got " << crops_per_pass;
   verification.Check();
   depth.Check();
 }
 
-// The render of one pose cropped at the sub-patch offsets, with features and located patches.
+// The render of one pose cropped at the sub-patch offsets: features and located patches.
 struct PoseRefiner::RenderedCrops {
   bool visible = false;
-  cv::Mat foreground;                  // H x W CV_8U 0/255, the silhouette
-  std::vector<CropInput> crops;        // subdivisions^2, offset 0 in the middle (odd subdivisions)
-  std::vector<Eigen::Vector2d> offsets;
-  std::vector<float> features;         // [crops][D][16][16]
-  std::vector<RenderedPatch> patches;  // every rendered patch with a surface point
+  std::vector<RenderedPatch> patches;  // every rendered patch with a surface point, in crop order
+  std::vector<float> patch_features;   // [patches][D], their F_ae features
+};
+
+// One render of the mesh at a pose in the query camera, with what the crops are cut from.
+struct PoseRefiner::PoseRender {
+  Rigid3d pose;                // cam_from_obj, mm
+  CameraIntrinsics camera;
+  RenderResult render;         // H x W: rgb, xyz (object mm), instance ids
+  cv::Mat foreground;          // H x W CV_8U 0/255, the silhouette
+  cv::Mat rgb;                 // H x W CV_32FC3 in [0, 1], black off the silhouette
+  bool visible = false;        // any foreground pixel
+  Eigen::Matrix3d centre_crop_from_image = Eigen::Matrix3d::Zero();  // the M_Q of centre_features
+  std::vector<float> centre_features;  // [D][16][16] F_ae of the crop with M_Q itself (empty until computed)
 };
 
 // 2D (query image) - 3D (object) matches of the query patches.
@@ -108,94 +118,182 @@ void CheckCoarse(const EstimateReport& coarse, int dim, const CameraIntrinsics& 
       << "PoseRefiner: the coarse report holds no 224x224 query crop mask";
 }
 
+// The render cropped with `crop_from_image` (image pixels -> 224^2 crop pixels): RGB (bilinear, black off the
+// object), mask 0/1 and object coordinates (mm, nearest). Writes into crop's buffers (reused when allocated).
+void CropRender(const cv::Mat& rgb, const cv::Mat& foreground, const cv::Mat& xyz, const Eigen::Matrix3d& crop_from_image,
+                const Rigid3d& pose, CropInput* crop) {
+  const cv::Mat affine = AffineOf(crop_from_image);
+  const cv::Size size(kCropSize, kCropSize);
+  cv::warpAffine(rgb, crop->rgb, affine, size, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+  cv::warpAffine(foreground, crop->mask, affine, size, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+  crop->mask = crop->mask / 255;  // 0/255 -> 0/1 (in place)
+  cv::warpAffine(xyz, crop->xyz, affine, size, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+  crop->rgb.setTo(cv::Scalar::all(0), crop->mask == 0);
+  crop->crop_from_image = crop_from_image;
+  crop->cam_from_obj = pose;
+}
+
+bool SameCamera(const CameraIntrinsics& a, const CameraIntrinsics& b) {
+  return a.fx == b.fx && a.fy == b.fy && a.cx == b.cx && a.cy == b.cy && a.width == b.width && a.height == b.height;
+}
+
 }  // namespace
+
+PoseRefiner::PoseRender& PoseRefiner::RenderAt(const Rigid3d& pose, const CameraIntrinsics& camera) {
+  if (last_render_ && last_render_->pose.rotation == pose.rotation && last_render_->pose.translation == pose.translation &&
+      SameCamera(last_render_->camera, camera)) {
+    return *last_render_;  // the renderer is deterministic: the same pose and camera give the same images
+  }
+  if (!last_render_) last_render_ = std::make_unique<PoseRender>();
+  PoseRender& r = *last_render_;
+  r.pose = pose;
+  r.camera = camera;
+  RenderRequest request;
+  request.xyz = true;              // where each rendered patch is on the object (and what the oracle backend reads)
+  request.instance_masks = false;  // one instance: its mask is the foreground
+  r.render = renderer_->Render({{0, pose}}, camera, request);
+  r.foreground = r.render.ForegroundMask();
+  r.visible = cv::countNonZero(r.foreground) > 0;
+  r.render.rgb.convertTo(r.rgb, CV_32FC3, 1.0 / 255.0);
+  r.rgb.setTo(cv::Scalar::all(0), r.foreground == 0);
+  r.centre_features.clear();
+  return r;
+}
+
+const std::vector<float>& PoseRefiner::CentreFeatures(PoseRender& render, const Eigen::Matrix3d& crop_from_image,
+                                                      const CropInput& crop) {
+  if (render.centre_features.empty() || render.centre_crop_from_image != crop_from_image) {
+    render.centre_features = backend_.AeFeatures({crop});
+    render.centre_crop_from_image = crop_from_image;
+  }
+  return render.centre_features;
+}
 
 PoseRefiner::RenderedCrops PoseRefiner::RenderCrops(const EstimateReport& coarse, const CameraIntrinsics& camera,
                                                     const Rigid3d& pose, RefinementIteration* timing) {
   Timer timer;
   RenderedCrops out;
-  RenderRequest request;
-  request.xyz = true;
-  const RenderResult render = renderer_->Render({{0, pose}}, camera, request);
-  out.foreground = render.ForegroundMask();
-  out.visible = cv::countNonZero(out.foreground) > 0;
+  PoseRender& render = RenderAt(pose, camera);
+  timing->render_ms = timer.ElapsedMs();
+  out.visible = render.visible;
   if (!out.visible) return out;
-  cv::Mat rgb;
-  render.rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
-  rgb.setTo(cv::Scalar::all(0), out.foreground == 0);
   // Crops of the render at sub-patch offsets d: crop pixel u' = M_Q x - d, so patch centre c of a shifted crop
-  // lies at c + d in the query crop.
-  const int n = options_.subdivisions;
-  for (int sy = 0; sy < n; ++sy) {
-    for (int sx = 0; sx < n; ++sx) {
+  // lies at c + d in the query crop. They go through F_ae crops_per_pass at a time (the buffers of pass_ reused).
+  const int n = options_.subdivisions, count = n * n, dim = backend_.AeDim();
+  const size_t map_size = static_cast<size_t>(dim) * kPatchCount;
+  for (int first = 0; first < count; first += options_.crops_per_pass) {
+    timer.Restart();
+    const int size = std::min(options_.crops_per_pass, count - first);
+    pass_.resize(size);
+    std::vector<size_t> begin(size + 1);  // crop j of the pass has out.patches[begin[j], begin[j + 1])
+    int centre = -1;  // the index in pass_ of the unshifted crop (odd subdivisions), whose F_ae may be known
+    for (int j = 0; j < size; ++j) {
+      const int k = first + j, sx = k % n, sy = k / n;
       const Eigen::Vector2d d(kPatchSize * (sx - (n - 1) / 2.0) / n, kPatchSize * (sy - (n - 1) / 2.0) / n);
       Eigen::Matrix3d shift = Eigen::Matrix3d::Identity();
       shift(0, 2) = -d.x();
       shift(1, 2) = -d.y();
-      const cv::Mat affine = AffineOf(shift * coarse.query_crop_from_image);
-      CropInput crop;
-      cv::warpAffine(rgb, crop.rgb, affine, cv::Size(kCropSize, kCropSize), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-      cv::Mat mask;
-      cv::warpAffine(out.foreground, mask, affine, cv::Size(kCropSize, kCropSize), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-      crop.mask = mask / 255;
-      cv::warpAffine(render.xyz, crop.xyz, affine, cv::Size(kCropSize, kCropSize), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-      crop.rgb.setTo(cv::Scalar::all(0), crop.mask == 0);
-      crop.cam_from_obj = pose;
-      out.crops.push_back(std::move(crop));
-      out.offsets.push_back(d);
-    }
-  }
-  timing->render_ms = timer.ElapsedMs();
-  timer.Restart();
-  out.features = backend_.AeFeatures(out.crops);
-  timing->features_ms = timer.ElapsedMs();
-  for (size_t k = 0; k < out.crops.size(); ++k) {
-    for (int p = 0; p < kPatchCount; ++p) {
-      RenderedPatch patch;
-      if (!PatchSurfacePoint(out.crops[k].mask, &out.crops[k].xyz, p / kPatchGrid, p % kPatchGrid, &patch.crop_position,
-                             &patch.object_point)) {
-        continue;
+      const Eigen::Matrix3d crop_from_image = shift * coarse.query_crop_from_image;
+      CropRender(render.rgb, render.foreground, render.render.xyz, crop_from_image, pose, &pass_[j]);
+      if (crop_from_image == coarse.query_crop_from_image) centre = j;
+      begin[j] = out.patches.size();
+      for (int p = 0; p < kPatchCount; ++p) {
+        RenderedPatch patch;
+        if (!PatchSurfacePoint(pass_[j].mask, &pass_[j].xyz, p / kPatchGrid, p % kPatchGrid, &patch.crop_position,
+                               &patch.object_point)) {
+          continue;
+        }
+        patch.crop_position += d;
+        patch.crop = k;
+        patch.patch = p;
+        out.patches.push_back(patch);
       }
-      patch.crop_position += out.offsets[k];
-      patch.crop = static_cast<int>(k);
-      patch.patch = p;
-      out.patches.push_back(patch);
     }
+    begin[size] = out.patches.size();
+    timing->crops_ms += timer.ElapsedMs();
+    timer.Restart();
+    std::vector<CropInput> rest;  // the crops of the pass without a known F_ae (Mat headers: no pixel copy)
+    for (int j = 0; j < size; ++j) {
+      if (j != centre) rest.push_back(pass_[j]);
+    }
+    const std::vector<float> computed = rest.empty() ? std::vector<float>() : backend_.AeFeatures(rest);
+    const float* known = centre >= 0 ? CentreFeatures(render, coarse.query_crop_from_image, pass_[centre]).data() : nullptr;
+    // [D][16][16] maps -> a [D] row per located patch.
+    out.patch_features.resize(out.patches.size() * dim);
+    for (int j = 0, r = 0; j < size; ++j) {
+      const float* map = j == centre ? known : computed.data() + r++ * map_size;
+      for (size_t i = begin[j]; i < begin[j + 1]; ++i) {
+        float* row = out.patch_features.data() + i * dim;
+        for (int c = 0; c < dim; ++c) row[c] = map[c * kPatchCount + out.patches[i].patch];
+      }
+    }
+    timing->features_ms += timer.ElapsedMs();
   }
   return out;
 }
+
+namespace {
+
+// (*out)[i] = the dot product of `query` with rows[i] (dim floats each): float products summed in double in channel
+// order, as a plain loop does; eight rows at a time, so that their sums run side by side.
+void DotProducts(const float* query, const std::vector<const float*>& rows, int dim, std::vector<double>* out) {
+  constexpr int kLanes = 8;
+  out->assign(rows.size(), 0.0);
+  size_t i = 0;
+  for (; i + kLanes <= rows.size(); i += kLanes) {
+    double sum[kLanes] = {};
+    const float* const* r = rows.data() + i;
+    for (int c = 0; c < dim; ++c) {
+      const float q = query[c];
+      for (int j = 0; j < kLanes; ++j) sum[j] += q * r[j][c];
+    }
+    std::copy(sum, sum + kLanes, out->data() + i);
+  }
+  for (; i < rows.size(); ++i) {
+    double sum = 0;
+    for (int c = 0; c < dim; ++c) sum += query[c] * rows[i][c];
+    (*out)[i] = sum;
+  }
+}
+
+}  // namespace
 
 // Each valid query patch -> the most similar rendered patches nearby -> a 2D (image) - 3D (object) match.
 PoseRefiner::Matches PoseRefiner::MatchQueryPatches(const EstimateReport& coarse, const RenderedCrops& crops) const {
   const int dim = backend_.AeDim();
   const double radius_px = kPatchSize * (options_.search_radius + 0.5);
   const Eigen::Matrix3d image_from_crop = InverseCropTransform(coarse.query_crop_from_image);
-  const float* query = coarse.query_ae_features.data();
+  // The query's [D][16][16] map -> a [D] row for patch q.
+  std::vector<float> query(dim);
+  std::vector<const RenderedPatch*> candidates;  // of one query patch, in crop order (the soft arg-max sums so)
+  std::vector<const float*> rows;                // their feature rows
+  std::vector<double> similarities;
   Matches out;
   for (int q = 0; q < kPatchCount; ++q) {
     if (!coarse.query_patch_mask[q]) continue;
     Eigen::Vector2d centre;
     Eigen::Vector3d unused;
     if (!PatchSurfacePoint(coarse.query_crop_mask, nullptr, q / kPatchGrid, q % kPatchGrid, &centre, &unused)) continue;
-    double best = -2;
-    std::vector<std::pair<double, const RenderedPatch*>> candidates;
-    for (const RenderedPatch& r : crops.patches) {
-      if ((r.crop_position - centre).cwiseAbs().maxCoeff() > radius_px) continue;
-      const float* f = crops.features.data() + static_cast<size_t>(r.crop) * dim * kPatchCount;
-      double similarity = 0;
-      for (int c = 0; c < dim; ++c) similarity += query[c * kPatchCount + q] * f[c * kPatchCount + r.patch];
-      candidates.emplace_back(similarity, &r);
-      best = std::max(best, similarity);
+    for (int c = 0; c < dim; ++c) query[c] = coarse.query_ae_features[c * kPatchCount + q];
+    candidates.clear();
+    rows.clear();
+    for (size_t i = 0; i < crops.patches.size(); ++i) {
+      if ((crops.patches[i].crop_position - centre).cwiseAbs().maxCoeff() > radius_px) continue;
+      candidates.push_back(&crops.patches[i]);
+      rows.push_back(crops.patch_features.data() + i * dim);
     }
+    DotProducts(query.data(), rows, dim, &similarities);
+    double best = -2;
+    for (double similarity : similarities) best = std::max(best, similarity);
     if (candidates.empty() || best < options_.min_similarity) continue;
     // Soft arg-max: the similarity-weighted mean of the candidates' object points (weights
     // exp((s - s_best) / temperature)), which interpolates between the sub-patch positions.
     Eigen::Vector3d point = Eigen::Vector3d::Zero();
     double weight_sum = 0;
-    for (const auto& [similarity, r] : candidates) {
-      const double w = std::exp((similarity - best) / options_.temperature);
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      const double w = std::exp((similarities[i] - best) / options_.temperature);
       if (w < 1e-3) continue;
-      point += w * r->object_point;
+      point += w * candidates[i]->object_point;
       weight_sum += w;
     }
     point /= weight_sum;
@@ -302,10 +400,12 @@ Verification PoseRefiner::Verify(const EstimateReport& coarse, const cv::Mat& de
       << "PoseRefiner::Verify: the detection mask must be CV_8U of the image size " << camera.width << "x"
       << camera.height;
   Verification v;
-  RenderRequest request;
-  request.xyz = true;  // what the rendered crop shows (a backend such as the oracle reads it)
-  const RenderResult render = renderer_->Render({{0, pose}}, camera, request);
-  const cv::Mat silhouette = render.ForegroundMask() > 0, detected = detection_mask > 0;
+  Timer stage;
+  PoseRender& pose_render = RenderAt(pose, camera);
+  const RenderResult& render = pose_render.render;
+  v.render_ms = stage.ElapsedMs();
+  const cv::Mat& silhouette = pose_render.foreground;
+  const cv::Mat detected = detection_mask > 0;
   const int inter = cv::countNonZero(silhouette & detected), uni = cv::countNonZero(silhouette | detected);
   v.mask_iou = uni > 0 ? static_cast<double>(inter) / uni : 0.0;
   int valid = 0;
@@ -313,19 +413,11 @@ Verification PoseRefiner::Verify(const EstimateReport& coarse, const cv::Mat& de
   v.inlier_ratio = valid > 0 ? std::min(1.0, static_cast<double>(inliers) / valid) : 0.0;
   if (inter > 0) {
     // The render cropped as the query: the same patch grid, so patch q of both crops looks at the same place.
-    const cv::Mat affine = AffineOf(coarse.query_crop_from_image);
-    cv::Mat rgb, mask;
-    render.rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
-    rgb.setTo(cv::Scalar::all(0), silhouette == 0);
     CropInput crop;
-    cv::warpAffine(rgb, crop.rgb, affine, cv::Size(kCropSize, kCropSize), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-    cv::warpAffine(silhouette, mask, affine, cv::Size(kCropSize, kCropSize), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-    crop.mask = mask / 255;
-    crop.rgb.setTo(cv::Scalar::all(0), crop.mask == 0);
-    crop.cam_from_obj = pose;
-    crop.crop_from_image = coarse.query_crop_from_image;
-    cv::warpAffine(render.xyz, crop.xyz, affine, cv::Size(kCropSize, kCropSize), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-    const std::vector<float> rendered = backend_.AeFeatures({crop});
+    CropRender(pose_render.rgb, silhouette, render.xyz, coarse.query_crop_from_image, pose, &crop);
+    stage.Restart();
+    const std::vector<float>& rendered = CentreFeatures(pose_render, coarse.query_crop_from_image, crop);
+    v.features_ms = stage.ElapsedMs();
     const std::vector<uint8_t> rendered_mask = PatchMaskFromImageMask(crop.mask, kPatchGrid);
     double sum = 0;
     const float* query = coarse.query_ae_features.data();
@@ -374,7 +466,9 @@ Rigid3d PoseRefiner::AlignToDepth(const Rigid3d& initial, const cv::Mat& depth, 
   *rounds = 0;
   const double max_distance = options_.depth.icp_max_distance * diameter_mm_;
   for (int round = 0; round < options_.depth.icp_iterations; ++round) {
-    const RenderResult render = renderer_->Render({{0, pose}}, camera);
+    RenderRequest request;
+    request.instance_masks = false;  // only the depth is used
+    const RenderResult render = renderer_->Render({{0, pose}}, camera, request);
     // Pixel-wise pairs: the rendered surface point and the query's depth point on the same ray.
     std::vector<Eigen::Vector3d> source, target;
     for (int y = 0; y < depth.rows; y += 2) {

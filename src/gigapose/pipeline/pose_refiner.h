@@ -13,7 +13,7 @@
 //   1. renders the mesh at the current pose with the query camera (flat light, as the templates);
 //   2. crops the render with the query's crop transform M_Q, shifted by subdivisions x subdivisions sub-patch
 //      offsets, so that a right pose gives crops aligned with the query crop (offsets give sub-patch positions);
-//   3. F_ae features of those crops; each valid query patch is compared with the rendered patches within
+//   3. F_ae features of those crops (crops_per_pass per call); each valid query patch is compared with the rendered patches within
 //      search_radius patches, and the similarity-weighted mean of their object coordinates (the render's xyz;
 //      a soft arg-max, so between the sub-patch positions) gives a 3D point for the query patch centre
 //      (when the best cosine similarity is >= min_similarity);
@@ -26,7 +26,9 @@
 // its silhouette with the detection mask, the mean F_ae cosine similarity of the query patches with the
 // rendered patches at the same place (the render cropped with M_Q), and the share of the query's valid patches
 // that the refiner's PnP kept as inliers (for a coarse pose: RANSAC inliers / correspondences). Its score is the
-// weighted mean of the three (VerificationOptions), in [0, 1] up to the feature term's sign.
+// weighted mean of the three (VerificationOptions), in [0, 1] up to the feature term's sign. The refiner keeps its
+// last render (and the F_ae of its unshifted crop): the verification of a coarse pose and the first iteration of
+// its refinement share them (the renderer is deterministic, so nothing changes but the time).
 //
 // Multi-hypothesis refinement (RefineHypotheses): the top `hypotheses` coarse poses are refined, every refined
 // pose is verified, and a refinement whose verification score falls below its coarse pose's is rejected
@@ -76,6 +78,12 @@ struct RefinementOptions {
   double inlier_threshold_px = 4.0;   // PnP inlier reprojection error, query image pixels
   int min_inliers = 8;                // fewer -> the iteration is rejected and refinement stops
   double converged_mm = 0.05;         // stop when the pose moves less than this (points at the object diameter)
+  // Rendered crops cut and sent through F_ae per call (the network splits a call further by its
+  // NetworkOptions.batch_size). The results do not depend on it (F_ae is per image: bit-identical features for
+  // batches 1-25 of the shipped ResNet). 1 measured fastest for that F_ae on 2 cores: ~60 ms per crop against
+  // ~200 ms in batches of 8 (load ~8; the larger batches' fresh activation buffers cost page faults); a GPU would
+  // want subdivisions^2.
+  int crops_per_pass = 1;
   VerificationOptions verification;
   DepthOptions depth;
   // No refinement and no verification (iterations 0, hypotheses 1): the reference's coarse output.
@@ -95,6 +103,7 @@ struct Verification {
   double depth_agreement = -1;    // with a depth image: share of mask pixels within tolerance; -1 = no depth
   double score = 0;               // weighted mean of the terms (the depth term only with a depth image)
   double ms = 0;
+  double render_ms = 0, features_ms = 0;  // its stages: the render at the pose, F_ae of its crop
 };
 
 struct RefinementIteration {
@@ -103,7 +112,9 @@ struct RefinementIteration {
   double mean_inlier_error_px = 0;  // their reprojection error at the PnP pose
   bool accepted = false;
   double ms = 0;
-  double render_ms = 0, features_ms = 0, match_ms = 0, pnp_ms = 0;  // its stages (render + crops, F_ae, ...)
+  // Its stages: the render at the pose, the shifted crops (and their located patches), F_ae of the crops,
+  // matching the query patches, PnP.
+  double render_ms = 0, crops_ms = 0, features_ms = 0, match_ms = 0, pnp_ms = 0;
 };
 
 struct RefinementReport {
@@ -175,6 +186,13 @@ class PoseRefiner {
  private:
   struct RenderedCrops;
   struct Matches;
+  struct PoseRender;
+  // The render at `pose` (the last one is kept: Verify of a coarse pose and the first iteration of its refinement
+  // share it, and the F_ae features of its unshifted crop).
+  PoseRender& RenderAt(const Rigid3d& pose, const CameraIntrinsics& camera);
+  // F_ae of the unshifted crop (M_Q = crop_from_image) of `render`, computed once per render.
+  const std::vector<float>& CentreFeatures(PoseRender& render, const Eigen::Matrix3d& crop_from_image,
+                                           const CropInput& crop);
   RenderedCrops RenderCrops(const EstimateReport& coarse, const CameraIntrinsics& camera, const Rigid3d& pose,
                             RefinementIteration* timing);
   Matches MatchQueryPatches(const EstimateReport& coarse, const RenderedCrops& crops) const;
@@ -185,6 +203,8 @@ class PoseRefiner {
   RefinementOptions options_;
   double diameter_mm_ = 0;
   std::unique_ptr<Renderer> renderer_;
+  std::unique_ptr<PoseRender> last_render_;
+  std::vector<CropInput> pass_;  // the crops of one F_ae call (their buffers are reused)
 };
 
 }  // namespace gigapose

@@ -42,7 +42,8 @@ json EstimateJson(const EstimateReport& report) {
 
 json VerificationJson(const Verification& v) {
   json j = {{"mask_iou", v.mask_iou}, {"feature_agreement", v.feature_agreement}, {"inlier_ratio", v.inlier_ratio},
-            {"rendered_patches", v.rendered_patches}, {"score", v.score}};
+            {"rendered_patches", v.rendered_patches}, {"score", v.score}, {"ms", v.ms},
+            {"stages_ms", {{"render", v.render_ms}, {"f_ae", v.features_ms}}}};
   if (v.depth_agreement >= 0) j["depth_agreement"] = v.depth_agreement;
   return j;
 }
@@ -52,7 +53,7 @@ json RefinementJson(const RefinementReport& refinement) {
   for (const RefinementIteration& it : refinement.iterations) {
     iterations.push_back({{"matches", it.matches}, {"inliers", it.inliers}, {"accepted", it.accepted},
                           {"mean_inlier_error_px", it.mean_inlier_error_px}, {"ms", it.ms},
-                          {"stages_ms", {{"render_crops", it.render_ms}, {"f_ae", it.features_ms},
+                          {"stages_ms", {{"render", it.render_ms}, {"crops", it.crops_ms}, {"f_ae", it.features_ms},
                                          {"match", it.match_ms}, {"pnp", it.pnp_ms}}}});
   }
   return {{"refined", refinement.refined}, {"stop_reason", refinement.stop_reason}, {"iterations", iterations},
