@@ -8,6 +8,7 @@
 #include "gigapose/util/file.h"
 #include "gigapose/util/option_registry.h"
 #include "gigapose/util/progress_bar.h"
+#include "gigapose/util/runtime_env.h"
 #include "gigapose/util/statistics.h"
 #include "gigapose/util/testing.h"
 
@@ -77,6 +78,21 @@ TEST(RuntimeEnvironment, OmpWaitPolicyIsPassiveInTests) {
   const char* policy = std::getenv("OMP_WAIT_POLICY");
   ASSERT_NE(policy, nullptr);
   EXPECT_STREQ(policy, "passive");
+}
+
+// The malloc tuning applies unless the user chose glibc's own settings (or asked for the defaults).
+TEST(RuntimeEnvironment, ConfigureAllocatorLeavesTheUsersMallocSettingsAlone) {
+  ASSERT_EQ(std::getenv("MALLOC_MMAP_THRESHOLD_"), nullptr) << "run this test without glibc malloc variables";
+  ASSERT_EQ(std::getenv("MALLOC_TRIM_THRESHOLD_"), nullptr);
+  ASSERT_EQ(std::getenv("MALLOC_TOP_PAD_"), nullptr);
+  ASSERT_EQ(std::getenv("GIGAPOSE_DEFAULT_MALLOC"), nullptr);
+  EXPECT_TRUE(ConfigureAllocator());
+  setenv("MALLOC_TOP_PAD_", "0", 1);
+  EXPECT_FALSE(ConfigureAllocator());
+  unsetenv("MALLOC_TOP_PAD_");
+  setenv("GIGAPOSE_DEFAULT_MALLOC", "1", 1);
+  EXPECT_FALSE(ConfigureAllocator());
+  unsetenv("GIGAPOSE_DEFAULT_MALLOC");
 }
 
 }  // namespace
