@@ -10,3 +10,8 @@ gigapose_add_test(NAME oracle_pipeline_test SRCS oracle_pipeline_test.cc LINK_LI
 gigapose_add_test(NAME bop_inference_test SRCS bop_inference_test.cc LINK_LIBS gigapose_pipeline)
 gigapose_add_test(NAME inplane_invariance_test SRCS inplane_invariance_test.cc LINK_LIBS gigapose_pipeline gigapose_render)
 gigapose_add_test(NAME precision_agreement_test SRCS precision_agreement_test.cc LINK_LIBS gigapose_pipeline gigapose_render)
+gigapose_add_test(NAME onboarding_test SRCS onboarding_test.cc LINK_LIBS gigapose_pipeline gigapose_render)
+gigapose_add_benchmark(NAME onboarding_benchmark SRCS onboarding_benchmark.cc LINK_LIBS gigapose_pipeline)
+if(TARGET onboarding_benchmark)
+  target_compile_definitions(onboarding_benchmark PRIVATE GIGAPOSE_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}")
+endif()

@@ -35,6 +35,30 @@ cv::Mat ObjectCoordinatesFromDepth(const cv::Mat& depth, const CameraIntrinsics&
   return xyz;
 }
 
+cv::Mat CroppedObjectCoordinates(const cv::Mat& depth, const cv::Mat& source, const CameraIntrinsics& camera,
+                                 const Rigid3d& cam_from_obj) {
+  GP_CHECK(depth.type() == CV_32F && depth.isContinuous()) << "depth must be a continuous CV_32F image (mm)";
+  GP_CHECK(source.type() == CV_32SC1) << "source must be CV_32S (CropSourceIndex)";
+  cv::Mat xyz(source.size(), CV_32FC3, cv::Scalar::all(0));
+  const Rigid3d obj_from_cam = cam_from_obj.Inverse();
+  const float* d = depth.ptr<float>();
+  const int64_t num_pixels = static_cast<int64_t>(depth.rows) * depth.cols;
+  for (int y = 0; y < source.rows; ++y) {
+    const int32_t* s = source.ptr<int32_t>(y);
+    cv::Vec3f* out = xyz.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < source.cols; ++x) {
+      if (s[x] < 0) continue;
+      GP_CHECK(s[x] < num_pixels) << "source index " << s[x] << " outside the depth image";
+      if (d[s[x]] <= 0) continue;
+      const int u = s[x] % depth.cols, v = s[x] / depth.cols;
+      // The same expression as ObjectCoordinatesFromDepth, so the same float32 values.
+      const Eigen::Vector3d p = obj_from_cam * camera.Unproject(Eigen::Vector2d(u + 0.5, v + 0.5), d[s[x]]);
+      out[x] = cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
+    }
+  }
+  return xyz;
+}
+
 namespace {
 
 // Step 2 of OnboardObject for one template view: the crop (tight alpha box, CropResizePad, M_T), its pose, box,
@@ -44,12 +68,16 @@ CropInput AddTemplateCrop(const TemplateView& view, const CameraIntrinsics& came
                           TemplateBank* bank) {
   CropInput input;
   const int size = kCropSize;
-  const TemplateCrop crop = CropTemplate(view.rgba, size);
+  // CropTemplate's crop, through the crop's source pixels: the RGBA and the object coordinates are gathered at
+  // the 224 x 224 pixels only (equal to cropping the full-image maps, see onboarding_test).
+  const CropTransform transform = TemplateCropTransform(view.rgba, size);
+  const cv::Mat source = CropSourceIndex(transform, view.rgba.size());
+  const cv::Mat crop_rgba = GatherPixels(view.rgba, source);
   bank->poses.push_back(view.cam_from_obj);
-  bank->crop_from_image.push_back(crop.transform.crop_from_image);
-  bank->boxes.push_back(crop.transform.box);
+  bank->crop_from_image.push_back(transform.crop_from_image);
+  bank->boxes.push_back(transform.box);
   cv::Mat channels[4];
-  cv::split(crop.rgba, channels);
+  cv::split(crop_rgba, channels);
   const cv::Mat mask = channels[3] > 0;  // 0/255
   cv::Mat mask01 = mask / 255;
   cv::Mat rgb8;
@@ -59,8 +87,7 @@ CropInput AddTemplateCrop(const TemplateView& view, const CameraIntrinsics& came
   rgb.setTo(cv::Scalar::all(0), mask == 0);  // the reference relies on the black background; make it explicit
   input.rgb = rgb;
   input.mask = mask01;
-  const cv::Mat xyz_full = ObjectCoordinatesFromDepth(view.depth, camera, view.cam_from_obj);
-  input.xyz = ApplyCropResizePad(xyz_full, crop.transform);
+  input.xyz = CroppedObjectCoordinates(view.depth, source, camera, view.cam_from_obj);
   input.cam_from_obj = view.cam_from_obj;
   bank->masks.insert(bank->masks.end(), mask01.data, mask01.data + size * size);
   const std::vector<uint8_t> patch_mask = PatchMaskFromImageMask(mask01.ptr<uint8_t>(), size, size, 16);
@@ -104,32 +131,32 @@ TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_pat
   bank.ae_dim = backend.AeDim();
   bank.ist_dim = backend.IstDim();
 
-  // 1. Render.
+  // 1. Render and 2. crop (tight alpha box, CropResizePad, M_T), masks, object coordinates: each view is cropped as
+  // soon as it is rendered (no 162 full-size views held); the crop time is counted apart from the render time.
   Timer timer;
-  TemplateSet templates;
-  const int total_work = 3 * NumTemplateViews(options.render.level);
+  const int num_views = NumTemplateViews(options.render.level);
+  const int total_work = 3 * num_views;
   int work_done = 0;
   auto report_progress = [&](int done) {
     work_done += done;
     if (options.progress) options.progress(work_done, total_work);
   };
+  std::vector<CropInput> crops;
+  crops.reserve(num_views);
+  double crop_seconds = 0;
   {
-    ProgressBar bar("rendering templates", NumTemplateViews(options.render.level), options.show_progress);
-    templates = RenderTemplates(mesh, options.render, [&](int, int) {
+    ProgressBar bar("rendering templates", num_views, options.show_progress);
+    RenderTemplateViews(mesh, options.render, [&](int, TemplateView&& view) {
+      Timer crop_timer;
+      crops.push_back(AddTemplateCrop(view, options.render.camera, options.keep_crop_png, &bank));
+      crop_seconds += crop_timer.ElapsedSeconds();
       bar.Tick();
       report_progress(1);
     });
   }
-  local_report.render_seconds = timer.ElapsedSeconds();
-  bank.num_templates = static_cast<int>(templates.views.size());
-
-  // 2. Crop (tight alpha box, CropResizePad, M_T), masks, object coordinates.
-  timer.Restart();
-  std::vector<CropInput> crops(bank.num_templates);
-  for (int n = 0; n < bank.num_templates; ++n) {
-    crops[n] = AddTemplateCrop(templates.views[n], templates.camera, options.keep_crop_png, &bank);
-  }
-  local_report.crop_seconds = timer.ElapsedSeconds();
+  local_report.render_seconds = timer.ElapsedSeconds() - crop_seconds;
+  local_report.crop_seconds = crop_seconds;
+  bank.num_templates = static_cast<int>(crops.size());
 
   // 3. Features, in batches.
   auto extract = [&](const char* label, bool ae, std::vector<float>* out, double* seconds) {

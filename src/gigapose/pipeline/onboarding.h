@@ -41,4 +41,10 @@ TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_pat
 // convention (pixel (i, j) at (i + 0.5, j + 0.5)).
 cv::Mat ObjectCoordinatesFromDepth(const cv::Mat& depth, const CameraIntrinsics& camera, const Rigid3d& cam_from_obj);
 
+// ObjectCoordinatesFromDepth at the pixels of a crop only: target x target CV_32FC3 (mm, 0 where the source is
+// background or padding), `source` = CropSourceIndex(transform, depth.size()). Equal, bit for bit, to
+// ApplyCropResizePad(ObjectCoordinatesFromDepth(depth, camera, cam_from_obj), transform) at ~1/6 of the pixels.
+cv::Mat CroppedObjectCoordinates(const cv::Mat& depth, const cv::Mat& source, const CameraIntrinsics& camera,
+                                 const Rigid3d& cam_from_obj);
+
 }  // namespace gigapose

@@ -31,8 +31,19 @@ void RendererOptions::Check() const {
   egl.Check();
 }
 
+void RenderRequest::Check() const {
+  GP_CHECK(!instance_masks || instance_ids) << "RenderRequest: instance_masks needs instance_ids";
+}
+
 cv::Mat RenderResult::ForegroundMask() const {
-  cv::Mat mask = instance_ids >= 0;
+  GP_CHECK(!instance_ids.empty() || !rgba.empty())
+      << "RenderResult::ForegroundMask needs instance_ids or rgba (RenderRequest.instance_ids or .rgba)";
+  cv::Mat mask;
+  if (!instance_ids.empty()) {
+    mask = instance_ids >= 0;
+  } else {
+    cv::extractChannel(rgba, mask, 3);  // 0 / 255, exactly where instance_ids >= 0
+  }
   return mask;
 }
 
@@ -53,33 +64,49 @@ Eigen::Matrix4d ClipFromCamera(const CameraIntrinsics& camera, int width, int he
 
 namespace {
 
-const char* kVertexShader = R"(#version 330 core
+// The shaders' bodies (after "#version 330 core" and the variant's defines): GP_XYZ writes the object-coordinate
+// output, GP_NORMALS computes the normal (its output and SHADED lighting). With both set they are the one
+// program every render used before RendererOptions.lean_shaders; without them the unused varyings and the
+// normal computation drop out, and the colour and depth expressions stay the same.
+const char* kVertexShader = R"(
 layout(location = 0) in vec3 a_position;
 layout(location = 1) in vec3 a_normal;
 layout(location = 2) in vec3 a_color;
 layout(location = 3) in vec2 a_texcoord;
 uniform mat4 u_cam_from_obj;
 uniform mat4 u_clip_from_cam;
+#if GP_XYZ
 out vec3 v_obj;
+#endif
 out vec3 v_cam;
+#if GP_NORMALS
 out vec3 v_normal;
+#endif
 out vec3 v_color;
 out vec2 v_texcoord;
 void main() {
   vec4 p_cam = u_cam_from_obj * vec4(a_position, 1.0);
+#if GP_XYZ
   v_obj = a_position;
+#endif
   v_cam = p_cam.xyz;
+#if GP_NORMALS
   v_normal = mat3(u_cam_from_obj) * a_normal;
+#endif
   v_color = a_color;
   v_texcoord = a_texcoord;
   gl_Position = u_clip_from_cam * p_cam;
 }
 )";
 
-const char* kFragmentShader = R"(#version 330 core
+const char* kFragmentShader = R"(
+#if GP_XYZ
 in vec3 v_obj;
+#endif
 in vec3 v_cam;
+#if GP_NORMALS
 in vec3 v_normal;
+#endif
 in vec3 v_color;
 in vec2 v_texcoord;
 uniform int u_color_mode;      // 0 texture, 1 vertex colour, 2 diffuse
@@ -106,6 +133,7 @@ void main() {
   } else {
     albedo = u_diffuse;
   }
+#if GP_NORMALS
   vec3 n;
   if (u_has_normals != 0 && dot(v_normal, v_normal) > 0.0) {
     n = normalize(v_normal);
@@ -113,22 +141,33 @@ void main() {
     n = normalize(cross(dFdx(v_cam), dFdy(v_cam)));
   }
   if (dot(n, v_cam) > 0.0) n = -n;  // face the camera (two-sided)
+#endif
   vec3 color = albedo;
+#if GP_NORMALS
   if (u_shaded != 0) {
     float lambert = max(dot(n, -u_light_direction), 0.0);
     color = clamp(albedo * (u_ambient + u_light_intensity * lambert), 0.0, 1.0);
   }
+#endif
   o_color = vec4(color, 1.0);
   o_depth = v_cam.z;
+#if GP_XYZ
   o_xyz = vec4(v_obj, 0.0);
+#endif
   o_instance = u_instance;
+#if GP_NORMALS
   o_normal = vec4(n, 0.0);
+#endif
 }
 )";
 
-GLuint CompileShader(GLenum type, const char* source) {
+// Compiles `body` as GLSL 330 core with the variant's defines (GP_XYZ, GP_NORMALS = 0 or 1).
+GLuint CompileShader(GLenum type, const char* body, bool xyz, bool normals) {
+  const std::string header = std::string("#version 330 core\n#define GP_XYZ ") + (xyz ? "1" : "0") +
+                             "\n#define GP_NORMALS " + (normals ? "1" : "0") + "\n";
+  const char* sources[2] = {header.c_str(), body};
   GLuint shader = glCreateShader(type);
-  glShaderSource(shader, 1, &source, nullptr);
+  glShaderSource(shader, 2, sources, nullptr);
   glCompileShader(shader);
   GLint ok = 0;
   glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
@@ -175,23 +214,60 @@ void DeleteGpuMesh(GpuMesh& mesh) {
   mesh = GpuMesh();
 }
 
+// A linked shader variant and its uniform locations.
+struct ShaderProgram {
+  GLuint id = 0;
+  std::map<std::string, GLint> uniforms;
+};
+
+// Links the variant (GP_XYZ = xyz, GP_NORMALS = normals) of the shaders above.
+GLuint LinkProgram(bool xyz, bool normals) {
+  GLuint vs = CompileShader(GL_VERTEX_SHADER, kVertexShader, xyz, normals);
+  GLuint fs = CompileShader(GL_FRAGMENT_SHADER, kFragmentShader, xyz, normals);
+  GLuint program = glCreateProgram();
+  glAttachShader(program, vs);
+  glAttachShader(program, fs);
+  glLinkProgram(program);
+  glDeleteShader(vs);
+  glDeleteShader(fs);
+  GLint ok = 0;
+  glGetProgramiv(program, GL_LINK_STATUS, &ok);
+  if (!ok) {
+    char log[4096] = {0};
+    glGetProgramInfoLog(program, sizeof(log) - 1, nullptr, log);
+    glDeleteProgram(program);
+    GP_THROW() << "renderer: shader program link failed: " << log;
+  }
+  CheckGl("shader setup");
+  return program;
+}
+
 }  // namespace
 
 struct Renderer::Impl {
-  GLuint program = 0;
+  // Shader variants by 2 * xyz + normals, linked on first use; [3] (everything) is the default program.
+  ShaderProgram programs[4];
+  ShaderProgram* program = nullptr;  // the one in use
   GLuint fbo = 0;
   static constexpr int kNumAttachments = 5;  // colour, depth, instance id, xyz, normal
   GLuint color_attachments[kNumAttachments] = {0, 0, 0, 0, 0};
   GLuint depth_buffer = 0;
   int fbo_width = 0, fbo_height = 0;
   std::map<int, GpuMesh> meshes;
-  std::map<std::string, GLint> uniforms;
 
+  // Makes the variant current (linking it the first time).
+  void UseProgram(bool xyz, bool normals) {
+    program = &programs[2 * xyz + normals];
+    if (!program->id) program->id = LinkProgram(xyz, normals);
+    glUseProgram(program->id);
+  }
+
+  // Location of a uniform of the current program (-1 if the variant has none: glUniform then ignores it).
   GLint Uniform(const char* name) {
-    auto it = uniforms.find(name);
-    if (it != uniforms.end()) return it->second;
-    const GLint location = glGetUniformLocation(program, name);
-    uniforms[name] = location;
+    auto it = program->uniforms.find(name);
+    if (it != program->uniforms.end()) return it->second;
+    const GLint location = glGetUniformLocation(program->id, name);
+    program->uniforms[name] = location;
     return location;
   }
 
@@ -237,13 +313,11 @@ struct Renderer::Impl {
     fbo_height = height;
   }
 
-  // Enables the attachments that are read back (unused ones cost fill rate on llvmpipe).
-  void SetDrawBuffers(bool main, bool xyz, bool normals) {
-    const GLenum none = GL_NONE;
-    const GLenum buffers[kNumAttachments] = {main ? GLenum(GL_COLOR_ATTACHMENT0) : none,
-                                             main ? GLenum(GL_COLOR_ATTACHMENT1) : none, GLenum(GL_COLOR_ATTACHMENT2),
-                                             xyz ? GLenum(GL_COLOR_ATTACHMENT3) : none,
-                                             normals ? GLenum(GL_COLOR_ATTACHMENT4) : none};
+  // Enables the attachments that are read back (unused ones cost fill rate on llvmpipe); `enabled` is indexed
+  // like color_attachments (colour, depth, instance id, xyz, normal).
+  void SetDrawBuffers(const bool (&enabled)[kNumAttachments]) {
+    GLenum buffers[kNumAttachments];
+    for (int i = 0; i < kNumAttachments; ++i) buffers[i] = enabled[i] ? GLenum(GL_COLOR_ATTACHMENT0 + i) : GLenum(GL_NONE);
     glDrawBuffers(kNumAttachments, buffers);
   }
 
@@ -290,8 +364,30 @@ struct Renderer::Impl {
     cv::flip(image, flipped, 0);
     return flipped;
   }
+
+  // The requested outputs of the image just drawn (everything but the masks).
+  RenderResult ReadOutputs(const RenderRequest& request) {
+    RenderResult result;
+    if (request.rgb || request.rgba) {
+      // GL_RGBA / GL_UNSIGNED_BYTE is the attachment's own layout (a copy, no conversion); alpha is the clear
+      // value 0 where nothing is drawn and 1 (255) where a fragment was written, i.e. where instance_ids >= 0.
+      cv::Mat rgba = Read(0, CV_8UC4, GL_RGBA, GL_UNSIGNED_BYTE);
+      if (request.rgb) cv::cvtColor(rgba, result.rgb, cv::COLOR_RGBA2RGB);
+      if (request.rgba) result.rgba = rgba;
+    }
+    result.depth = Read(1, CV_32FC1, GL_RED, GL_FLOAT);
+    if (request.instance_ids) result.instance_ids = Read(2, CV_32SC1, GL_RED_INTEGER, GL_INT);
+    if (request.xyz) {
+      cv::Mat xyz = Read(3, CV_32FC4, GL_RGBA, GL_FLOAT);
+      cv::cvtColor(xyz, result.xyz, cv::COLOR_RGBA2RGB);
+    }
+    if (request.normals) {
+      cv::Mat normals = Read(4, CV_32FC4, GL_RGBA, GL_FLOAT);
+      cv::cvtColor(normals, result.normals, cv::COLOR_RGBA2RGB);
+    }
+    return result;
+  }
   cv::Mat scratch[kNumAttachments];
-  cv::Mat rgb_scratch;
 };
 
 Renderer::Renderer(const RendererOptions& options) : options_(options), impl_(new Impl()) {}
@@ -301,23 +397,7 @@ std::unique_ptr<Renderer> Renderer::Create(const RendererOptions& options) {
   std::unique_ptr<Renderer> renderer(new Renderer(options));
   renderer->context_ = EglContext::Create(options.egl);
   renderer->context_->MakeCurrent();
-  Impl& impl = *renderer->impl_;
-  GLuint vs = CompileShader(GL_VERTEX_SHADER, kVertexShader);
-  GLuint fs = CompileShader(GL_FRAGMENT_SHADER, kFragmentShader);
-  impl.program = glCreateProgram();
-  glAttachShader(impl.program, vs);
-  glAttachShader(impl.program, fs);
-  glLinkProgram(impl.program);
-  glDeleteShader(vs);
-  glDeleteShader(fs);
-  GLint ok = 0;
-  glGetProgramiv(impl.program, GL_LINK_STATUS, &ok);
-  if (!ok) {
-    char log[4096] = {0};
-    glGetProgramInfoLog(impl.program, sizeof(log) - 1, nullptr, log);
-    GP_THROW() << "renderer: shader program link failed: " << log;
-  }
-  CheckGl("shader setup");
+  renderer->impl_->UseProgram(true, true);  // the default program, linked up front (shader errors show here)
   return renderer;
 }
 
@@ -326,7 +406,8 @@ Renderer::~Renderer() {
     context_->MakeCurrent();
     for (auto& entry : impl_->meshes) DeleteGpuMesh(entry.second);
     impl_->DeleteFramebuffer();
-    if (impl_->program) glDeleteProgram(impl_->program);
+    for (const ShaderProgram& program : impl_->programs)
+      if (program.id) glDeleteProgram(program.id);
   }
 }
 
@@ -437,6 +518,7 @@ bool Renderer::HasMesh(int id) const { return impl_->meshes.count(id) > 0; }
 RenderResult Renderer::Render(const std::vector<RenderInstance>& instances, const CameraIntrinsics& camera,
                               const RenderRequest& request) {
   camera.Check();
+  request.Check();
   const int width = camera.width > 0 && camera.height > 0 ? camera.width : options_.width;
   const int height = camera.width > 0 && camera.height > 0 ? camera.height : options_.height;
   for (size_t i = 0; i < instances.size(); ++i) {
@@ -456,49 +538,37 @@ RenderResult Renderer::Render(const std::vector<RenderInstance>& instances, cons
   glDisable(GL_BLEND);
   glDisable(GL_DITHER);
   glDisable(GL_MULTISAMPLE);
-  glUseProgram(impl.program);
+  // The lean variants leave out what this render does not write (RendererOptions.lean_shaders).
+  const bool shaded = options_.lighting == Lighting::kShaded;
+  if (options_.lean_shaders) {
+    impl.UseProgram(request.xyz, request.normals || shaded);
+  } else {
+    impl.UseProgram(true, true);
+  }
 
   float clip[16];
   ToGl(ClipFromCamera(camera, width, height, options_.znear_mm, options_.zfar_mm), clip);
   glUniformMatrix4fv(impl.Uniform("u_clip_from_cam"), 1, GL_FALSE, clip);
   glUniform1i(impl.Uniform("u_texture"), 0);
-  glUniform1i(impl.Uniform("u_shaded"), options_.lighting == Lighting::kShaded ? 1 : 0);
+  glUniform1i(impl.Uniform("u_shaded"), shaded ? 1 : 0);
   const Eigen::Vector3f light = options_.light_direction.normalized();
   glUniform3f(impl.Uniform("u_light_direction"), light.x(), light.y(), light.z());
   glUniform1f(impl.Uniform("u_light_intensity"), options_.light_intensity);
   glUniform1f(impl.Uniform("u_ambient"), options_.ambient);
 
-  impl.SetDrawBuffers(true, request.xyz, request.normals);
+  const bool color = request.rgb || request.rgba;
+  impl.SetDrawBuffers({color, true, request.instance_ids, request.xyz, request.normals});
   impl.Clear(options_.background_color);
   for (size_t i = 0; i < instances.size(); ++i)
     impl.DrawInstance(impl.meshes.at(instances[i].mesh_id), instances[i].cam_from_obj, static_cast<int>(i));
   CheckGl("rendering");
 
-  RenderResult result;
-  {
-    cv::Mat& rgba = impl.scratch[0];
-    rgba.create(height, width, CV_8UC4);
-    glReadBuffer(GL_COLOR_ATTACHMENT0);
-    glPixelStorei(GL_PACK_ALIGNMENT, 1);
-    glReadPixels(0, 0, width, height, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data);
-    cv::cvtColor(rgba, impl.rgb_scratch, cv::COLOR_RGBA2RGB);
-    cv::flip(impl.rgb_scratch, result.rgb, 0);
-  }
-  result.depth = impl.Read(1, CV_32FC1, GL_RED, GL_FLOAT);
-  result.instance_ids = impl.Read(2, CV_32SC1, GL_RED_INTEGER, GL_INT);
-  if (request.xyz) {
-    cv::Mat xyz = impl.Read(3, CV_32FC4, GL_RGBA, GL_FLOAT);
-    cv::cvtColor(xyz, result.xyz, cv::COLOR_RGBA2RGB);
-  }
-  if (request.normals) {
-    cv::Mat normals = impl.Read(4, CV_32FC4, GL_RGBA, GL_FLOAT);
-    cv::cvtColor(normals, result.normals, cv::COLOR_RGBA2RGB);
-  }
+  RenderResult result = impl.ReadOutputs(request);
   if (request.instance_masks) {
     for (size_t i = 0; i < instances.size(); ++i) result.visible_masks.push_back(result.instance_ids == static_cast<int>(i));
   }
   if (request.full_masks) {
-    impl.SetDrawBuffers(false, false, false);
+    impl.SetDrawBuffers({false, false, true, false, false});
     for (size_t i = 0; i < instances.size(); ++i) {
       const GLint minus_one[4] = {-1, -1, -1, -1};
       const GLfloat far_depth = 1.0f;

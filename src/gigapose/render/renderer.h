@@ -48,6 +48,10 @@ struct RendererOptions {
   double znear_mm = 10.0;     // clipping planes (camera z, mm)
   double zfar_mm = 10000.0;
   EglOptions egl;             // which EGL platform/device
+  // Shader variants per request: a render without xyz / normals (and FLAT) uses a program without those varyings
+  // and the normal computation (same colour, depth and ids; ~25 % less llvmpipe time on the 45k-triangle LM-O
+  // mesh). Off: one program for every request, as before. RenderTemplates turns it on.
+  bool lean_shaders = false;
   void Check() const;
 };
 
@@ -57,18 +61,27 @@ struct RenderInstance {
   Rigid3d cam_from_obj;  // mm
 };
 
-// Which optional outputs to produce (each costs readback; full masks cost one extra render per instance).
+// Which outputs to produce (each costs fill rate and readback; full masks cost one extra render per instance).
+// The defaults give rgb, depth, instance_ids and visible_masks; the template path (RenderTemplates) asks for
+// rgba + depth only, which skips the instance-id attachment and the RGBA -> RGB conversion.
 struct RenderRequest {
-  bool instance_masks = true;  // visible_masks
+  bool instance_masks = true;  // visible_masks (needs instance_ids)
   bool full_masks = false;     // full_masks (each instance rendered alone)
   bool xyz = false;            // object-coordinate map
   bool normals = false;        // camera-frame normal map
+  bool rgb = true;             // rgb
+  bool rgba = false;           // rgba (RGB + coverage alpha)
+  bool instance_ids = true;    // instance_ids (and ForegroundMask)
+  void Check() const;
 };
 
 struct RenderResult {
-  cv::Mat rgb;            // H x W CV_8UC3, RGB; background_color where nothing is drawn
+  cv::Mat rgb;            // H x W CV_8UC3, RGB; background_color where nothing is drawn (if requested)
+  cv::Mat rgba;           // H x W CV_8UC4 (if requested): rgb + alpha 255 where any instance is drawn (exactly
+                          // where instance_ids >= 0), 0 elsewhere
   cv::Mat depth;          // H x W CV_32F, camera z in mm, 0 = background
-  cv::Mat instance_ids;   // H x W CV_32S, index into the instances vector of the visible one, -1 = background
+  cv::Mat instance_ids;   // H x W CV_32S (if requested), index into the instances vector of the visible one,
+                          // -1 = background
   std::vector<cv::Mat> visible_masks;  // per instance, H x W CV_8U {0, 255}: where it is visible
   std::vector<cv::Mat> full_masks;     // per instance, H x W CV_8U {0, 255}: its silhouette ignoring others
   cv::Mat xyz;            // H x W CV_32FC3 (if requested): object-frame surface point (mm) of the visible

@@ -31,8 +31,8 @@ void TemplateRenderOptions::Check() const {
   egl.Check();
 }
 
-TemplateSet RenderTemplates(const TriangleMesh& mesh, const TemplateRenderOptions& options,
-                            const TemplateProgress& progress) {
+TemplateSet RenderTemplateViews(const TriangleMesh& mesh, const TemplateRenderOptions& options,
+                                const TemplateViewConsumer& consume) {
   options.Check();
   mesh.Check();
   RendererOptions renderer_options;
@@ -41,6 +41,7 @@ TemplateSet RenderTemplates(const TriangleMesh& mesh, const TemplateRenderOption
   renderer_options.lighting = options.lighting;
   renderer_options.background_color = options.background_color;
   renderer_options.egl = options.egl;
+  renderer_options.lean_shaders = true;  // only colour and depth are read
   auto renderer = Renderer::Create(renderer_options);
   constexpr int kMeshId = 0;
   renderer->AddMesh(kMeshId, mesh);
@@ -51,41 +52,138 @@ TemplateSet RenderTemplates(const TriangleMesh& mesh, const TemplateRenderOption
   result.camera = options.camera;
   result.mesh_path = mesh.source_path;
   const std::vector<Rigid3d> poses = TemplatePoses(options.level, options.distance_mm);
+  // Only what a template needs: RGBA (alpha 255 exactly where the object is drawn) and depth.
   RenderRequest request;
   request.instance_masks = false;
-  result.views.reserve(poses.size());
+  request.instance_ids = false;
+  request.rgb = false;
+  request.rgba = true;
   for (size_t i = 0; i < poses.size(); ++i) {
-    const RenderResult r = renderer->Render({{kMeshId, poses[i]}}, options.camera, request);
+    RenderResult r = renderer->Render({{kMeshId, poses[i]}}, options.camera, request);
     TemplateView view;
-    const cv::Mat alpha = r.instance_ids >= 0;  // 0 / 255
-    cv::Mat channels[4];
-    cv::split(r.rgb, channels);
-    channels[3] = alpha;
-    cv::merge(channels, 4, view.rgba);
-    view.depth = r.depth;
+    view.rgba = std::move(r.rgba);
+    view.depth = std::move(r.depth);
     view.cam_from_obj = poses[i];
-    result.views.push_back(std::move(view));
-    if (progress) progress(static_cast<int>(i + 1), static_cast<int>(poses.size()));
+    consume(static_cast<int>(i), std::move(view));
   }
   return result;
 }
 
-TemplateCrop CropTemplate(const cv::Mat& rgba, int target_size) {
+TemplateSet RenderTemplates(const TriangleMesh& mesh, const TemplateRenderOptions& options,
+                            const TemplateProgress& progress) {
+  std::vector<TemplateView> views;
+  const int total = NumTemplateViews(options.level);
+  TemplateSet result = RenderTemplateViews(mesh, options, [&](int, TemplateView&& view) {
+    views.push_back(std::move(view));
+    if (progress) progress(static_cast<int>(views.size()), total);
+  });
+  result.views = std::move(views);
+  return result;
+}
+
+namespace {
+
+// TightBox of the alpha channel of a CV_8UC4 image, read in place (no channel copy, no comparison image).
+BoxXyxy AlphaTightBox(const cv::Mat& rgba) {
+  BoxXyxy box{rgba.cols, rgba.rows, 0, 0};
+  for (int y = 0; y < rgba.rows; ++y) {
+    const cv::Vec4b* row = rgba.ptr<cv::Vec4b>(y);
+    int first = 0;
+    while (first < rgba.cols && row[first][3] == 0) ++first;
+    if (first == rgba.cols) continue;
+    int last = rgba.cols - 1;
+    while (row[last][3] == 0) --last;
+    box.x1 = std::min(box.x1, first);
+    box.x2 = std::max(box.x2, last + 1);
+    box.y1 = std::min(box.y1, y);
+    box.y2 = y + 1;
+  }
+  if (box.x2 <= box.x1) return BoxXyxy{};
+  return box;
+}
+
+}  // namespace
+
+CropTransform TemplateCropTransform(const cv::Mat& rgba, int target_size) {
   GP_CHECK(rgba.type() == CV_8UC4) << "CropTemplate: expected an RGBA CV_8UC4 image, got OpenCV type "
                                    << rgba.type();
-  cv::Mat alpha;
-  cv::extractChannel(rgba, alpha, 3);
   // PIL getbbox on the RGBA: outside the mask every band is 0 (black transparent background), so the
   // box of any non-zero band is the box of alpha > 0.
-  BoxXyxy box = TightBox(alpha);
+  BoxXyxy box = AlphaTightBox(rgba);
   if (box.empty()) {
     GP_LOG(WARNING) << "CropTemplate: empty template (no alpha > 0); using the full image as the reference does";
     box = BoxXyxy{0, 0, rgba.cols, rgba.rows};
   }
+  return ComputeCropResizePad(box, target_size);
+}
+
+TemplateCrop CropTemplate(const cv::Mat& rgba, int target_size) {
   TemplateCrop crop;
-  crop.transform = ComputeCropResizePad(box, target_size);
+  crop.transform = TemplateCropTransform(rgba, target_size);
   crop.rgba = ApplyCropResizePad(rgba, crop.transform);
   return crop;
+}
+
+namespace {
+
+// ApplyCropResizePad's source of each output row (or column, with the box's x range): stage 4's nearest resize by
+// size over the letterboxed canvas, then stages 2-3 (padding offset, nearest resize by the scale factor, box
+// origin); -1 for padding. `canvas` is the padded canvas extent, `offset` the padding before the resized crop.
+std::vector<int> CropSourceLine(int target, int canvas, int offset, int resized, int box_start, int box_size,
+                                float scale) {
+  std::vector<int> source(target, -1);
+  for (int i = 0; i < target; ++i) {
+    const int c = NearestSourceIndex(i, canvas, target, -1) - offset;
+    if (c >= 0 && c < resized) source[i] = box_start + NearestSourceIndex(c, box_size, resized, scale);
+  }
+  return source;
+}
+
+}  // namespace
+
+cv::Mat CropSourceIndex(const CropTransform& t, const cv::Size& image_size) {
+  // ApplyCropResizePad is separable: output (y, x) copies image (rows[y], cols[x]), or 0 if either is padding or
+  // outside the image (template_renderer_test holds this equal to ApplyCropResizePad on an index image).
+  GP_CHECK(!t.box.empty()) << "CropSourceIndex: empty box";
+  const bool padded = t.resized_width != t.resized_height;
+  const int canvas_w = padded ? std::max(t.target_size, t.resized_width) : t.resized_width;
+  const int canvas_h = padded ? std::max(t.target_size, t.resized_height) : t.resized_height;
+  const std::vector<int> rows =
+      CropSourceLine(t.target_size, canvas_h, t.pad_top, t.resized_height, t.box.y1, t.box.height(), t.scale);
+  const std::vector<int> cols =
+      CropSourceLine(t.target_size, canvas_w, t.pad_left, t.resized_width, t.box.x1, t.box.width(), t.scale);
+  cv::Mat source(t.target_size, t.target_size, CV_32SC1);
+  for (int y = 0; y < t.target_size; ++y) {
+    int32_t* out = source.ptr<int32_t>(y);
+    const bool row_inside = rows[y] >= 0 && rows[y] < image_size.height;
+    for (int x = 0; x < t.target_size; ++x) {
+      const bool inside = row_inside && cols[x] >= 0 && cols[x] < image_size.width;
+      out[x] = inside ? rows[y] * image_size.width + cols[x] : -1;
+    }
+  }
+  return source;
+}
+
+cv::Mat GatherPixels(const cv::Mat& image, const cv::Mat& source) {
+  GP_CHECK(source.type() == CV_32SC1) << "GatherPixels: source must be CV_32S, got OpenCV type " << source.type();
+  GP_CHECK(image.isContinuous()) << "GatherPixels: the image must be continuous";
+  const size_t pixel_bytes = image.elemSize();
+  const int64_t num_pixels = static_cast<int64_t>(image.rows) * image.cols;
+  cv::Mat out(source.size(), image.type());
+  for (int y = 0; y < source.rows; ++y) {
+    const int32_t* s = source.ptr<int32_t>(y);
+    uchar* o = out.ptr<uchar>(y);
+    for (int x = 0; x < source.cols; ++x, o += pixel_bytes) {
+      GP_CHECK(s[x] < num_pixels) << "GatherPixels: source index " << s[x] << " outside the " << image.cols << "x"
+                                  << image.rows << " image";
+      if (s[x] < 0) {
+        std::fill_n(o, pixel_bytes, uchar{0});
+      } else {
+        std::copy_n(image.data + static_cast<size_t>(s[x]) * pixel_bytes, pixel_bytes, o);
+      }
+    }
+  }
+  return out;
 }
 
 namespace {

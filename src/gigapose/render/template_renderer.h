@@ -60,6 +60,15 @@ using TemplateProgress = std::function<void(int done, int total)>;
 TemplateSet RenderTemplates(const TriangleMesh& mesh, const TemplateRenderOptions& options = TemplateRenderOptions(),
                             const TemplateProgress& progress = TemplateProgress());
 
+// Called with each rendered view (view index, the view); the view's images are its own (it may keep them).
+using TemplateViewConsumer = std::function<void(int view_index, TemplateView&& view)>;
+
+// RenderTemplates without keeping the views: each view goes to `consume` as soon as it is rendered (the same
+// images as RenderTemplates gives; onboarding crops each view at once instead of holding 162 x 2.4 MB).
+// Returns the set's description with `views` empty.
+TemplateSet RenderTemplateViews(const TriangleMesh& mesh, const TemplateRenderOptions& options,
+                                const TemplateViewConsumer& consume);
+
 struct TemplateCrop {
   cv::Mat rgba;             // target x target CV_8UC4
   CropTransform transform;  // M_T = transform.crop_from_image, box = tight alpha box
@@ -68,6 +77,20 @@ struct TemplateCrop {
 // The reference's test-time template crop (TemplateSet.__getitem__): box = PIL getbbox of the RGBA
 // (tight box of alpha > 0; the full image, with a warning, when empty), then CropResizePad (nearest).
 TemplateCrop CropTemplate(const cv::Mat& rgba, int target_size = 224);
+
+// CropTemplate's transform alone (the tight alpha box of the CV_8UC4 `rgba`; the full image when it is empty).
+CropTransform TemplateCropTransform(const cv::Mat& rgba, int target_size = 224);
+
+// Where every crop pixel comes from: target x target CV_32S holding the linear index y * W + x of its source pixel
+// in a W x H image (`image_size`), -1 where ApplyCropResizePad writes 0 (letterbox padding, reads outside the
+// image). For any W x H image I, ApplyCropResizePad(I, transform) equals I gathered at these indices (0 at -1):
+// the crop is separable, so this costs 2 x target index computations instead of ApplyCropResizePad's per pixel,
+// and it gives the crop-only pixels of a per-pixel computation (onboarding's object coordinates) without
+// computing the full image.
+cv::Mat CropSourceIndex(const CropTransform& transform, const cv::Size& image_size);
+
+// `image` (any type) at the pixels `source` (CropSourceIndex of its size) names; 0 where source is -1.
+cv::Mat GatherPixels(const cv::Mat& image, const cv::Mat& source);
 
 struct TemplateSaveOptions {
   bool crops = false;      // also write crops/ and crops.json

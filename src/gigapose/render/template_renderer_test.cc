@@ -2,9 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <filesystem>
 
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "gigapose/geometry/template_poses.h"
 #include "gigapose/util/check.h"
@@ -115,6 +117,57 @@ TEST(TemplateRenderer, CropIsTightAndSquare) {
   EXPECT_EQ(empty.transform.box.x2, 640);
   EXPECT_EQ(empty.transform.box.y2, 480);
   EXPECT_THROW(CropTemplate(cv::Mat(10, 10, CV_8UC3)), Error);
+}
+
+// The template path (lean shader, RGBA + depth only) gives exactly the images of a default render: RGB, alpha =
+// 255 where instance_ids >= 0, depth.
+TEST(TemplateRenderer, ViewsEqualTheDefaultRender) {
+  TemplateRenderOptions options;
+  options.level = 0;
+  const TriangleMesh mesh = ColumnWithRedTop();
+  const TemplateSet set = RenderTemplates(mesh, options);
+  auto renderer = Renderer::Create();
+  renderer->AddMesh(0, mesh);
+  for (size_t i = 0; i < set.views.size(); i += 5) {
+    const RenderResult r = renderer->Render({{0, set.views[i].cam_from_obj}}, options.camera);
+    cv::Mat channels[4];
+    cv::split(set.views[i].rgba, channels);
+    cv::Mat rgb;
+    cv::merge(channels, 3, rgb);
+    EXPECT_EQ(cv::norm(rgb, r.rgb, cv::NORM_INF), 0) << "view " << i;
+    EXPECT_EQ(cv::countNonZero(channels[3] != (r.instance_ids >= 0)), 0) << "view " << i;
+    EXPECT_EQ(std::memcmp(set.views[i].depth.data, r.depth.data, r.depth.total() * sizeof(float)), 0) << "view " << i;
+  }
+}
+
+// CropSourceIndex + GatherPixels equal ApplyCropResizePad on random images (letterboxed both ways, up- and
+// down-scaled, boxes over the image border); the alpha box equals TightBox.
+TEST(TemplateRenderer, CropSourceIndexEqualsApplyCropResizePad) {
+  cv::RNG rng(7);
+  cv::Mat image(480, 640, CV_32FC3);
+  rng.fill(image, cv::RNG::UNIFORM, -100, 100);
+  const BoxXyxy boxes[] = {{100, 50, 400, 300}, {0, 0, 640, 480}, {300, 200, 333, 410}, {10, 20, 500, 61},
+                           {600, 400, 700, 520}, {-30, -10, 90, 150}, {320, 240, 321, 241}, {5, 7, 229, 231}};
+  for (const BoxXyxy& box : boxes) {
+    const CropTransform transform = ComputeCropResizePad(box, 224);
+    const cv::Mat source = CropSourceIndex(transform, image.size());
+    ASSERT_EQ(source.size(), cv::Size(224, 224));
+    const cv::Mat expected = ApplyCropResizePad(image, transform), gathered = GatherPixels(image, source);
+    EXPECT_EQ(std::memcmp(expected.data, gathered.data, expected.total() * expected.elemSize()), 0)
+        << "box " << box.x1 << " " << box.y1 << " " << box.x2 << " " << box.y2;
+  }
+  for (int trial = 0; trial < 20; ++trial) {
+    cv::Mat rgba(480, 640, CV_8UC4, cv::Scalar::all(0));
+    for (int k = 0; k < trial % 4 + 1; ++k) {
+      const cv::Point p(rng.uniform(0, 640), rng.uniform(0, 480));
+      cv::circle(rgba, p, rng.uniform(1, 60), cv::Scalar(10, 20, 30, 255), -1);
+    }
+    cv::Mat alpha;
+    cv::extractChannel(rgba, alpha, 3);
+    const BoxXyxy expected = TightBox(alpha), box = TemplateCropTransform(rgba).box;
+    EXPECT_TRUE(box.x1 == expected.x1 && box.y1 == expected.y1 && box.x2 == expected.x2 && box.y2 == expected.y2)
+        << "trial " << trial;
+  }
 }
 
 TEST(TemplateRenderer, SaveLoadRoundTripAndAtomicity) {
