@@ -206,6 +206,9 @@ def test_gil_is_released_during_onboarding(model, example):
 
 def test_ctrl_c_interrupts_onboarding(model, example):
     # SIGINT while the library works without a callback (level 2: 642 templates, far longer than the timer).
+    # Python's own handler, as in an interactive session: a process started in the background by a
+    # non-interactive shell inherits SIGINT ignored, and Python then installs no handler.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     try:
@@ -215,3 +218,4 @@ def test_ctrl_c_interrupts_onboarding(model, example):
         assert time.perf_counter() - start < 60
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
