@@ -18,18 +18,20 @@ BoxXyxy BoxFromXywh(double x, double y, double w, double h) {
 
 BoxXyxy TightBox(const cv::Mat& mask) {
   GP_CHECK(mask.channels() == 1) << "TightBox expects a single-channel mask, got " << mask.channels() << " channels";
+  const cv::Mat nonzero = mask.type() == CV_8U ? mask : cv::Mat(mask != 0);
   BoxXyxy box{mask.cols, mask.rows, 0, 0};
-  cv::Mat nonzero = mask != 0;
-  for (int y = 0; y < mask.rows; ++y) {
+  for (int y = 0; y < nonzero.rows; ++y) {
+    // Each row from both ends: its first and last non-zero pixel.
     const uchar* row = nonzero.ptr<uchar>(y);
-    for (int x = 0; x < mask.cols; ++x) {
-      if (row[x]) {
-        box.x1 = std::min(box.x1, x);
-        box.y1 = std::min(box.y1, y);
-        box.x2 = std::max(box.x2, x + 1);
-        box.y2 = std::max(box.y2, y + 1);
-      }
-    }
+    int first = 0;
+    while (first < nonzero.cols && row[first] == 0) ++first;
+    if (first == nonzero.cols) continue;
+    int last = nonzero.cols - 1;
+    while (row[last] == 0) --last;
+    box.x1 = std::min(box.x1, first);
+    box.x2 = std::max(box.x2, last + 1);
+    box.y1 = std::min(box.y1, y);
+    box.y2 = y + 1;
   }
   if (box.x2 <= box.x1) return BoxXyxy{};
   return box;

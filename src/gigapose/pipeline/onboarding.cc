@@ -19,6 +19,16 @@ void OnboardingOptions::Check() const {
   GP_CHECK(batch_size > 0) << "onboarding batch_size must be positive, got " << batch_size;
 }
 
+namespace {
+
+// The object point (mm) seen at pixel (u, v) with depth d > 0: the pixel centre unprojected, in object coordinates.
+cv::Vec3f ObjectPointAt(int u, int v, float d, const CameraIntrinsics& camera, const Rigid3d& obj_from_cam) {
+  const Eigen::Vector3d p = obj_from_cam * camera.Unproject(Eigen::Vector2d(u + 0.5, v + 0.5), d);
+  return cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
+}
+
+}  // namespace
+
 cv::Mat ObjectCoordinatesFromDepth(const cv::Mat& depth, const CameraIntrinsics& camera, const Rigid3d& cam_from_obj) {
   GP_CHECK(depth.type() == CV_32F) << "depth must be CV_32F (mm)";
   cv::Mat xyz(depth.size(), CV_32FC3, cv::Scalar::all(0));
@@ -27,9 +37,7 @@ cv::Mat ObjectCoordinatesFromDepth(const cv::Mat& depth, const CameraIntrinsics&
     const float* d = depth.ptr<float>(v);
     cv::Vec3f* out = xyz.ptr<cv::Vec3f>(v);
     for (int u = 0; u < depth.cols; ++u) {
-      if (d[u] <= 0) continue;
-      const Eigen::Vector3d p = obj_from_cam * camera.Unproject(Eigen::Vector2d(u + 0.5, v + 0.5), d[u]);
-      out[u] = cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
+      if (d[u] > 0) out[u] = ObjectPointAt(u, v, d[u], camera, obj_from_cam);
     }
   }
   return xyz;
@@ -50,10 +58,8 @@ cv::Mat CroppedObjectCoordinates(const cv::Mat& depth, const cv::Mat& source, co
       if (s[x] < 0) continue;
       GP_CHECK(s[x] < num_pixels) << "source index " << s[x] << " outside the depth image";
       if (d[s[x]] <= 0) continue;
-      const int u = s[x] % depth.cols, v = s[x] / depth.cols;
-      // The same expression as ObjectCoordinatesFromDepth, so the same float32 values.
-      const Eigen::Vector3d p = obj_from_cam * camera.Unproject(Eigen::Vector2d(u + 0.5, v + 0.5), d[s[x]]);
-      out[x] = cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
+      // The same function as ObjectCoordinatesFromDepth, so the same float32 values.
+      out[x] = ObjectPointAt(s[x] % depth.cols, s[x] / depth.cols, d[s[x]], camera, obj_from_cam);
     }
   }
   return xyz;

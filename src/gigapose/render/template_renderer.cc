@@ -81,35 +81,14 @@ TemplateSet RenderTemplates(const TriangleMesh& mesh, const TemplateRenderOption
   return result;
 }
 
-namespace {
-
-// TightBox of the alpha channel of a CV_8UC4 image, read in place (no channel copy, no comparison image).
-BoxXyxy AlphaTightBox(const cv::Mat& rgba) {
-  BoxXyxy box{rgba.cols, rgba.rows, 0, 0};
-  for (int y = 0; y < rgba.rows; ++y) {
-    const cv::Vec4b* row = rgba.ptr<cv::Vec4b>(y);
-    int first = 0;
-    while (first < rgba.cols && row[first][3] == 0) ++first;
-    if (first == rgba.cols) continue;
-    int last = rgba.cols - 1;
-    while (row[last][3] == 0) --last;
-    box.x1 = std::min(box.x1, first);
-    box.x2 = std::max(box.x2, last + 1);
-    box.y1 = std::min(box.y1, y);
-    box.y2 = y + 1;
-  }
-  if (box.x2 <= box.x1) return BoxXyxy{};
-  return box;
-}
-
-}  // namespace
-
 CropTransform TemplateCropTransform(const cv::Mat& rgba, int target_size) {
   GP_CHECK(rgba.type() == CV_8UC4) << "CropTemplate: expected an RGBA CV_8UC4 image, got OpenCV type "
                                    << rgba.type();
   // PIL getbbox on the RGBA: outside the mask every band is 0 (black transparent background), so the
   // box of any non-zero band is the box of alpha > 0.
-  BoxXyxy box = AlphaTightBox(rgba);
+  cv::Mat alpha;
+  cv::extractChannel(rgba, alpha, 3);
+  BoxXyxy box = TightBox(alpha);
   if (box.empty()) {
     GP_LOG(WARNING) << "CropTemplate: empty template (no alpha > 0); using the full image as the reference does";
     box = BoxXyxy{0, 0, rgba.cols, rgba.rows};
