@@ -1,4 +1,5 @@
-// gigapose bench-nets: speed of F_ae (DINOv2 ViT) and F_ist (ISTNet backbone) on random-init weights.
+// gigapose bench-nets: speed of F_ae (DINOv2 ViT) and F_ist (ISTNet backbone) on random-init weights, beside the
+// machine's measured matrix-multiply peak for each dtype, so that every network row reads as a fraction of peak.
 //
 // Each (network, batch, dtype) configuration runs in its own child process (this binary, hidden option
 // --single) so that its peak RSS is its own; the parent prints one table.
@@ -9,11 +10,13 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <torch/torch.h>
 
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/util/check.h"
@@ -42,13 +45,51 @@ double PeakRssMb() {
   return 0.0;
 }
 
+// The peak row's matrix product: ViT-L's MLP expansion (1024 -> 4096) on 2048 tokens (8 images of 257 tokens).
+constexpr int64_t kGemmM = 2048, kGemmK = 1024, kGemmN = 4096;
+constexpr const char* kGemm = "gemm";
+
 std::string NetLabel(const std::string& net) {
   if (net == "ist") return "F_ist ResNet";
+  if (net == kGemm) return "GEMM peak (torch::mm " + std::to_string(kGemmM) + "x" + std::to_string(kGemmK) + "x" +
+                           std::to_string(kGemmN) + ")";
   return "F_ae " + net;
+}
+
+// Median ms of `iters` timed calls of `pass` after one warm-up.
+template <typename Pass>
+double MedianMs(int iters, Pass&& pass) {
+  pass();
+  std::vector<double> ms;
+  for (int i = 0; i < iters; ++i) {
+    Timer timer;
+    pass();
+    ms.push_back(timer.ElapsedMs());
+  }
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
+// The GEMM peak row: torch::mm (oneDNN / OpenBLAS, whichever LibTorch dispatches to) on the shape above, in the
+// dtype the networks use; "batch" is the number of products per timed pass. Prints a RESULT line per product.
+int RunGemm(int batch, const std::string& dtype, int iters, int threads) {
+  at::set_num_threads(threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency()));
+  const auto type = dtype == "bf16" ? torch::kBFloat16 : torch::kFloat32;
+  torch::manual_seed(0);
+  const torch::Tensor a = torch::randn({kGemmM, kGemmK}).to(type);
+  const torch::Tensor b = torch::randn({kGemmK, kGemmN}).to(type);
+  torch::NoGradGuard no_grad;
+  const double median = MedianMs(iters, [&]() {
+    for (int i = 0; i < batch; ++i) torch::mm(a, b);
+  });
+  std::printf("RESULT %.3f %.1f %.4f\n", median / batch, PeakRssMb(), 2.0 * kGemmM * kGemmK * kGemmN / 1e9);
+  return 0;
 }
 
 // Runs one configuration in this process; prints "RESULT <ms/image> <peak MB> <GFLOP/image>".
 int RunSingle(const std::string& net, int batch, const std::string& dtype, int iters, int threads) {
+  GP_CHECK(dtype == "fp32" || dtype == "bf16") << "unknown dtype '" << dtype << "' (fp32, bf16)";
+  if (net == kGemm) return RunGemm(batch, dtype, iters, threads);
   NetworkArchitecture arch;
   double flops = 0;
   if (net == "ist") {
@@ -59,7 +100,6 @@ int RunSingle(const std::string& net, int batch, const std::string& dtype, int i
     arch.ae = AeNetArchitecture::Preset(net);
     flops = ForwardFlops(arch.ae);
   }
-  GP_CHECK(dtype == "fp32" || dtype == "bf16") << "unknown dtype '" << dtype << "' (fp32, bf16)";
   NetworkOptions options;
   options.bf16 = dtype == "bf16";
   options.batch_size = batch;
@@ -73,15 +113,7 @@ int RunSingle(const std::string& net, int batch, const std::string& dtype, int i
     if (net == "ist") return nets->IstFeatures(images.data(), batch).n;
     return nets->AeFeatures(images.data(), batch).n;
   };
-  pass();  // warm-up
-  std::vector<double> ms;
-  for (int i = 0; i < iters; ++i) {
-    Timer timer;
-    pass();
-    ms.push_back(timer.ElapsedMs());
-  }
-  std::sort(ms.begin(), ms.end());
-  const double median = ms[ms.size() / 2];
+  const double median = MedianMs(iters, pass);
   std::printf("RESULT %.3f %.1f %.4f\n", median / batch, PeakRssMb(), flops / 1e9);
   return 0;
 }
@@ -127,36 +159,47 @@ std::vector<Row> RunConfigurations(const std::vector<std::string>& nets, const s
   return rows;
 }
 
-// The Markdown table of `rows`, then the GigaPose-scale numbers (targets from the issue, 2 cores).
+// The Markdown table of `rows` (each network row also as a percentage of the GEMM peak row of its dtype), then the
+// GigaPose-scale numbers against the speed issue's targets (2 cores).
 void PrintRows(const std::vector<Row>& rows, const std::vector<int>& batch_list,
                const std::vector<std::string>& dtype_list) {
-  std::printf("| network | batch | dtype | ms / image | GFLOP / image | GFLOP/s | peak RSS (MB) |\n");
-  std::printf("|---|---|---|---|---|---|---|\n");
-  for (const Row& r : rows) {
-    if (!r.ok) {
-      std::printf("| %s | %d | %s | failed | | | |\n", NetLabel(r.net).c_str(), r.batch, r.dtype.c_str());
-      continue;
-    }
-    std::printf("| %s | %d | %s | %.1f | %.2f | %.0f | %.0f |\n", NetLabel(r.net).c_str(), r.batch, r.dtype.c_str(),
-                r.ms, r.gflop, r.gflop / (r.ms / 1000.0), r.rss);
-  }
   auto find = [&](const std::string& net, int batch, const std::string& dtype) -> const Row* {
     for (const Row& r : rows) {
       if (r.ok && r.net == net && r.batch == batch && r.dtype == dtype) return &r;
     }
     return nullptr;
   };
+  auto gflops = [](const Row& r) { return r.gflop / (r.ms / 1000.0); };
+  std::printf("| network | batch | dtype | ms / image | GFLOP / image | GFLOP/s | %% of GEMM peak | peak RSS (MB) |\n");
+  std::printf("|---|---|---|---|---|---|---|---|\n");
+  for (const Row& r : rows) {
+    if (!r.ok) {
+      std::printf("| %s | %d | %s | failed | | | | |\n", NetLabel(r.net).c_str(), r.batch, r.dtype.c_str());
+      continue;
+    }
+    const Row* peak = find(kGemm, 1, r.dtype);
+    char fraction[32] = "";
+    if (peak != nullptr) std::snprintf(fraction, sizeof(fraction), "%.0f %%", 100.0 * gflops(r) / gflops(*peak));
+    std::printf("| %s | %d | %s | %.1f | %.2f | %.0f | %s | %.0f |\n", NetLabel(r.net).c_str(), r.batch,
+                r.dtype.c_str(), r.ms, r.gflop, gflops(r), fraction, r.rss);
+  }
   const int big = *std::max_element(batch_list.begin(), batch_list.end());
   for (const std::string& dtype : dtype_list) {
     if (const Row* r = find("vit_l", 1, dtype)) {
-      std::printf("ViT-L/14 query (batch 1, %s): %.0f ms (target <= 400 ms)\n", dtype.c_str(), r->ms);
+      std::printf("ViT-L/14 query (batch 1, %s): %.0f ms (target <= 200 ms)\n", dtype.c_str(), r->ms);
     }
     if (const Row* r = find("vit_l", big, dtype)) {
-      std::printf("ViT-L/14 162 templates (batch %d, %s): %.1f s (target <= 45 s)\n", big, dtype.c_str(),
+      std::printf("ViT-L/14 162 templates (batch %d, %s): %.1f s (target <= 30 s)\n", big, dtype.c_str(),
                   162 * r->ms / 1000.0);
     }
     if (const Row* r = find("vit_s", 1, dtype)) {
-      std::printf("ViT-S/14 query (batch 1, %s): %.0f ms (target <= 50 ms)\n", dtype.c_str(), r->ms);
+      std::printf("ViT-S/14 query (batch 1, %s): %.0f ms\n", dtype.c_str(), r->ms);
+    }
+    const Row* peak = find(kGemm, 1, dtype);
+    const Row* vit = find("vit_l", 1, dtype);
+    if (peak != nullptr && vit != nullptr) {
+      std::printf("ViT-L/14 batch 1 at this machine's %s GEMM peak (%.0f GFLOP/s) would take %.0f ms\n",
+                  dtype.c_str(), gflops(*peak), 1000.0 * vit->gflop / gflops(*peak));
     }
   }
 }
@@ -166,12 +209,14 @@ void PrintRows(const std::vector<Row>& rows, const std::vector<int>& batch_list,
 int RunBenchNets(int argc, char** argv) {
   CLI::App app{
       "Benchmark F_ae (DINOv2 ViT) and F_ist (ISTNet ResNet) on random-init weights (no weight file needed): "
-      "ms per 224x224 image, peak RSS and achieved GFLOP/s for each network, batch size and dtype. Each "
-      "configuration runs in its own process."};
+      "ms per 224x224 image, peak RSS and achieved GFLOP/s for each network, batch size and dtype, and the "
+      "fraction of this machine's measured matrix-multiply peak (a GEMM row per dtype). Each configuration "
+      "runs in its own process."};
   std::string archs = "vit_l,vit_s";
   std::string batches = "1,8";
   std::string dtypes = "fp32,bf16";
   bool no_ist = false;
+  bool no_peak = false;
   int iters = 3;
   int threads = 0;
   std::string single;
@@ -180,6 +225,9 @@ int RunBenchNets(int argc, char** argv) {
   app.add_option("--batch", batches, "comma-separated batch sizes")->capture_default_str();
   app.add_option("--dtype", dtypes, "comma-separated dtypes: fp32, bf16")->capture_default_str();
   app.add_flag("--no-ist", no_ist, "skip F_ist (ISTNet backbone, official widths)");
+  app.add_flag("--no-peak", no_peak,
+               "skip the GEMM peak rows (torch::mm 2048x1024x4096 per dtype; each network row is reported as a "
+               "percentage of them)");
   app.add_option("--iters", iters, "timed passes per configuration after one warm-up (median reported)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -212,7 +260,10 @@ int RunBenchNets(int argc, char** argv) {
   const std::vector<std::string> dtype_list = Split(dtypes);
   for (const std::string& d : dtype_list) GP_CHECK(d == "fp32" || d == "bf16") << "--dtype: unknown '" << d << "'";
 
-  const std::vector<Row> rows = RunConfigurations(nets, batch_list, dtype_list, iters, threads);
+  std::vector<Row> rows;
+  if (!no_peak) rows = RunConfigurations({kGemm}, {1}, dtype_list, iters, threads);
+  const std::vector<Row> net_rows = RunConfigurations(nets, batch_list, dtype_list, iters, threads);
+  rows.insert(rows.end(), net_rows.begin(), net_rows.end());
   PrintRows(rows, batch_list, dtype_list);
   for (const Row& r : rows) {
     if (!r.ok) return 1;

@@ -90,6 +90,9 @@ void AddPrecisionFlags(CLI::App* app, NetworkOptions* network) {
   app->add_flag("--bf16", network->bf16, "run the networks in bfloat16 (oneDNN; faster on CPUs with AVX512-BF16/AMX)");
   app->add_flag("--force-fp32", network->force_fp32,
                 "run the networks in float32 even if the weight file records bf16 as its precision");
+  app->add_flag("--nchw", [network](int64_t) { network->channels_last = false; },
+                "run the convolutions in PyTorch's default NCHW layout instead of channels-last (same outputs, "
+                "slower on the CPU; for comparison)");
 }
 
 void AddRegistryFlags(CLI::App* app, OptionRegistry* registry, const std::vector<std::string>& prefixes) {

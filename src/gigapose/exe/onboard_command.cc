@@ -32,6 +32,10 @@ int RunOnboard(int argc, char** argv) {
   AddPrecisionFlags(&app, &network);
   app.add_flag("--fp32", fp32, "store features as float32 (default float16: half the size)");
   app.add_flag("--no-progress", no_progress, "no progress bars");
+  bool sequential = false;
+  app.add_flag("--sequential", sequential,
+               "render and encode the templates in turn on one thread instead of rendering the next batch while "
+               "the networks encode this one (the same bank; for comparison)");
   CLI11_PARSE(app, argc, argv);
 
   PoseEstimatorOptions options;
@@ -39,8 +43,10 @@ int RunOnboard(int argc, char** argv) {
   options.network.device = device;
   options.network.bf16 = network.bf16;
   options.network.force_fp32 = network.force_fp32;
+  options.network.channels_last = network.channels_last;
   options.onboarding.render.level = level;
   options.onboarding.show_progress = !no_progress;
+  options.onboarding.overlap_rendering = !sequential;
   MeshLoadOptions load;
   load.units = ParseMeshUnits(units);
   const TriangleMesh mesh = LoadMesh(mesh_path, load);

@@ -40,23 +40,32 @@ struct GigaPoseNetworks::Impl {
     if (architecture.has_ist) ist = IstNet(architecture.ist);
   }
 
+  at::MemoryFormat memory_format() const {
+    return options.channels_last ? at::MemoryFormat::ChannelsLast : at::MemoryFormat::Contiguous;
+  }
+
+  // Moves the modules to the device and dtype, with every 4-D parameter (convolution weights) in memory_format().
   void Place() {
     dtype = options.bf16 ? torch::kBFloat16 : torch::kFloat32;
     device = options.device == "cuda" ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
+    auto place = [&](torch::nn::Module& module) {
+      module.eval();
+      module.to(device, dtype);
+      for (torch::Tensor& p : module.parameters()) {
+        if (p.dim() == 4) p.set_data(p.contiguous(memory_format()));
+      }
+    };
     if (ae) {
-      ae->eval();
-      ae->to(device, dtype);
+      place(*ae);
       ae->ClearCache();
     }
-    if (ist) {
-      ist->eval();
-      ist->to(device, dtype);
-    }
+    if (ist) place(*ist);
   }
 
   torch::Tensor Input(const float* chw, int64_t n) const {
     return torch::from_blob(const_cast<float*>(chw), {n, 3, kCropSize, kCropSize}, torch::kFloat32)
-        .to(device, dtype);
+        .to(device, dtype)
+        .contiguous(memory_format());
   }
 
   template <typename Fn>

@@ -44,6 +44,11 @@ struct NetworkOptions {
   // (AeNetworkImpl::PreferredBatchSize: MobileNetV2's depthwise layers get slower per image in larger batches).
   int batch_size = 8;
   int num_threads = 0;         // intra-op threads (at::set_num_threads); 0 = all cores (torch starts with 1 here)
+  // Convolution weights and inputs in channels-last (NHWC) memory, oneDNN's own layout on the CPU, instead of
+  // PyTorch's default NCHW: the same kernels without a layout reorder around every convolution (measured 1.5-1.8x
+  // faster for the default model's F_ae / F_ist with identical outputs, docs/BENCHMARKS.md). Outputs are NCHW
+  // either way. --nchw turns it off for comparison.
+  bool channels_last = true;
   void Check() const;
 };
 

@@ -9,6 +9,7 @@
 
 #include "gigapose/nn/torch_test_util.h"
 #include "gigapose/nn/weight_file.h"
+#include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
 
 namespace gigapose {
@@ -310,6 +311,60 @@ TEST(GigaPoseNetworks, Bf16AgreesWithFp32OnVitS) {
   EXPECT_GT(mean_cos, 0.999);
   EXPECT_GT(min_cos, 0.99);
   EXPECT_GT(agreement, 0.8);
+}
+
+// NetworkOptions::channels_last (the default) runs the same network as PyTorch's NCHW layout: the shipped model's
+// F_ae and F_ist on four images of uniform [0, 1] values, in fp32 and in bf16. Tolerances fixed before measuring: fp32 max |difference| <= 1e-4
+// (float rounding of another summation order; the features are L2-normalised F_ae / tanh-bounded F_ist values);
+// bf16 per-patch cosine >= 0.999 on average and >= 0.99 everywhere (bf16 rounds every layer's activations, so a
+// different summation order moves the result by bf16 steps). Measured figures are printed.
+TEST(GigaPoseNetworks, ChannelsLastGivesTheNchwFeaturesOfTheShippedModel) {
+  const std::string weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
+  ASSERT_TRUE(FileExists(weights)) << weights;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> uniform(0.0f, 1.0f);
+  const int n = 4;
+  std::vector<float> images(static_cast<size_t>(n) * 3 * 224 * 224);
+  for (float& v : images) v = uniform(rng);
+  for (const bool bf16 : {false, true}) {
+    NetworkOptions nchw, nhwc;
+    nchw.bf16 = nhwc.bf16 = bf16;
+    nchw.force_fp32 = nhwc.force_fp32 = !bf16;
+    nchw.channels_last = false;
+    nhwc.channels_last = true;
+    const auto a = GigaPoseNetworks::Load(weights, nchw);
+    const auto b = GigaPoseNetworks::Load(weights, nhwc);
+    const std::pair<Features, Features> pairs[2] = {{a->AeFeatures(images.data(), n), b->AeFeatures(images.data(), n)},
+                                                    {a->IstFeatures(images.data(), n), b->IstFeatures(images.data(), n)}};
+    const char* names[2] = {"F_ae", "F_ist"};
+    for (int k = 0; k < 2; ++k) {
+      const Features& x = pairs[k].first;
+      const Features& y = pairs[k].second;
+      ASSERT_EQ(x.data.size(), y.data.size());
+      double sum_cos = 0, min_cos = 1;
+      const int hw = x.h * x.w;
+      for (int i = 0; i < n; ++i) {
+        for (int p = 0; p < hw; ++p) {
+          double xy = 0, xx = 0, yy = 0;
+          for (int c = 0; c < x.c; ++c) {
+            const double u = x.map(i)[c * hw + p], v = y.map(i)[c * hw + p];
+            xy += u * v, xx += u * u, yy += v * v;
+          }
+          const double cs = xx > 0 && yy > 0 ? xy / std::sqrt(xx * yy) : 1.0;
+          sum_cos += cs, min_cos = std::min(min_cos, cs);
+        }
+      }
+      const double max_diff = MaxAbsDiff(x.data, y.data), mean_cos = sum_cos / (n * hw);
+      std::printf("%s %s, NCHW vs channels-last: max |diff| %.3g, mean cosine %.7f, min cosine %.7f\n", names[k],
+                  bf16 ? "bf16" : "fp32", max_diff, mean_cos, min_cos);
+      if (bf16) {
+        EXPECT_GE(mean_cos, 0.999) << names[k];
+        EXPECT_GE(min_cos, 0.99) << names[k];
+      } else {
+        EXPECT_LE(max_diff, 1e-4) << names[k];
+      }
+    }
+  }
 }
 
 TEST(GigaPoseNetworks, CreateRandomIsDeterministicPerSeed) {

@@ -1,6 +1,12 @@
 #include "gigapose/pipeline/onboarding.h"
 
 #include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <thread>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -69,9 +75,10 @@ namespace {
 
 // Step 2 of OnboardObject for one template view: the crop (tight alpha box, CropResizePad, M_T), its pose, box,
 // 224 and 16 x 16 masks, the object coordinates of its patches (and its crop PNG) appended to `bank`; returns the
-// crop as the feature backends' input (RGB in [0, 1], black background, mask 0/1, object coordinates).
-CropInput AddTemplateCrop(const TemplateView& view, const CameraIntrinsics& camera, bool keep_crop_png,
-                          TemplateBank* bank) {
+// crop as the feature backends' input (RGB in [0, 1], black background, mask 0/1, and the object coordinates of
+// every crop pixel when `full_xyz`; otherwise only the 16 x 16 patch points the bank keeps are computed).
+CropInput AddTemplateCrop(const TemplateView& view, const CameraIntrinsics& camera, bool full_xyz,
+                          bool keep_crop_png, TemplateBank* bank) {
   CropInput input;
   const int size = kCropSize;
   // CropTemplate's crop, through the crop's source pixels: the RGBA and the object coordinates are gathered at
@@ -93,17 +100,27 @@ CropInput AddTemplateCrop(const TemplateView& view, const CameraIntrinsics& came
   rgb.setTo(cv::Scalar::all(0), mask == 0);  // the reference relies on the black background; make it explicit
   input.rgb = rgb;
   input.mask = mask01;
-  input.xyz = CroppedObjectCoordinates(view.depth, source, camera, view.cam_from_obj);
   input.cam_from_obj = view.cam_from_obj;
+  if (full_xyz) input.xyz = CroppedObjectCoordinates(view.depth, source, camera, view.cam_from_obj);
   bank->masks.insert(bank->masks.end(), mask01.data, mask01.data + size * size);
   const std::vector<uint8_t> patch_mask = PatchMaskFromImageMask(mask01.ptr<uint8_t>(), size, size, 16);
   bank->patch_masks.insert(bank->patch_masks.end(), patch_mask.begin(), patch_mask.end());
+  const Rigid3d obj_from_cam = view.cam_from_obj.Inverse();
   for (int row = 0; row < 16; ++row) {
     for (int col = 0; col < 16; ++col) {
       const int y = 14 * row, x = 14 * col;  // RANSAC's patch -> pixel convention (top-left)
-      const cv::Vec3f p = input.xyz.at<cv::Vec3f>(y, x);
-      const bool valid = mask01.at<uint8_t>(y, x) != 0;
-      for (int k = 0; k < 3; ++k) bank->patch_xyz.push_back(valid ? p[k] : NAN);
+      cv::Vec3f p(NAN, NAN, NAN);
+      if (mask01.at<uint8_t>(y, x) != 0) {
+        if (full_xyz) {
+          p = input.xyz.at<cv::Vec3f>(y, x);
+        } else {  // CroppedObjectCoordinates at this one pixel (the same float32 values)
+          const int32_t s = source.at<int32_t>(y, x);
+          const float d = s >= 0 ? view.depth.ptr<float>()[s] : 0.0f;
+          p = d > 0 ? ObjectPointAt(s % view.depth.cols, s / view.depth.cols, d, camera, obj_from_cam)
+                    : cv::Vec3f(0, 0, 0);
+        }
+      }
+      for (int k = 0; k < 3; ++k) bank->patch_xyz.push_back(p[k]);
     }
   }
   if (keep_crop_png) {
@@ -114,6 +131,64 @@ CropInput AddTemplateCrop(const TemplateView& view, const CameraIntrinsics& came
     bank->crop_png.push_back(std::move(png));
   }
   return input;
+}
+
+// Runs `produce` on a second thread, which hands batches to its `deliver` argument, and `consume` on this thread
+// for each batch in order, with at most two batches waiting. An exception on either side stops both (the producer
+// at its next delivery) and is rethrown here after the producer thread has ended.
+void BatchPipeline(const std::function<void(const std::function<void(std::vector<CropInput>&&)>&)>& produce,
+                   const std::function<void(const std::vector<CropInput>&)>& consume) {
+  struct Stopped {};  // thrown inside the producer when the consumer has given up
+  std::mutex mutex;
+  std::condition_variable changed;
+  std::deque<std::vector<CropInput>> queue;
+  bool produced_all = false, stop = false;
+  std::exception_ptr producer_error;
+  std::thread producer([&]() {
+    try {
+      produce([&](std::vector<CropInput>&& batch) {
+        std::unique_lock<std::mutex> lock(mutex);
+        changed.wait(lock, [&]() { return stop || queue.size() < 2; });
+        if (stop) throw Stopped{};
+        queue.push_back(std::move(batch));
+        changed.notify_all();
+      });
+    } catch (const Stopped&) {
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex);
+      producer_error = std::current_exception();
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    produced_all = true;
+    changed.notify_all();
+  });
+  auto finish = [&]() {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      stop = true;
+      changed.notify_all();
+    }
+    producer.join();
+  };
+  try {
+    while (true) {
+      std::vector<CropInput> batch;
+      {
+        std::unique_lock<std::mutex> lock(mutex);
+        changed.wait(lock, [&]() { return !queue.empty() || produced_all; });
+        if (producer_error || queue.empty()) break;  // failed, or every batch consumed
+        batch = std::move(queue.front());
+        queue.pop_front();
+        changed.notify_all();
+      }
+      consume(batch);
+    }
+  } catch (...) {
+    finish();
+    throw;
+  }
+  finish();
+  if (producer_error) std::rethrow_exception(producer_error);
 }
 
 }  // namespace
@@ -137,49 +212,62 @@ TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_pat
   bank.ae_dim = backend.AeDim();
   bank.ist_dim = backend.IstDim();
 
-  // 1. Render and 2. crop (tight alpha box, CropResizePad, M_T), masks, object coordinates: each view is cropped as
-  // soon as it is rendered (no 162 full-size views held); the crop time is counted apart from the render time.
-  Timer timer;
+  // 1. Render, 2. crop (tight alpha box, CropResizePad, M_T; masks, object coordinates) and 3. features, one
+  // batch at a time: each view is cropped as soon as it is rendered, and every `batch_size` crops go through F_ae
+  // and F_ist (the same batches as extracting all crops at once, so the same features) and are then dropped, so
+  // that memory stays a few batches of crops (162 float crops held at once cost ~200 MB of fresh pages). With
+  // overlap_rendering the views are rendered and cropped on a second thread (it owns the EGL context and appends
+  // the geometry to the bank) while this thread encodes the previous batch; otherwise in turn on this thread.
   const int num_views = NumTemplateViews(options.render.level);
+  const bool full_xyz = backend.NeedsObjectCoordinates();
   const int total_work = 3 * num_views;
   int work_done = 0;
+  ProgressBar bar("onboarding templates", num_views, options.show_progress);
   auto report_progress = [&](int done) {
     work_done += done;
     if (options.progress) options.progress(work_done, total_work);
   };
-  std::vector<CropInput> crops;
-  crops.reserve(num_views);
-  double crop_seconds = 0;
-  {
-    ProgressBar bar("rendering templates", num_views, options.show_progress);
-    RenderTemplateViews(mesh, options.render, [&](int, TemplateView&& view) {
-      Timer crop_timer;
-      crops.push_back(AddTemplateCrop(view, options.render.camera, options.keep_crop_png, &bank));
-      crop_seconds += crop_timer.ElapsedSeconds();
-      bar.Tick();
-      report_progress(1);
-    });
-  }
-  local_report.render_seconds = timer.ElapsedSeconds() - crop_seconds;
-  local_report.crop_seconds = crop_seconds;
-  bank.num_templates = static_cast<int>(crops.size());
-
-  // 3. Features, in batches.
-  auto extract = [&](const char* label, bool ae, std::vector<float>* out, double* seconds) {
-    Timer t;
-    ProgressBar bar(label, bank.num_templates, options.show_progress);
-    for (int start = 0; start < bank.num_templates; start += options.batch_size) {
-      const int end = std::min(bank.num_templates, start + options.batch_size);
-      const std::vector<CropInput> batch(crops.begin() + start, crops.begin() + end);
+  // Encodes one batch of crops (this thread only: the progress hook may be the Python API's).
+  auto encode = [&](const std::vector<CropInput>& batch) {
+    report_progress(static_cast<int>(batch.size()));  // rendered
+    for (const bool ae : {true, false}) {
+      Timer t;
       const std::vector<float> features = ae ? backend.AeFeatures(batch) : backend.IstFeatures(batch);
-      out->insert(out->end(), features.begin(), features.end());
-      bar.Tick(end - start);
-      report_progress(end - start);
+      std::vector<float>& out = ae ? bank.ae_features : bank.ist_features;
+      out.insert(out.end(), features.begin(), features.end());
+      (ae ? local_report.ae_seconds : local_report.ist_seconds) += t.ElapsedSeconds();
+      report_progress(static_cast<int>(batch.size()));
     }
-    *seconds = t.ElapsedSeconds();
+    bar.Tick(static_cast<int>(batch.size()));
   };
-  extract("F_ae template features", true, &bank.ae_features, &local_report.ae_seconds);
-  extract("F_ist template features", false, &bank.ist_features, &local_report.ist_seconds);
+  // Renders every view and hands each full batch (and the last one) to `deliver`; returns the render thread's
+  // seconds spent outside cropping and delivering.
+  auto render_batches = [&](const std::function<void(std::vector<CropInput>&&)>& deliver) {
+    Timer thread_time;
+    double other_seconds = 0;
+    std::vector<CropInput> batch;
+    RenderTemplateViews(mesh, options.render, [&](int view_index, TemplateView&& view) {
+      Timer crop_timer;
+      batch.push_back(AddTemplateCrop(view, options.render.camera, full_xyz, options.keep_crop_png, &bank));
+      local_report.crop_seconds += crop_timer.ElapsedSeconds();
+      if (static_cast<int>(batch.size()) == options.batch_size || view_index + 1 == num_views) {
+        Timer deliver_timer;
+        deliver(std::move(batch));
+        batch.clear();
+        other_seconds += deliver_timer.ElapsedSeconds();
+      }
+    });
+    local_report.render_seconds = thread_time.ElapsedSeconds() - local_report.crop_seconds - other_seconds;
+  };
+  if (options.overlap_rendering) {
+    BatchPipeline(render_batches, encode);
+  } else {
+    render_batches(encode);
+  }
+  bank.num_templates = static_cast<int>(bank.poses.size());
+  GP_CHECK(bank.ae_features.size() == static_cast<size_t>(bank.num_templates) * bank.ae_dim * 256)
+      << "onboarding: " << bank.num_templates << " templates rendered but "
+      << bank.ae_features.size() / (static_cast<size_t>(bank.ae_dim) * 256) << " encoded";
   bank.Check();
   local_report.total_seconds = total.ElapsedSeconds();
   if (report) *report = local_report;

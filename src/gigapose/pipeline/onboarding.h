@@ -15,11 +15,15 @@ namespace gigapose {
 
 struct OnboardingOptions {
   TemplateRenderOptions render;  // level 1 (162 views), 400 mm, K_T, 640x480, flat light (reference defaults)
-  int batch_size = 16;           // crops per feature-extraction call
+  int batch_size = 16;           // crops per feature-extraction call (rendered, encoded, then dropped)
   bool keep_crop_png = true;     // store the RGB crops in the bank (visualisation)
+  // Render and crop the next batch on a second thread while the networks encode this one (the same bank; the
+  // report's stage times then overlap and add up to more than total_seconds).
+  bool overlap_rendering = true;
   bool show_progress = true;     // progress bars on stderr
   // Optional progress hook (the Python API's callback); empty = none. Called with the work done so far and the
-  // total: the templates rendered, then encoded by F_ae, then by F_ist (total = 3 x the number of templates).
+  // total: one unit per template rendered, per template encoded by F_ae and per template encoded by F_ist
+  // (total = 3 x the number of templates; a batch is rendered, then encoded).
   std::function<void(int done, int total)> progress;
   void Check() const;
 };

@@ -9,6 +9,7 @@
 
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/retrieval/local_similarity.h"
+#include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
 
@@ -20,9 +21,12 @@ bool SameBytes(const cv::Mat& a, const cv::Mat& b) {
          std::memcmp(a.data, b.data, a.total() * a.elemSize()) == 0;
 }
 
-// Features of zeros: the bank's geometry without networks.
+// Features of zeros: the bank's geometry without networks. `needs_xyz` = NeedsObjectCoordinates (the oracle's
+// true, the networks' false: onboarding then computes the object coordinates at the patch points only).
 class ZeroBackend : public FeatureBackend {
  public:
+  explicit ZeroBackend(bool needs_xyz = true) : needs_xyz_(needs_xyz) {}
+  bool NeedsObjectCoordinates() const override { return needs_xyz_; }
   std::string Id() const override { return "zero"; }
   std::string Description() const override { return "zeros"; }
   int AeDim() const override { return 1; }
@@ -31,19 +35,59 @@ class ZeroBackend : public FeatureBackend {
   std::vector<float> IstFeatures(const std::vector<CropInput>& crops) override { return Zeros(crops.size()); }
   void Regress(const float*, const float*, std::vector<PatchMatch>*, const RegressionContext&) override {}
   static std::vector<float> Zeros(size_t n) { return std::vector<float>(n * 256, 0.0f); }
+
+ private:
+  bool needs_xyz_;
 };
+
+// Features that identify their crop (F_ae: the crop's mean red per patch; F_ist: its mask per patch), so that a
+// bank whose features were stored out of order or against the wrong template differs. Throws from the
+// `fail_at`-th AeFeatures call (1-based; 0 = never).
+class CropSumBackend : public ZeroBackend {
+ public:
+  explicit CropSumBackend(int fail_at = 0) : ZeroBackend(false), fail_at_(fail_at) {}
+  std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override {
+    GP_CHECK(++calls_ != fail_at_) << "CropSumBackend: failing AeFeatures call " << calls_ << " as asked";
+    std::vector<float> out;
+    for (const CropInput& crop : crops) {
+      for (int p = 0; p < 256; ++p) {
+        const cv::Rect patch(14 * (p % 16), 14 * (p / 16), 14, 14);
+        out.push_back(static_cast<float>(cv::mean(crop.rgb(patch))[0]));
+      }
+    }
+    return out;
+  }
+  std::vector<float> IstFeatures(const std::vector<CropInput>& crops) override {
+    std::vector<float> out;
+    for (const CropInput& crop : crops) {
+      for (int p = 0; p < 256; ++p) out.push_back(crop.mask.at<uint8_t>(14 * (p / 16) + 7, 14 * (p % 16) + 7));
+    }
+    return out;
+  }
+
+ private:
+  int fail_at_;
+  int calls_ = 0;
+};
+
+TriangleMesh ExampleMesh() {
+  MeshLoadOptions load;
+  load.units = MeshUnits::kMillimetres;
+  return LoadMesh(JoinPaths(testing::SourceDir(), "examples/lmo_obj5/obj_000005.ply"), load);
+}
 
 // OnboardObject's crops (through CropSourceIndex, object coordinates at the crop pixels only) against the
 // full-image path it replaced (CropTemplate, ObjectCoordinatesFromDepth of the whole view, ApplyCropResizePad):
-// every bank array bit for bit, on the LM-O example mesh (level 0: 42 views).
-TEST(Onboarding, CropPathEqualsTheFullImagePath) {
-  MeshLoadOptions load;
-  load.units = MeshUnits::kMillimetres;
-  const TriangleMesh mesh = LoadMesh(JoinPaths(testing::SourceDir(), "examples/lmo_obj5/obj_000005.ply"), load);
+// every bank array bit for bit, on the LM-O example mesh (level 0: 42 views), with the full-crop object
+// coordinates (a backend that reads them) and with the patch points only.
+class OnboardingCropPath : public ::testing::TestWithParam<bool> {};
+
+TEST_P(OnboardingCropPath, EqualsTheFullImagePath) {
+  const TriangleMesh mesh = ExampleMesh();
   OnboardingOptions options;
   options.render.level = 0;
   options.show_progress = false;
-  ZeroBackend backend;
+  ZeroBackend backend(/*needs_xyz=*/GetParam());
   const TemplateBank bank = OnboardObject(mesh, "", backend, options);
   const TemplateSet set = RenderTemplates(mesh, options.render);
   ASSERT_EQ(bank.num_templates, static_cast<int>(set.views.size()));
@@ -76,6 +120,69 @@ TEST(Onboarding, CropPathEqualsTheFullImagePath) {
           EXPECT_TRUE(std::isnan(got));
         }
       }
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(ObjectCoordinates, OnboardingCropPath, ::testing::Bool(),
+                         [](const auto& info) { return info.param ? "FullCrop" : "PatchPointsOnly"; });
+
+// Rendering the next batch on a second thread (the default) gives the bank of rendering and encoding in turn, with
+// every template's features beside its own geometry; batches of 5 make the last batch partial (42 = 8 x 5 + 2).
+TEST(Onboarding, OverlappedRenderingGivesTheSequentialBank) {
+  const TriangleMesh mesh = ExampleMesh();
+  OnboardingOptions options;
+  options.render.level = 0;
+  options.show_progress = false;
+  options.batch_size = 5;
+  std::vector<std::pair<int, int>> progress;
+  options.progress = [&](int done, int total) { progress.emplace_back(done, total); };
+  CropSumBackend a, b;
+  options.overlap_rendering = false;
+  const TemplateBank sequential = OnboardObject(mesh, "", a, options);
+  progress.clear();
+  options.overlap_rendering = true;
+  OnboardingReport report;
+  const TemplateBank overlapped = OnboardObject(mesh, "", b, options, &report);
+  ASSERT_EQ(overlapped.num_templates, 42);
+  EXPECT_EQ(overlapped.ae_features, sequential.ae_features);
+  EXPECT_EQ(overlapped.ist_features, sequential.ist_features);
+  EXPECT_EQ(overlapped.masks, sequential.masks);
+  EXPECT_EQ(overlapped.patch_masks, sequential.patch_masks);
+  EXPECT_EQ(overlapped.crop_png, sequential.crop_png);
+  EXPECT_EQ(std::memcmp(overlapped.patch_xyz.data(), sequential.patch_xyz.data(), 4 * overlapped.patch_xyz.size()), 0);
+  for (int n = 0; n < overlapped.num_templates; ++n) {
+    EXPECT_EQ(overlapped.poses[n].rotation, sequential.poses[n].rotation) << n;
+    // The F_ist stand-in is the patch-centre mask: it must be this template's.
+    for (int p = 0; p < 256; ++p) {
+      const int y = 14 * (p / 16) + 7, x = 14 * (p % 16) + 7;
+      ASSERT_EQ(overlapped.ist_features[256 * n + p], overlapped.Mask(n)[224 * y + x]) << "template " << n;
+    }
+  }
+  // Progress: monotonic, ends at 3 x 42.
+  ASSERT_FALSE(progress.empty());
+  for (size_t i = 1; i < progress.size(); ++i) EXPECT_GE(progress[i].first, progress[i - 1].first);
+  EXPECT_EQ(progress.back(), std::make_pair(126, 126));
+  EXPECT_GT(report.render_seconds, 0);
+  EXPECT_GT(report.total_seconds, 0);
+}
+
+// A backend error in the middle of onboarding stops the render thread and reaches the caller with its message
+// (no hang, no std::terminate), in both modes.
+TEST(Onboarding, BackendErrorStopsOnboarding) {
+  const TriangleMesh mesh = ExampleMesh();
+  OnboardingOptions options;
+  options.render.level = 0;
+  options.show_progress = false;
+  options.batch_size = 4;
+  for (const bool overlap : {true, false}) {
+    options.overlap_rendering = overlap;
+    CropSumBackend backend(/*fail_at=*/2);
+    try {
+      OnboardObject(mesh, "", backend, options);
+      ADD_FAILURE() << "no error (overlap " << overlap << ")";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("failing AeFeatures call 2"), std::string::npos) << e.what();
     }
   }
 }
