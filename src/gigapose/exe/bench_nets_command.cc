@@ -16,8 +16,8 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
-#include <torch/torch.h>
 
+#include "gigapose/nn/gemm_peak.h"
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/timer.h"
@@ -47,12 +47,22 @@ double PeakRssMb() {
 
 // The peak row's matrix product: ViT-L's MLP expansion (1024 -> 4096) on 2048 tokens (8 images of 257 tokens).
 constexpr int64_t kGemmM = 2048, kGemmK = 1024, kGemmN = 4096;
-constexpr const char* kGemm = "gemm";
+// Two implementations: torch::mm (fp32: OpenBLAS; bf16: oneDNN's matmul, as the networks' linear layers) and
+// oneDNN's own dnnl_sgemm (fp32 only in the C API; the retrieval's matmul). The peak of a dtype is the faster.
+constexpr const char* kGemmTorch = "gemm_torch";
+constexpr const char* kGemmDnnl = "gemm_dnnl";
+
+// The "dtype" of float32 networks whose linear layers go through LibTorch's BLAS (--torch-linear) instead of
+// oneDNN's sgemm (the default).
+constexpr const char* kFp32Blas = "fp32-blas";
+
+bool IsGemm(const std::string& net) { return net == kGemmTorch || net == kGemmDnnl; }
 
 std::string NetLabel(const std::string& net) {
   if (net == "ist") return "F_ist ResNet";
-  if (net == kGemm) return "GEMM peak (torch::mm " + std::to_string(kGemmM) + "x" + std::to_string(kGemmK) + "x" +
-                           std::to_string(kGemmN) + ")";
+  const std::string shape = std::to_string(kGemmM) + "x" + std::to_string(kGemmK) + "x" + std::to_string(kGemmN);
+  if (net == kGemmTorch) return "GEMM torch::mm " + shape;
+  if (net == kGemmDnnl) return "GEMM dnnl_sgemm " + shape;
   return "F_ae " + net;
 }
 
@@ -70,26 +80,22 @@ double MedianMs(int iters, Pass&& pass) {
   return ms[ms.size() / 2];
 }
 
-// The GEMM peak row: torch::mm (oneDNN / OpenBLAS, whichever LibTorch dispatches to) on the shape above, in the
-// dtype the networks use; "batch" is the number of products per timed pass. Prints a RESULT line per product.
-int RunGemm(int batch, const std::string& dtype, int iters, int threads) {
-  at::set_num_threads(threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency()));
-  const auto type = dtype == "bf16" ? torch::kBFloat16 : torch::kFloat32;
-  torch::manual_seed(0);
-  const torch::Tensor a = torch::randn({kGemmM, kGemmK}).to(type);
-  const torch::Tensor b = torch::randn({kGemmK, kGemmN}).to(type);
-  torch::NoGradGuard no_grad;
-  const double median = MedianMs(iters, [&]() {
-    for (int i = 0; i < batch; ++i) torch::mm(a, b);
+// A GEMM peak row: `net` (kGemmTorch or kGemmDnnl) on the shape above in `dtype`; "batch" is the number of
+// products per timed pass. Prints the RESULT line.
+int RunGemm(const std::string& net, int batch, const std::string& dtype, int iters, int threads) {
+  const GemmBackend backend = net == kGemmTorch ? GemmBackend::kTorchMm : GemmBackend::kDnnlSgemm;
+  const double ms = MedianMs(iters, [&]() {
+    TimeGemms(backend, dtype == "bf16", kGemmM, kGemmK, kGemmN, batch, threads);
   });
-  std::printf("RESULT %.3f %.1f %.4f\n", median / batch, PeakRssMb(), 2.0 * kGemmM * kGemmK * kGemmN / 1e9);
+  std::printf("RESULT %.3f %.1f %.4f\n", ms / batch, PeakRssMb(), 2.0 * kGemmM * kGemmK * kGemmN / 1e9);
   return 0;
 }
 
 // Runs one configuration in this process; prints "RESULT <ms/image> <peak MB> <GFLOP/image>".
 int RunSingle(const std::string& net, int batch, const std::string& dtype, int iters, int threads) {
-  GP_CHECK(dtype == "fp32" || dtype == "bf16") << "unknown dtype '" << dtype << "' (fp32, bf16)";
-  if (net == kGemm) return RunGemm(batch, dtype, iters, threads);
+  GP_CHECK(dtype == "fp32" || dtype == "bf16" || dtype == kFp32Blas)
+      << "unknown dtype '" << dtype << "' (fp32, bf16, " << kFp32Blas << ")";
+  if (IsGemm(net)) return RunGemm(net, batch, dtype, iters, threads);
   NetworkArchitecture arch;
   double flops = 0;
   if (net == "ist") {
@@ -104,6 +110,7 @@ int RunSingle(const std::string& net, int batch, const std::string& dtype, int i
   options.bf16 = dtype == "bf16";
   options.batch_size = batch;
   options.num_threads = threads;
+  options.dnnl_linear = dtype != kFp32Blas;
   const auto nets = GigaPoseNetworks::CreateRandom(arch, options, 0);
   std::mt19937 rng(1);
   std::normal_distribution<float> normal;
@@ -170,6 +177,15 @@ void PrintRows(const std::vector<Row>& rows, const std::vector<int>& batch_list,
     return nullptr;
   };
   auto gflops = [](const Row& r) { return r.gflop / (r.ms / 1000.0); };
+  // The faster GEMM row of a dtype (fp32-blas: fp32's), or null.
+  auto peak_of = [&](const std::string& network_dtype) -> const Row* {
+    const std::string dtype = network_dtype == kFp32Blas ? "fp32" : network_dtype;
+    const Row* best = nullptr;
+    for (const Row& r : rows) {
+      if (r.ok && IsGemm(r.net) && r.dtype == dtype && (best == nullptr || gflops(r) > gflops(*best))) best = &r;
+    }
+    return best;
+  };
   std::printf("| network | batch | dtype | ms / image | GFLOP / image | GFLOP/s | %% of GEMM peak | peak RSS (MB) |\n");
   std::printf("|---|---|---|---|---|---|---|---|\n");
   for (const Row& r : rows) {
@@ -177,7 +193,7 @@ void PrintRows(const std::vector<Row>& rows, const std::vector<int>& batch_list,
       std::printf("| %s | %d | %s | failed | | | | |\n", NetLabel(r.net).c_str(), r.batch, r.dtype.c_str());
       continue;
     }
-    const Row* peak = find(kGemm, 1, r.dtype);
+    const Row* peak = peak_of(r.dtype);
     char fraction[32] = "";
     if (peak != nullptr) std::snprintf(fraction, sizeof(fraction), "%.0f %%", 100.0 * gflops(r) / gflops(*peak));
     std::printf("| %s | %d | %s | %.1f | %.2f | %.0f | %s | %.0f |\n", NetLabel(r.net).c_str(), r.batch,
@@ -195,7 +211,7 @@ void PrintRows(const std::vector<Row>& rows, const std::vector<int>& batch_list,
     if (const Row* r = find("vit_s", 1, dtype)) {
       std::printf("ViT-S/14 query (batch 1, %s): %.0f ms\n", dtype.c_str(), r->ms);
     }
-    const Row* peak = find(kGemm, 1, dtype);
+    const Row* peak = peak_of(dtype);
     const Row* vit = find("vit_l", 1, dtype);
     if (peak != nullptr && vit != nullptr) {
       std::printf("ViT-L/14 batch 1 at this machine's %s GEMM peak (%.0f GFLOP/s) would take %.0f ms\n",
@@ -223,11 +239,14 @@ int RunBenchNets(int argc, char** argv) {
   app.add_option("--arch", archs, "comma-separated F_ae presets: vit_tiny, vit_s, vit_b, vit_l, vit_g")
       ->capture_default_str();
   app.add_option("--batch", batches, "comma-separated batch sizes")->capture_default_str();
-  app.add_option("--dtype", dtypes, "comma-separated dtypes: fp32, bf16")->capture_default_str();
+  app.add_option("--dtype", dtypes,
+                 "comma-separated dtypes: fp32, bf16, fp32-blas (float32 with the linear layers on LibTorch's BLAS, "
+                 "--torch-linear, instead of oneDNN)")
+      ->capture_default_str();
   app.add_flag("--no-ist", no_ist, "skip F_ist (ISTNet backbone, official widths)");
   app.add_flag("--no-peak", no_peak,
-               "skip the GEMM peak rows (torch::mm 2048x1024x4096 per dtype; each network row is reported as a "
-               "percentage of them)");
+               "skip the GEMM peak rows (2048x1024x4096 by torch::mm per dtype and by oneDNN's dnnl_sgemm for fp32; "
+               "each network row is reported as a percentage of the faster one of its dtype)");
   app.add_option("--iters", iters, "timed passes per configuration after one warm-up (median reported)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -258,10 +277,24 @@ int RunBenchNets(int argc, char** argv) {
     batch_list.push_back(value);
   }
   const std::vector<std::string> dtype_list = Split(dtypes);
-  for (const std::string& d : dtype_list) GP_CHECK(d == "fp32" || d == "bf16") << "--dtype: unknown '" << d << "'";
+  for (const std::string& d : dtype_list) {
+    GP_CHECK(d == "fp32" || d == "bf16" || d == kFp32Blas) << "--dtype: unknown '" << d << "' (fp32, bf16, fp32-blas)";
+  }
 
   std::vector<Row> rows;
-  if (!no_peak) rows = RunConfigurations({kGemm}, {1}, dtype_list, iters, threads);
+  if (!no_peak) {
+    const bool fp32 = std::find(dtype_list.begin(), dtype_list.end(), "fp32") != dtype_list.end() ||
+                      std::find(dtype_list.begin(), dtype_list.end(), kFp32Blas) != dtype_list.end();
+    const bool bf16 = std::find(dtype_list.begin(), dtype_list.end(), "bf16") != dtype_list.end();
+    std::vector<std::string> gemm_dtypes;
+    if (fp32) gemm_dtypes.push_back("fp32");
+    if (bf16) gemm_dtypes.push_back("bf16");
+    rows = RunConfigurations({kGemmTorch}, {1}, gemm_dtypes, iters, threads);
+    if (fp32) {
+      const std::vector<Row> dnnl = RunConfigurations({kGemmDnnl}, {1}, {"fp32"}, iters, threads);
+      rows.insert(rows.end(), dnnl.begin(), dnnl.end());
+    }
+  }
   const std::vector<Row> net_rows = RunConfigurations(nets, batch_list, dtype_list, iters, threads);
   rows.insert(rows.end(), net_rows.begin(), net_rows.end());
   PrintRows(rows, batch_list, dtype_list);

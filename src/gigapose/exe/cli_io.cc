@@ -93,6 +93,9 @@ void AddPrecisionFlags(CLI::App* app, NetworkOptions* network) {
   app->add_flag("--nchw", [network](int64_t) { network->channels_last = false; },
                 "run the convolutions in PyTorch's default NCHW layout instead of channels-last (same outputs, "
                 "slower on the CPU; for comparison)");
+  app->add_flag("--torch-linear", [network](int64_t) { network->dnnl_linear = false; },
+                "run float32 linear layers through LibTorch's BLAS (OpenBLAS) instead of oneDNN's sgemm (for "
+                "comparison)");
 }
 
 void AddRegistryFlags(CLI::App* app, OptionRegistry* registry, const std::vector<std::string>& prefixes) {

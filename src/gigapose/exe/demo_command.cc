@@ -128,6 +128,7 @@ std::unique_ptr<PoseEstimator> CreateDemoEstimator(const DemoArgs& args) {
   options.network.bf16 = args.network.bf16;
   options.network.force_fp32 = args.network.force_fp32;
   options.network.channels_last = args.network.channels_last;
+  options.network.dnnl_linear = args.network.dnnl_linear;
   options.network.num_threads = args.threads;
   options.onboarding.render.level = args.level;
   auto estimator = PoseEstimator::Create(options);

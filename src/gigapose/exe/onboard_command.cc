@@ -44,6 +44,7 @@ int RunOnboard(int argc, char** argv) {
   options.network.bf16 = network.bf16;
   options.network.force_fp32 = network.force_fp32;
   options.network.channels_last = network.channels_last;
+  options.network.dnnl_linear = network.dnnl_linear;
   options.onboarding.render.level = level;
   options.onboarding.show_progress = !no_progress;
   options.onboarding.overlap_rendering = !sequential;

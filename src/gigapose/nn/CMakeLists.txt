@@ -2,10 +2,10 @@
 # (gigapose_networks.h, network_architecture.h, preprocess.h) are torch-free.
 
 gigapose_add_library(NAME gigapose_nn
-  SRCS ae_net.cc ae_network.cc gigapose_networks.cc ist_net.cc mobilenet_v2.cc network_architecture.cc preprocess.cc
+  SRCS ae_net.cc ae_network.cc dnnl_linear.cc gemm_peak.cc gigapose_networks.cc ist_net.cc mobilenet_v2.cc network_architecture.cc preprocess.cc
        pretrained_init.cc tfjs_mobilenet_v2.cc weight_file.cc
   PUBLIC_LINK_LIBS gigapose_geometry gigapose_util nlohmann_json::nlohmann_json opencv_core opencv_imgproc
-  PRIVATE_LINK_LIBS ${TORCH_LIBRARIES})
+  PRIVATE_LINK_LIBS ${TORCH_LIBRARIES} gigapose_dnnl)
 
 # Test-only: reads the reference .pt fixtures into plain arrays (torch-free header).
 add_library(gigapose_pt_fixture STATIC pt_fixture.cc)
@@ -20,3 +20,5 @@ gigapose_add_test(NAME gigapose_networks_test SRCS gigapose_networks_test.cc LIN
 gigapose_add_test(NAME convert_checkpoint_test SRCS convert_checkpoint_test.cc LINK_LIBS gigapose_nn ${TORCH_LIBRARIES})
 gigapose_add_test(NAME ae_network_test SRCS ae_network_test.cc LINK_LIBS gigapose_nn ${TORCH_LIBRARIES})
 gigapose_add_test(NAME tfjs_mobilenet_v2_test SRCS tfjs_mobilenet_v2_test.cc LINK_LIBS gigapose_nn ${TORCH_LIBRARIES})
+gigapose_add_test(NAME dnnl_linear_test SRCS dnnl_linear_test.cc LINK_LIBS gigapose_nn ${TORCH_LIBRARIES})
+gigapose_add_test(NAME gemm_peak_test SRCS gemm_peak_test.cc LINK_LIBS gigapose_nn)

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "gigapose/nn/dnnl_linear.h"
 #include "gigapose/util/check.h"
 
 namespace gigapose {
@@ -21,11 +22,11 @@ AttentionImpl::AttentionImpl(int64_t dim, int64_t num_heads, bool qkv_bias, bool
 torch::Tensor AttentionImpl::forward(const torch::Tensor& x) {
   const int64_t b = x.size(0), n = x.size(1), c = x.size(2);
   // (B, N, 3, heads, head_dim) -> (3, B, heads, N, head_dim), as dinov2/layers/attention.py.
-  const torch::Tensor qkv_out = qkv(x).reshape({b, n, 3, num_heads_, c / num_heads_}).permute({2, 0, 3, 1, 4});
+  const torch::Tensor qkv_out = LinearForward(qkv, x).reshape({b, n, 3, num_heads_, c / num_heads_}).permute({2, 0, 3, 1, 4});
   const torch::Tensor q = qkv_out[0] * scale_;
   const torch::Tensor k = qkv_out[1], v = qkv_out[2];
   const torch::Tensor attn = torch::matmul(q, k.transpose(-2, -1)).softmax(-1);
-  return proj(torch::matmul(attn, v).transpose(1, 2).reshape({b, n, c}));
+  return LinearForward(proj, torch::matmul(attn, v).transpose(1, 2).reshape({b, n, c}));
 }
 
 FeedForwardImpl::FeedForwardImpl(int64_t dim, int64_t hidden, const std::string& type, bool bias)
@@ -41,10 +42,10 @@ FeedForwardImpl::FeedForwardImpl(int64_t dim, int64_t hidden, const std::string&
 
 torch::Tensor FeedForwardImpl::forward(const torch::Tensor& x) {
   if (swiglu_) {
-    const std::vector<torch::Tensor> x12 = fc1_(x).chunk(2, -1);
-    return fc2_(F::silu(x12[0]) * x12[1]);
+    const std::vector<torch::Tensor> x12 = LinearForward(fc1_, x).chunk(2, -1);
+    return LinearForward(fc2_, F::silu(x12[0]) * x12[1]);
   }
-  return fc2_(torch::gelu(fc1_(x)));  // exact erf GELU (nn.GELU default)
+  return LinearForward(fc2_, torch::gelu(LinearForward(fc1_, x)));  // exact erf GELU (nn.GELU default)
 }
 
 BlockImpl::BlockImpl(const AeNetArchitecture& a) {

@@ -9,6 +9,7 @@
 #include <torch/torch.h>
 
 #include "gigapose/nn/ae_net.h"
+#include "gigapose/nn/dnnl_linear.h"
 #include "gigapose/nn/ist_net.h"
 #include "gigapose/nn/preprocess.h"
 #include "gigapose/nn/weight_file.h"
@@ -93,7 +94,9 @@ struct GigaPoseNetworks::Impl {
 
 namespace {
 
-void ApplyThreads(const NetworkOptions& options) {
+// The options that are LibTorch-process-wide: intra-op threads and the float32 linear-layer backend.
+void ApplyProcessSettings(const NetworkOptions& options) {
+  SetDnnlLinearEnabled(options.dnnl_linear);
   const int threads = options.num_threads > 0 ? options.num_threads
                                                : std::max(1u, std::thread::hardware_concurrency());
   if (at::get_num_threads() != threads) at::set_num_threads(threads);
@@ -128,7 +131,7 @@ GigaPoseNetworks::~GigaPoseNetworks() = default;
 std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::Load(const std::string& weights_path,
                                                          const NetworkOptions& options) {
   CheckDevice(options);
-  ApplyThreads(options);
+  ApplyProcessSettings(options);
   WeightFile weights = ReadWeightFile(weights_path);
   auto impl = std::make_unique<Impl>();
   impl->architecture = weights.architecture;
@@ -164,7 +167,7 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::CreateRandom(const NetworkAr
                                                                  const NetworkOptions& options, uint64_t seed) {
   CheckDevice(options);
   architecture.Check();
-  ApplyThreads(options);
+  ApplyProcessSettings(options);
   auto impl = std::make_unique<Impl>();
   impl->architecture = architecture;
   impl->options = options;

@@ -49,6 +49,10 @@ struct NetworkOptions {
   // faster for the default model's F_ae / F_ist with identical outputs, docs/BENCHMARKS.md). Outputs are NCHW
   // either way. --nchw turns it off for comparison.
   bool channels_last = true;
+  // float32 linear layers (the ViT's) through oneDNN's sgemm instead of LibTorch's BLAS (Debian: OpenBLAS, whose
+  // speed depends on its CPU detection). Process-wide: the last networks created set it. --torch-linear turns it
+  // off for comparison.
+  bool dnnl_linear = true;
   void Check() const;
 };
 

@@ -53,6 +53,7 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
 void RegisterOptions(RefinementOptions* o, OptionRegistry* r, const std::string& p) {
   r->Add(p + "iterations", &o->iterations, "render-and-match refinement iterations (0 = off, the reference)");
   r->Add(p + "subdivisions", &o->subdivisions, "sub-patch offsets per axis of the rendered crops");
+  r->Add(p + "crops_per_pass", &o->crops_per_pass, "rendered crops per F_ae call (speed only; the same pose)");
   r->Add(p + "search_radius", &o->search_radius, "patches around a query patch searched in the render");
   r->Add(p + "min_similarity", &o->min_similarity, "cosine similarity a match needs");
   r->Add(p + "temperature", &o->temperature, "soft arg-max temperature over the candidates");

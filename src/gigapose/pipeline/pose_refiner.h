@@ -79,11 +79,11 @@ struct RefinementOptions {
   int min_inliers = 8;                // fewer -> the iteration is rejected and refinement stops
   double converged_mm = 0.05;         // stop when the pose moves less than this (points at the object diameter)
   // Rendered crops cut and sent through F_ae per call (the network splits a call further by its
-  // NetworkOptions.batch_size). The results do not depend on it (F_ae is per image: bit-identical features for
-  // batches 1-25 of the shipped ResNet). 1 measured fastest for that F_ae on 2 cores: ~60 ms per crop against
-  // ~200 ms in batches of 8 (load ~8; the larger batches' fresh activation buffers cost page faults); a GPU would
-  // want subdivisions^2.
-  int crops_per_pass = 1;
+  // NetworkOptions.batch_size). The results do not depend on it (F_ae is per image: the same refined pose for 1, 5
+  // and 25 with the shipped ResNet). With channels-last convolutions (NetworkOptions.channels_last) 5 measured
+  // fastest on 2 cores: ~8 ms per crop against ~12 ms one at a time (docs/BENCHMARKS.md "Session 6"; before
+  // channels-last, 1 was fastest). A process's first pass of a new size pays oneDNN's kernel creation once.
+  int crops_per_pass = 5;
   VerificationOptions verification;
   DepthOptions depth;
   // No refinement and no verification (iterations 0, hypotheses 1): the reference's coarse output.
