@@ -80,13 +80,19 @@ double MedianMs(int iters, Pass&& pass) {
   return ms[ms.size() / 2];
 }
 
-// A GEMM peak row: `net` (kGemmTorch or kGemmDnnl) on the shape above in `dtype`; "batch" is the number of
-// products per timed pass. Prints the RESULT line.
+// A GEMM peak row: `net` (kGemmTorch or kGemmDnnl) on the shape above in `dtype`. A peak is the best a machine
+// does, so the row is the fastest of 4 x `iters` timed passes of `batch` products each (after a warm-up pass; the
+// VMs here share their host, and a median of a few passes moved by 1.7x between runs). Prints the RESULT line.
 int RunGemm(const std::string& net, int batch, const std::string& dtype, int iters, int threads) {
   const GemmBackend backend = net == kGemmTorch ? GemmBackend::kTorchMm : GemmBackend::kDnnlSgemm;
-  const double ms = MedianMs(iters, [&]() {
-    TimeGemms(backend, dtype == "bf16", kGemmM, kGemmK, kGemmN, batch, threads);
-  });
+  const bool bf16 = dtype == "bf16";
+  TimeGemms(backend, bf16, kGemmM, kGemmK, kGemmN, batch, threads);  // warm-up
+  double ms = 1e30;
+  for (int i = 0; i < 4 * iters; ++i) {
+    Timer timer;
+    TimeGemms(backend, bf16, kGemmM, kGemmK, kGemmN, batch, threads);
+    ms = std::min(ms, timer.ElapsedMs());
+  }
   std::printf("RESULT %.3f %.1f %.4f\n", ms / batch, PeakRssMb(), 2.0 * kGemmM * kGemmK * kGemmN / 1e9);
   return 0;
 }
@@ -245,8 +251,9 @@ int RunBenchNets(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--no-ist", no_ist, "skip F_ist (ISTNet backbone, official widths)");
   app.add_flag("--no-peak", no_peak,
-               "skip the GEMM peak rows (2048x1024x4096 by torch::mm per dtype and by oneDNN's dnnl_sgemm for fp32; "
-               "each network row is reported as a percentage of the faster one of its dtype)");
+               "skip the GEMM peak rows (2048x1024x4096 by torch::mm per dtype and by oneDNN's dnnl_sgemm for fp32, "
+               "the best of 4 x --iters passes of 4 products; each network row is reported as a percentage of the "
+               "faster one of its dtype)");
   app.add_option("--iters", iters, "timed passes per configuration after one warm-up (median reported)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -289,9 +296,9 @@ int RunBenchNets(int argc, char** argv) {
     std::vector<std::string> gemm_dtypes;
     if (fp32) gemm_dtypes.push_back("fp32");
     if (bf16) gemm_dtypes.push_back("bf16");
-    rows = RunConfigurations({kGemmTorch}, {1}, gemm_dtypes, iters, threads);
+    rows = RunConfigurations({kGemmTorch}, {4}, gemm_dtypes, iters, threads);
     if (fp32) {
-      const std::vector<Row> dnnl = RunConfigurations({kGemmDnnl}, {1}, {"fp32"}, iters, threads);
+      const std::vector<Row> dnnl = RunConfigurations({kGemmDnnl}, {4}, {"fp32"}, iters, threads);
       rows.insert(rows.end(), dnnl.begin(), dnnl.end());
     }
   }
