@@ -7,6 +7,7 @@
 #   bash scripts/cluster/slurm_localhost.sh DATASET DETECTIONS OUT_DIR [SHARDS] [bop-infer options...]
 #   bash scripts/cluster/slurm_localhost.sh ../shared/data/lmo-mini lmo_dets.json /tmp/slurm_run 2 --refine 3 --hypotheses 5
 #
+# A --targets file among the bop-infer options is used by the final bop-eval as well.
 # On a real cluster, skip the set-up part: submit bop_infer_array.sbatch with sbatch --array=0-(N-1) and the same
 # environment, then run bop-merge on the shard CSVs (docs/CLUSTER.md).
 set -euo pipefail
@@ -73,4 +74,10 @@ done
 SHARD_CSVS=()
 for I in $(seq 0 $((SHARDS - 1))); do SHARD_CSVS+=("$OUT_DIR/shard_$I.csv"); done
 "$BIN" bop-merge --out "$OUT_DIR/merged.csv" "${SHARD_CSVS[@]}"
-"$BIN" bop-eval --dataset "$DATASET" --results "$OUT_DIR/merged.csv"
+# Score the targets the shards ran on: bop-infer's --targets, when given, goes to bop-eval too.
+EVAL_ARGS=()
+ARGS=($EXTRA_ARGS)
+for ((i = 0; i < ${#ARGS[@]}; ++i)); do
+  [ "${ARGS[$i]}" = "--targets" ] && [ $((i + 1)) -lt ${#ARGS[@]} ] && EVAL_ARGS=(--targets "${ARGS[$((i + 1))]}")
+done
+"$BIN" bop-eval --dataset "$DATASET" --results "$OUT_DIR/merged.csv" "${EVAL_ARGS[@]}"
