@@ -240,8 +240,8 @@ TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_pat
     }
     bar.Tick(static_cast<int>(batch.size()));
   };
-  // Renders every view and hands each full batch (and the last one) to `deliver`; returns the render thread's
-  // seconds spent outside cropping and delivering.
+  // Renders every view and hands each full batch (and the last one) to `deliver`; records the rendering thread's
+  // time outside cropping and delivering as render_seconds.
   auto render_batches = [&](const std::function<void(std::vector<CropInput>&&)>& deliver) {
     Timer thread_time;
     double other_seconds = 0;
