@@ -76,6 +76,15 @@ TriangleMesh ExampleMesh() {
   return LoadMesh(JoinPaths(testing::SourceDir(), "examples/lmo_obj5/obj_000005.ply"), load);
 }
 
+// Level 0 (42 views, to keep the tests short), no progress bars.
+OnboardingOptions Level0Options(int batch_size = OnboardingOptions().batch_size) {
+  OnboardingOptions options;
+  options.render.level = 0;
+  options.show_progress = false;
+  options.batch_size = batch_size;
+  return options;
+}
+
 // OnboardObject's crops (through CropSourceIndex, object coordinates at the crop pixels only) against the
 // full-image path it replaced (CropTemplate, ObjectCoordinatesFromDepth of the whole view, ApplyCropResizePad):
 // every bank array bit for bit, on the LM-O example mesh (level 0: 42 views), with the full-crop object
@@ -84,9 +93,7 @@ class OnboardingCropPath : public ::testing::TestWithParam<bool> {};
 
 TEST_P(OnboardingCropPath, EqualsTheFullImagePath) {
   const TriangleMesh mesh = ExampleMesh();
-  OnboardingOptions options;
-  options.render.level = 0;
-  options.show_progress = false;
+  const OnboardingOptions options = Level0Options();
   ZeroBackend backend(/*needs_xyz=*/GetParam());
   const TemplateBank bank = OnboardObject(mesh, "", backend, options);
   const TemplateSet set = RenderTemplates(mesh, options.render);
@@ -131,10 +138,7 @@ INSTANTIATE_TEST_SUITE_P(ObjectCoordinates, OnboardingCropPath, ::testing::Bool(
 // every template's features beside its own geometry; batches of 5 make the last batch partial (42 = 8 x 5 + 2).
 TEST(Onboarding, OverlappedRenderingGivesTheSequentialBank) {
   const TriangleMesh mesh = ExampleMesh();
-  OnboardingOptions options;
-  options.render.level = 0;
-  options.show_progress = false;
-  options.batch_size = 5;
+  OnboardingOptions options = Level0Options(/*batch_size=*/5);
   std::vector<std::pair<int, int>> progress;
   options.progress = [&](int done, int total) { progress.emplace_back(done, total); };
   CropSumBackend a, b;
@@ -171,10 +175,7 @@ TEST(Onboarding, OverlappedRenderingGivesTheSequentialBank) {
 // (no hang, no std::terminate), in both modes.
 TEST(Onboarding, BackendErrorStopsOnboarding) {
   const TriangleMesh mesh = ExampleMesh();
-  OnboardingOptions options;
-  options.render.level = 0;
-  options.show_progress = false;
-  options.batch_size = 4;
+  OnboardingOptions options = Level0Options(/*batch_size=*/4);
   for (const bool overlap : {true, false}) {
     options.overlap_rendering = overlap;
     CropSumBackend backend(/*fail_at=*/2);
