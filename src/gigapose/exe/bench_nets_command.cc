@@ -85,15 +85,8 @@ double MedianMs(int iters, Pass&& pass) {
 // VMs here share their host, and a median of a few passes moved by 1.7x between runs). Prints the RESULT line.
 int RunGemm(const std::string& net, int batch, const std::string& dtype, int iters, int threads) {
   const GemmBackend backend = net == kGemmTorch ? GemmBackend::kTorchMm : GemmBackend::kDnnlSgemm;
-  const bool bf16 = dtype == "bf16";
-  TimeGemms(backend, bf16, kGemmM, kGemmK, kGemmN, batch, threads);  // warm-up
-  double ms = 1e30;
-  for (int i = 0; i < 4 * iters; ++i) {
-    Timer timer;
-    TimeGemms(backend, bf16, kGemmM, kGemmK, kGemmN, batch, threads);
-    ms = std::min(ms, timer.ElapsedMs());
-  }
-  std::printf("RESULT %.3f %.1f %.4f\n", ms / batch, PeakRssMb(), 2.0 * kGemmM * kGemmK * kGemmN / 1e9);
+  const double ms = BestGemmMs(backend, dtype == "bf16", kGemmM, kGemmK, kGemmN, batch, 4 * iters, threads);
+  std::printf("RESULT %.3f %.1f %.4f\n", ms, PeakRssMb(), 2.0 * kGemmM * kGemmK * kGemmN / 1e9);
   return 0;
 }
 

@@ -11,8 +11,11 @@ enum class GemmBackend {
   kDnnlSgemm,  // oneDNN's dnnl_sgemm (float32 only; the kernels are chosen from CPUID, not from OPENBLAS_CORETYPE)
 };
 
-// Runs `repeats` products C[m x n] = A[m x k] B[k x n] of fixed random matrices with `threads` intra-op threads
-// (0 = all cores); the caller times it. Throws gigapose::Error for bf16 with kDnnlSgemm or non-positive sizes.
-void TimeGemms(GemmBackend backend, bool bf16, int64_t m, int64_t k, int64_t n, int repeats, int threads);
+// Milliseconds per product C[m x n] = A[m x k] B[k x n] of fixed random matrices, with `threads` intra-op
+// threads (0 = all cores): the fastest of `passes` timed passes of `products_per_pass` products each, after one
+// untimed pass. A peak is the best a machine does, hence the minimum. Throws gigapose::Error for bf16 with
+// kDnnlSgemm or non-positive sizes.
+double BestGemmMs(GemmBackend backend, bool bf16, int64_t m, int64_t k, int64_t n, int products_per_pass, int passes,
+                  int threads);
 
 }  // namespace gigapose

@@ -8,11 +8,12 @@ namespace gigapose {
 namespace {
 
 TEST(GemmPeak, RunsEachBackendAndRejectsBadRequests) {
-  EXPECT_NO_THROW(TimeGemms(GemmBackend::kTorchMm, false, 64, 32, 48, 2, 1));
-  EXPECT_NO_THROW(TimeGemms(GemmBackend::kTorchMm, true, 64, 32, 48, 2, 1));
-  EXPECT_NO_THROW(TimeGemms(GemmBackend::kDnnlSgemm, false, 64, 32, 48, 2, 1));
-  EXPECT_THROW(TimeGemms(GemmBackend::kDnnlSgemm, true, 64, 32, 48, 1, 1), Error);  // no bf16 sgemm
-  EXPECT_THROW(TimeGemms(GemmBackend::kTorchMm, false, 0, 32, 48, 1, 1), Error);
+  EXPECT_GT(BestGemmMs(GemmBackend::kTorchMm, false, 64, 32, 48, 2, 2, 1), 0.0);
+  EXPECT_GT(BestGemmMs(GemmBackend::kTorchMm, true, 64, 32, 48, 2, 2, 1), 0.0);
+  EXPECT_GT(BestGemmMs(GemmBackend::kDnnlSgemm, false, 64, 32, 48, 2, 2, 1), 0.0);
+  EXPECT_THROW(BestGemmMs(GemmBackend::kDnnlSgemm, true, 64, 32, 48, 1, 1, 1), Error);  // no bf16 sgemm
+  EXPECT_THROW(BestGemmMs(GemmBackend::kTorchMm, false, 0, 32, 48, 1, 1, 1), Error);
+  EXPECT_THROW(BestGemmMs(GemmBackend::kTorchMm, false, 64, 32, 48, 1, 0, 1), Error);
 }
 
 }  // namespace

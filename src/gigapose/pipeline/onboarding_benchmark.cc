@@ -13,30 +13,18 @@
 #include "gigapose/geometry/template_poses.h"
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/pipeline/onboarding.h"
+#include "gigapose/pipeline/zero_backend_testing.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/runtime_env.h"
 
 namespace gigapose {
 namespace {
 
-// Features of zeros: onboarding's cost without the networks.
-class ZeroBackend : public FeatureBackend {
- public:
-  std::string Id() const override { return "zero"; }
-  std::string Description() const override { return "zeros (benchmark)"; }
-  int AeDim() const override { return 1; }
-  int IstDim() const override { return 1; }
-  std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override { return Zeros(crops.size()); }
-  std::vector<float> IstFeatures(const std::vector<CropInput>& crops) override { return Zeros(crops.size()); }
-  void Regress(const float*, const float*, std::vector<PatchMatch>*, const RegressionContext&) override {}
-
- private:
-  static std::vector<float> Zeros(size_t n) { return std::vector<float>(n * 256, 0.0f); }
-};
-
 void Register(const TriangleMesh& mesh) {
   benchmark::RegisterBenchmark("OnboardRenderCrop162", [mesh](benchmark::State& state) {
-    ZeroBackend backend;
+    // Zeros for features: onboarding's render and crop cost on the networks' path (object coordinates at the
+    // patch points only).
+    testing::ZeroBackend backend(/*needs_xyz=*/false);
     OnboardingOptions options;
     options.show_progress = false;
     double render = 0, crop = 0;

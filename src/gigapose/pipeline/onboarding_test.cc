@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/mesh/mesh_io.h"
+#include "gigapose/pipeline/zero_backend_testing.h"
 #include "gigapose/retrieval/local_similarity.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
@@ -21,24 +22,7 @@ bool SameBytes(const cv::Mat& a, const cv::Mat& b) {
          std::memcmp(a.data, b.data, a.total() * a.elemSize()) == 0;
 }
 
-// Features of zeros: the bank's geometry without networks. `needs_xyz` = NeedsObjectCoordinates (the oracle's
-// true, the networks' false: onboarding then computes the object coordinates at the patch points only).
-class ZeroBackend : public FeatureBackend {
- public:
-  explicit ZeroBackend(bool needs_xyz = true) : needs_xyz_(needs_xyz) {}
-  bool NeedsObjectCoordinates() const override { return needs_xyz_; }
-  std::string Id() const override { return "zero"; }
-  std::string Description() const override { return "zeros"; }
-  int AeDim() const override { return 1; }
-  int IstDim() const override { return 1; }
-  std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override { return Zeros(crops.size()); }
-  std::vector<float> IstFeatures(const std::vector<CropInput>& crops) override { return Zeros(crops.size()); }
-  void Regress(const float*, const float*, std::vector<PatchMatch>*, const RegressionContext&) override {}
-  static std::vector<float> Zeros(size_t n) { return std::vector<float>(n * 256, 0.0f); }
-
- private:
-  bool needs_xyz_;
-};
+using testing::ZeroBackend;
 
 // Features that identify their crop (F_ae: the crop's mean red per patch; F_ist: its mask per patch), so that a
 // bank whose features were stored out of order or against the wrong template differs. Throws from the
