@@ -8,6 +8,7 @@
 #include "gigapose/mesh/assimp_io.h"
 #include "gigapose/mesh/model_info.h"
 #include "gigapose/mesh/ply_io.h"
+#include "gigapose/mesh/vrml_io.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/logging.h"
@@ -59,6 +60,9 @@ TriangleMesh LoadMesh(const std::string& path, const MeshLoadOptions& options, M
     PlyReadOptions ply_options;
     ply_options.load_texture = options.load_textures;
     mesh = ReadPly(path, ply_options);
+  } else if (ext == ".wrl") {
+    r.loader = "vrml";
+    mesh = ReadVrml(path);
   } else {
     r.loader = "assimp";
     AssimpLoadOptions assimp_options;
@@ -71,6 +75,7 @@ TriangleMesh LoadMesh(const std::string& path, const MeshLoadOptions& options, M
   GP_CHECK(!mesh.faces.empty()) << "mesh file '" << path
                                 << "' has no faces (a point cloud cannot be rendered; a mesh with triangles is needed)";
   r.scale = MeshUnitsToMillimetres(options.units);
+  if (r.loader == "vrml" && options.units == MeshUnits::kAuto) r.scale = kKicadVrmlUnitMm;
   if (r.scale != 1.0) mesh.Transform(static_cast<float>(r.scale), Eigen::Vector3f::Zero());
   if (options.compute_normals_if_missing && !mesh.HasNormals()) {
     mesh.ComputeVertexNormals();

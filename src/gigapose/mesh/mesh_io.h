@@ -3,13 +3,13 @@
 // Loading and saving meshes, in millimetres.
 //
 // Formats: PLY (own reader: ASCII, binary little/big endian; vertex normals, colours, texture
-// coordinates + `comment TextureFile`), and through Assimp (run in a forked child process so that
+// coordinates + `comment TextureFile`), KiCad's VRML 2.0 subset (own reader, vrml_io.h), and through Assimp (run in a forked child process so that
 // the Debian build's assert aborts cannot kill the caller): OBJ+MTL with textures, STL, and the other
 // Assimp formats. Assimp is never used for PLY (its binary reader skips a first data byte 0x0A).
 //
 // Unit rule: the project works in mm. BOP models (PLY) and T-LESS CAD models (STL) are in mm;
 // YCB google_16k OBJ files are in metres (load them with units = kMetres). With kAuto the file is
-// taken as mm, and a diameter under 1 mm or over 10 m triggers a warning naming this rule.
+// taken as mm (a .wrl file as KiCad's 2.54 mm unit), and a diameter under 1 mm or over 10 m triggers a warning naming this rule.
 
 #include <string>
 #include <vector>
@@ -33,7 +33,7 @@ struct MeshLoadOptions {
 
 // What happened while loading (for messages and the mesh-info command).
 struct MeshLoadReport {
-  std::string loader;                 // "ply" or "assimp"
+  std::string loader;                 // "ply", "vrml" or "assimp"
   double scale = 1;                   // factor applied to the file's coordinates (1 for mm)
   double diameter_mm = 0;             // MeshDiameter of the loaded mesh (after scaling)
   bool normals_computed = false;      // normals were missing and were computed
@@ -41,8 +41,9 @@ struct MeshLoadReport {
 };
 
 // Throws gigapose::Error naming the file: missing, unreadable, corrupt, unsupported, no faces.
-// Dispatch by extension (case-insensitive): .ply -> own reader (ply_io.h); anything else -> Assimp
-// (assimp_io.h). Scaling: kMetres x1000, kCentimetres x10, kMillimetres and kAuto x1.
+// Dispatch by extension (case-insensitive): .ply -> own reader (ply_io.h); .wrl -> own reader (vrml_io.h);
+// anything else -> Assimp (assimp_io.h). Scaling: kMetres x1000, kCentimetres x10, kMillimetres x1, kAuto x1
+// (x2.54 for .wrl: KiCad's unit).
 TriangleMesh LoadMesh(const std::string& path, const MeshLoadOptions& options = MeshLoadOptions());
 TriangleMesh LoadMesh(const std::string& path, const MeshLoadOptions& options, MeshLoadReport* report);
 

@@ -147,8 +147,14 @@ PairSampler::PairSampler(std::shared_ptr<const MeshSource> meshes, const PairSam
 
 PairSampler::~PairSampler() = default;
 
+// Least recently used first out: a scene's meshes are touched here before it renders, so with
+// max_uploaded_meshes >= 2 + max_occluders (Check) none of them is removed by the upload of another.
 void PairSampler::Upload(int index) {
-  if (renderer_->HasMesh(index)) return;
+  if (renderer_->HasMesh(index)) {
+    uploaded_.erase(std::find(uploaded_.begin(), uploaded_.end(), index));
+    uploaded_.push_back(index);
+    return;
+  }
   renderer_->AddMesh(index, *meshes_->Get(index));
   uploaded_.push_back(index);
   while (static_cast<int>(uploaded_.size()) > options_.max_uploaded_meshes) {

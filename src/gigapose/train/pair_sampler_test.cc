@@ -12,11 +12,14 @@ namespace gigapose {
 namespace {
 
 // Boxes of different proportions with random per-vertex colours, normalised to a 150 mm diagonal.
-std::shared_ptr<const MeshSource> TestMeshes() {
+// `extra` more boxes of other proportions follow the first four.
+std::shared_ptr<const MeshSource> TestMeshes(int extra = 0) {
   std::vector<TriangleMesh> meshes;
   cv::RNG rng(3);
-  for (const Eigen::Vector3f& size : {Eigen::Vector3f(90, 60, 40), Eigen::Vector3f(40, 40, 120),
-                                      Eigen::Vector3f(100, 100, 20), Eigen::Vector3f(70, 50, 50)}) {
+  std::vector<Eigen::Vector3f> sizes = {Eigen::Vector3f(90, 60, 40), Eigen::Vector3f(40, 40, 120),
+                                        Eigen::Vector3f(100, 100, 20), Eigen::Vector3f(70, 50, 50)};
+  for (int i = 0; i < extra; ++i) sizes.emplace_back(30 + 10 * i, 80 - 5 * i, 40 + 7 * i);
+  for (const Eigen::Vector3f& size : sizes) {
     TriangleMesh mesh = MakeBoxMesh(size);
     mesh.colors.resize(mesh.vertices.size());
     for (auto& c : mesh.colors) c = Eigen::Vector3f(rng.uniform(0.f, 1.f), rng.uniform(0.f, 1.f), rng.uniform(0.f, 1.f));
@@ -65,6 +68,25 @@ TEST(PairSampler, PairsAreConsistentAndDeterministic) {
   EXPECT_EQ(a.relative_scale, b.relative_scale);
   const TrainingPair c = sampler.Sample(100);
   EXPECT_FALSE(SameImage(a.query_rgb, c.query_rgb));
+}
+
+// With more meshes than the renderer keeps (max_uploaded_meshes at its minimum, 2 + max_occluders), uploading a
+// scene's later mesh must not remove an earlier one of the same scene (a FIFO did: "instance 0 refers to mesh id
+// ..., which was not added", after 174 steps of a 1018-mesh corpus with a capacity of 800); and the pairs are the
+// ones an unlimited renderer gives.
+TEST(PairSampler, FewUploadSlotsGiveTheSamePairs) {
+  PairSamplerOptions few;
+  few.max_occluders = 2;
+  few.occluder_probability = 1.0;
+  few.max_uploaded_meshes = 2 + few.max_occluders;
+  PairSamplerOptions many = few;
+  many.max_uploaded_meshes = 64;
+  PairSampler limited(TestMeshes(/*extra=*/6), few), unlimited(TestMeshes(/*extra=*/6), many);
+  for (uint64_t seed = 1; seed <= 24; ++seed) {
+    const TrainingPair a = limited.Sample(seed), b = unlimited.Sample(seed);
+    EXPECT_TRUE(SameImage(a.query_rgb, b.query_rgb)) << "seed " << seed;
+    EXPECT_EQ(a.template_index, b.template_index);
+  }
 }
 
 TEST(PairSampler, QueueIsDeterministicWhateverTheThreadsAndReportsRate) {

@@ -24,6 +24,8 @@ void RegisterCorpusOptions(MeshCorpusOptions* c, OptionRegistry* r) {
   r->Add("corpus.max_texture_size", &c->max_texture_size, "");
   r->Add("corpus.min_vertices", &c->min_vertices, "");
   r->Add("corpus.max_meshes", &c->max_meshes, "");
+  r->Add("corpus.kicad_dir", &c->kicad_dir, "");
+  r->Add("corpus.kicad_per_family", &c->kicad_per_family, "");
 }
 
 void RegisterSamplerOptions(PairSamplerOptions* s, OptionRegistry* r) {
@@ -155,6 +157,8 @@ TrainOptions TrainOptionsFromJson(const json& j) {
   registry.FromJson(j, "train options");
   o.init_weights = ExpandUser(o.init_weights);
   o.queue.cache_dir = ExpandUser(o.queue.cache_dir);
+  o.corpus.cache_dir = ExpandUser(o.corpus.cache_dir);
+  o.corpus.kicad_dir = ExpandUser(o.corpus.kicad_dir);
   o.Check();
   return o;
 }

@@ -37,7 +37,8 @@ void ExpectStatedValues(const json& stated, const json& written, const std::stri
     ASSERT_TRUE(written.contains(item.key())) << key << " is not written";
     if (item.value().is_object() && key != "architecture") {
       ExpectStatedValues(item.value(), written.at(item.key()), key);
-    } else if (key == "queue.cache_dir") {  // the one path besides init_weights that FromJson expands
+    } else if (key == "queue.cache_dir" || key == "corpus.cache_dir" || key == "corpus.kicad_dir") {
+      // the paths besides init_weights that FromJson expands
       EXPECT_EQ(written.at(item.key()), ExpandUser(item.value().get<std::string>())) << key;
     } else {
       EXPECT_EQ(written.at(item.key()), item.value()) << key;
@@ -76,7 +77,7 @@ TEST(TrainOptions, ToJsonWritesEveryFieldAndOmitsANullArchitecture) {
   EXPECT_EQ(j.at("validation").at("seed"), 99);
   EXPECT_EQ(j.at("queue").size(), 3u);
   EXPECT_EQ(j.at("loss").size(), 5u);
-  EXPECT_EQ(j.at("corpus").size(), 7u);
+  EXPECT_EQ(j.at("corpus").size(), 9u);
   EXPECT_EQ(j.at("sampler").size(), 22u);
   EXPECT_EQ(j.at("validation").size(), 7u);
   EXPECT_EQ(j.size(), 27u);
@@ -94,6 +95,9 @@ TEST(TrainOptions, FromJsonExpandsTheUserInPathsAndRejectsUnknownKeysAndWrongTyp
   j["queue"] = {{"cache_dir", "~/pairs"}};
   EXPECT_EQ(TrainOptionsFromJson(j).queue.cache_dir, ExpandUser("~/pairs"));
   EXPECT_NE(TrainOptionsFromJson(j).queue.cache_dir, "~/pairs");
+  j["corpus"] = {{"cache_dir", "~/corpus"}, {"kicad_dir", "~/kicad"}};
+  EXPECT_EQ(TrainOptionsFromJson(j).corpus.cache_dir, ExpandUser("~/corpus"));
+  EXPECT_EQ(TrainOptionsFromJson(j).corpus.kicad_dir, ExpandUser("~/kicad"));
   for (const json& bad : {json{{"sampler", {{"bogus", 1}}}}, json{{"bogus", 1}}, json{{"loss", {{"tau", "x"}}}},
                           json{{"train_ae", 1}}, json{{"sampler", 3}}, json{{"corpus", {{"deep", {{"x", 1}}}}}}}) {
     EXPECT_THROW(TrainOptionsFromJson(bad), Error) << bad.dump();

@@ -360,6 +360,10 @@ std::string DataStreamKey(const TrainOptions& options) {
   const json full = ToJson(options);
   json stream;
   for (const char* key : {"mesh_source", "corpus", "corpus_holdout", "sampler", "seed"}) stream[key] = full[key];
+  if (options.corpus.kicad_dir.empty()) {  // furniture only: the key of the streams made before KiCad existed
+    stream["corpus"].erase("kicad_dir");
+    stream["corpus"].erase("kicad_per_family");
+  }
   return "stream_" + HashBytes(stream.dump().data(), stream.dump().size());
 }
 

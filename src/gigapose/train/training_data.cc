@@ -94,6 +94,7 @@ void MeshCorpusOptions::Check() const {
   GP_CHECK(max_texture_size >= 16) << "MeshCorpusOptions.max_texture_size must be >= 16, got " << max_texture_size;
   GP_CHECK(min_vertices >= 0) << "MeshCorpusOptions.min_vertices must be >= 0, got " << min_vertices;
   GP_CHECK(max_meshes >= 0) << "MeshCorpusOptions.max_meshes must be >= 0, got " << max_meshes;
+  GP_CHECK(kicad_per_family >= 1) << "MeshCorpusOptions.kicad_per_family must be >= 1, got " << kicad_per_family;
 }
 
 std::string MeshCorpusOptions::ResolvedCacheDir() const {
@@ -108,6 +109,10 @@ std::string MeshCorpusOptions::Signature() const {
                       {"excluded", excluded_categories},   {"diameter_mm", diameter_mm},
                       {"max_texture_size", max_texture_size}, {"min_vertices", min_vertices},
                       {"max_meshes", max_meshes}};
+  if (!kicad_dir.empty()) {  // absent otherwise, so that furniture-only corpora keep their signature
+    j["kicad_dir"] = kicad_dir;
+    j["kicad_per_family"] = kicad_per_family;
+  }
   return j.dump();
 }
 
@@ -267,14 +272,49 @@ MeshCorpusReport ReadMeshCorpus(const std::string& cache_dir) {
 
 namespace {
 
-// One furniture model of the catalogues: its library, catalogue index, name, category and model file.
+// One model of the sources: its library, index in it, name, category, model file and the file's units.
 struct CorpusCandidate {
   std::string library, index, name, category, model_path;
+  MeshUnits units = MeshUnits::kCentimetres;  // Sweet Home 3D models are in cm (irrelevant once normalised)
 };
+
+// kicad_per_family models of each <kicad_dir>/<family>.3dshapes folder, evenly spaced in name order.
+std::vector<CorpusCandidate> KicadCandidates(const MeshCorpusOptions& options) {
+  GP_CHECK(DirExists(options.kicad_dir)) << "KiCad model directory '" << options.kicad_dir
+                                         << "' does not exist (scripts/fetch_kicad.sh extracts it)";
+  std::vector<fs::path> families;
+  for (const auto& item : fs::directory_iterator(options.kicad_dir)) {
+    if (item.is_directory() && item.path().extension() == ".3dshapes") families.push_back(item.path());
+  }
+  std::sort(families.begin(), families.end());
+  GP_CHECK(!families.empty()) << "no *.3dshapes folder in '" << options.kicad_dir << "'";
+  std::vector<CorpusCandidate> out;
+  for (const fs::path& family : families) {
+    std::vector<fs::path> models;
+    for (const auto& item : fs::directory_iterator(family)) {
+      if (item.path().extension() == ".wrl") models.push_back(item.path());
+    }
+    std::sort(models.begin(), models.end());
+    const int n = static_cast<int>(models.size());
+    const int take = std::min(n, options.kicad_per_family);
+    for (int k = 0; k < take; ++k) {
+      const fs::path& model = models[static_cast<size_t>(k) * n / take];
+      CorpusCandidate c;
+      c.library = "KiCad_" + family.stem().string();
+      c.index = std::to_string(k);
+      c.name = model.stem().string();
+      c.category = "KiCad " + family.stem().string();
+      c.model_path = model.string();
+      c.units = MeshUnits::kAuto;  // KiCad's 2.54 mm unit (mesh_io.h)
+      out.push_back(c);
+    }
+  }
+  return out;
+}
 
 // The models of every .sh3f library of options.furniture_dir (unzipped once into <cache_dir>/raw/), read from their
 // PluginFurnitureCatalog.properties, the excluded categories counted and listed in `report`; sorted by library and
-// catalogue index, at most options.max_meshes.
+// catalogue index, at most options.max_meshes; then the KiCad models (options.kicad_dir).
 std::vector<CorpusCandidate> CatalogCandidates(const MeshCorpusOptions& options, const std::string& cache_dir,
                                                MeshCorpusReport* report) {
   GP_CHECK(DirExists(options.furniture_dir))
@@ -325,6 +365,10 @@ std::vector<CorpusCandidate> CatalogCandidates(const MeshCorpusOptions& options,
   if (options.max_meshes > 0 && static_cast<int>(candidates.size()) > options.max_meshes) {
     candidates.resize(options.max_meshes);
   }
+  if (!options.kicad_dir.empty()) {
+    const std::vector<CorpusCandidate> kicad = KicadCandidates(options);
+    candidates.insert(candidates.end(), kicad.begin(), kicad.end());
+  }
   return candidates;
 }
 
@@ -332,7 +376,7 @@ std::vector<CorpusCandidate> CatalogCandidates(const MeshCorpusOptions& options,
 // fills the entry's counts. Throws gigapose::Error when the model cannot be used.
 void ConvertCorpusMesh(const CorpusCandidate& c, const MeshCorpusOptions& options, CorpusEntry* entry) {
   MeshLoadOptions load;
-  load.units = MeshUnits::kCentimetres;  // Sweet Home 3D models are in cm (irrelevant once normalised)
+  load.units = c.units;
   TriangleMesh mesh = LoadMesh(c.model_path, load);
   GP_CHECK(static_cast<int>(mesh.vertices.size()) >= options.min_vertices)
       << "only " << mesh.vertices.size() << " vertices (< min_vertices " << options.min_vertices << ")";
@@ -379,7 +423,7 @@ MeshCorpusReport BuildMeshCorpus(const MeshCorpusOptions& options) {
   MeshCorpusReport report;
   report.cache_dir = cache_dir;
   const std::vector<CorpusCandidate> candidates = CatalogCandidates(options, cache_dir, &report);
-  GP_LOG(INFO) << "converting " << candidates.size() << " furniture models into " << cache_dir;
+  GP_LOG(INFO) << "converting " << candidates.size() << " models into " << cache_dir;
 
   const std::string meshes_dir = JoinPaths(cache_dir, "meshes");
   ProgressBar bar("converting corpus meshes", static_cast<int>(candidates.size()));
@@ -415,7 +459,9 @@ MeshCorpusReport BuildMeshCorpus(const MeshCorpusOptions& options) {
     bar.Tick();
   }
   bar.Finish();
-  GP_CHECK(!report.meshes.empty()) << "no furniture model of '" << options.furniture_dir << "' could be converted";
+  GP_CHECK(!report.meshes.empty()) << "no model of '" << options.furniture_dir
+                                    << (options.kicad_dir.empty() ? "" : "' or '" + options.kicad_dir)
+                                    << "' could be converted";
 
   nlohmann::json meshes = nlohmann::json::array();
   for (const CorpusEntry& e : report.meshes) meshes.push_back(EntryToJson(e));

@@ -1,13 +1,17 @@
 #pragma once
 
 // The training mesh corpus (docs/REFERENCE.md §13; torch-free). Source: the Debian package
-// sweethome3d-furniture (five .sh3f zip libraries of OBJ+MTL furniture, CC-BY-3.0 / CC0). YCB-V and T-LESS
-// (../shared) are evaluation objects and are never part of it.
+// sweethome3d-furniture (five .sh3f zip libraries of OBJ+MTL furniture, CC-BY-3.0 / CC0), and optionally KiCad's
+// 3D component models (Debian kicad-packages3d, CC-BY-SA-4.0 with the KiCad exception: texture-less,
+// material-coloured industrial shapes, the T-LESS analogue; ../shared/docs/training-data.md §4.3). YCB-V and
+// T-LESS (../shared) are evaluation objects and are never part of it.
 //
 // BuildMeshCorpus (one-time, cached):
 //   1. unzips every <furniture_dir>/*.sh3f into <cache_dir>/raw/<library>/ (the `unzip` tool);
 //   2. reads each PluginFurnitureCatalog.properties (name#N, category#N, model#N) and drops the excluded
-//      categories ("Doors and windows", "Staircases", "Characters");
+//      categories ("Doors and windows", "Staircases", "Characters"); with kicad_dir, adds kicad_per_family
+//      models of each <kicad_dir>/<family>.3dshapes folder (evenly spaced in name order; id KiCad_<family>_<k>,
+//      category "KiCad <family>");
 //   3. loads every remaining model with LoadMesh (mesh/mesh_io.h: Assimp runs in a forked child, so an
 //      Assimp abort only fails that model), centres it on its bounding-box centre and scales it so that its
 //      bounding-box diagonal is `diameter_mm` (GigaPose normalises its GSO/ShapeNet objects the same way;
@@ -33,7 +37,11 @@ struct MeshCorpusOptions {
   double diameter_mm = 150.0;     // normalised bounding-box diagonal (BOP objects are ~40-300 mm, seen at 400 mm)
   int max_texture_size = 1024;    // longer texture side after downscaling (memory of the renderers)
   int min_vertices = 0;           // skip meshes with fewer vertices (0 = keep all)
-  int max_meshes = 0;             // convert at most this many (0 = all; for tests)
+  int max_meshes = 0;             // convert at most this many furniture models (0 = all; for tests)
+  // KiCad's .wrl models (the folder holding the *.3dshapes folders; scripts/fetch_kicad.sh extracts them from
+  // Debian's kicad-packages3d into ~/.cache/gigapose/kicad/3dmodels). Empty = furniture only.
+  std::string kicad_dir;
+  int kicad_per_family = 4;       // models taken per *.3dshapes folder (90 folders in kicad-packages3d 6.0.10)
   bool force = false;             // rebuild even if corpus.json matches
   void Check() const;
   std::string ResolvedCacheDir() const;

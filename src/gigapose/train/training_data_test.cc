@@ -83,5 +83,53 @@ TEST(TrainingData, BuildsACachedCorpusFromSweetHome3d) {
   EXPECT_THROW(BuildMeshCorpus(bad), gigapose::Error);
 }
 
+// Needs sweethome3d-furniture (one model of it); the KiCad folders are written here in the kicad-packages3d layout.
+TEST(TrainingData, KicadModelsJoinTheCorpusPerFamily) {
+  const std::string kicad = testing::CreateTestDir();
+  const std::string triangle =
+      "#VRML V2.0 utf8\nShape { appearance Appearance { material DEF BODY Material { diffuseColor 0.1 0.1 0.1 } }\n"
+      "geometry IndexedFaceSet { coordIndex [0 1 2 -1 0 2 3 -1] coord Coordinate { point [0 0 0 4 0 0 4 2 1 0 2 1] } } "
+      "}\n";
+  for (const char* family : {"Package_DIP.3dshapes", "Resistor_THT.3dshapes"}) {
+    CreateDirs(JoinPaths(kicad, family));
+    for (const char* name : {"a.wrl", "b.wrl", "c.wrl"}) WriteTextFile(JoinPaths(JoinPaths(kicad, family), name), triangle);
+    WriteTextFile(JoinPaths(JoinPaths(kicad, family), "a.step"), "not a mesh");
+  }
+  CreateDirs(JoinPaths(kicad, "not_a_family"));
+  MeshCorpusOptions options;
+  options.cache_dir = testing::CreateTestDir();
+  options.max_meshes = 1;
+  options.kicad_dir = kicad;
+  options.kicad_per_family = 2;
+  const MeshCorpusReport report = BuildMeshCorpus(options);
+  ASSERT_EQ(report.meshes.size(), 5u) << report.BriefReport();  // 1 furniture + 2 families x 2
+  std::set<std::string> ids;
+  for (size_t i = 1; i < report.meshes.size(); ++i) {
+    const CorpusEntry& e = report.meshes[i];
+    ids.insert(e.id);
+    EXPECT_EQ(e.category.rfind("KiCad ", 0), 0u) << e.category;
+    const TriangleMesh mesh = LoadCorpusMesh(e.dir);
+    EXPECT_EQ(mesh.faces.size(), 2u);
+    EXPECT_NEAR((mesh.MaxCorner() - mesh.MinCorner()).norm(), options.diameter_mm, 1e-3 * options.diameter_mm);
+    ASSERT_EQ(mesh.materials.size(), 1u);
+    EXPECT_TRUE(mesh.materials[0].diffuse_color.isApprox(Eigen::Vector3f(0.1f, 0.1f, 0.1f)));
+  }
+  EXPECT_EQ(ids, (std::set<std::string>{"KiCad_Package_DIP_0", "KiCad_Package_DIP_1", "KiCad_Resistor_THT_0",
+                                        "KiCad_Resistor_THT_1"}));
+  // The KiCad options are part of the signature: a furniture-only corpus in the same folder is rebuilt.
+  MeshCorpusOptions furniture_only = options;
+  furniture_only.kicad_dir.clear();
+  EXPECT_NE(furniture_only.Signature(), options.Signature());
+  MeshCorpusOptions bad = options;
+  bad.kicad_dir = "/nonexistent/kicad";
+  bad.force = true;
+  try {
+    BuildMeshCorpus(bad);
+    FAIL() << "a missing KiCad folder was accepted";
+  } catch (const gigapose::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/kicad"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace gigapose
