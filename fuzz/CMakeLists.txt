@@ -48,7 +48,7 @@ add_library(fz_core STATIC
   ${GP_SRC}/geometry/camera.cc ${GP_SRC}/geometry/crop.cc ${GP_SRC}/geometry/rigid3.cc
   ${GP_SRC}/geometry/rotation.cc ${GP_SRC}/geometry/sim2.cc ${GP_SRC}/geometry/template_poses.cc
   ${GP_SRC}/mesh/ply_io.cc ${GP_SRC}/mesh/triangle_mesh.cc ${GP_SRC}/mesh/mesh_io.cc ${GP_SRC}/mesh/model_info.cc
-  ${GP_SRC}/mesh/assimp_io.cc
+  ${GP_SRC}/mesh/assimp_io.cc ${GP_SRC}/mesh/vrml_io.cc
   ${GP_SRC}/image/image_io.cc
   ${GP_SRC}/bop/bop_dataset.cc ${GP_SRC}/bop/results_csv.cc ${GP_SRC}/bop/detections.cc ${GP_SRC}/bop/example_image.cc
   ${GP_SRC}/pipeline/template_bank.cc
@@ -69,6 +69,7 @@ function(gigapose_add_fuzzer name)
 endfunction()
 
 gigapose_add_fuzzer(ply_fuzzer fz_core)
+gigapose_add_fuzzer(vrml_fuzzer fz_core)
 gigapose_add_fuzzer(results_csv_fuzzer fz_core)
 gigapose_add_fuzzer(detections_fuzzer fz_core)
 gigapose_add_fuzzer(template_bank_fuzzer fz_core)

@@ -28,12 +28,13 @@ jobs="${FUZZ_JOBS:-2}"
 timeout_s="${FUZZ_TIMEOUT:-10}"
 rss_mb="${FUZZ_RSS_MB:-2048}"
 malloc_mb="${FUZZ_MALLOC_MB:-512}"
-all_targets=(ply results_csv detections camera template_bank template_bank_header weight_file weight_pickle
+all_targets=(ply vrml results_csv detections camera template_bank template_bank_header weight_file weight_pickle
              example_json)
 
 dict_of() {
   case "$1" in
     ply) echo "$root/fuzz/dict/ply.dict" ;;
+    vrml) echo "$root/fuzz/dict/vrml.dict" ;;
     results_csv) echo "$root/fuzz/dict/results_csv.dict" ;;
     detections | camera | template_bank | template_bank_header | example_json) echo "$root/fuzz/dict/json.dict" ;;
     weight_file | weight_pickle) echo "$root/fuzz/dict/pickle.dict" ;;

@@ -1,6 +1,7 @@
 #include "gigapose/mesh/vrml_io.h"
 
 #include <cctype>
+#include <cmath>
 #include <cstdlib>
 #include <map>
 #include <vector>
@@ -76,8 +77,9 @@ class VrmlParser {
     const std::string& t = Next(what);
     char* end = nullptr;
     const double v = std::strtod(t.c_str(), &end);
-    GP_CHECK(!t.empty() && end == t.c_str() + t.size())
-        << "VRML file '" << name_ << "': expected a number in " << what << ", got '" << t << "' (token " << pos_ << ")";
+    GP_CHECK(!t.empty() && end == t.c_str() + t.size() && std::isfinite(v))
+        << "VRML file '" << name_ << "': expected a finite number in " << what << ", got '" << t << "' (token "
+        << pos_ << ")";
     return v;
   }
   // The numbers of a [ ... ] list (the opening bracket already read).
@@ -155,7 +157,11 @@ class VrmlParser {
       stack_.push_back(t);
     } else if (t == "coordIndex" && Inside("IndexedFaceSet")) {
       Expect("[", "coordIndex");
-      for (double v : NumberList("coordIndex")) shape_.indices.push_back(static_cast<int>(v));
+      for (double v : NumberList("coordIndex")) {
+        GP_CHECK(v == std::floor(v) && v >= -1 && v < 2147483647.0)
+            << "VRML file '" << name_ << "': coordIndex " << v << " is not -1 or a point index";
+        shape_.indices.push_back(static_cast<int>(v));
+      }
     } else if (t == "ccw" && Inside("IndexedFaceSet")) {
       shape_.ccw = Next("ccw") != "FALSE";
     } else if (t == "point" && Inside("Coordinate") && stack_.size() >= 2 &&

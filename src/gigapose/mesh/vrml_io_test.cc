@@ -118,7 +118,16 @@ TEST(Vrml, ErrorsNameTheFileAndTheProblem) {
             std::string::npos);
   EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet {").find("unclosed"), std::string::npos);
   EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet { coord Coordinate { point [0 0 x] } } }")
-                .find("expected a number"),
+                .find("expected a finite number"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet { coord Coordinate { point [0 0 nan] } } }")
+                .find("expected a finite number"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet { coordIndex [0 1 -2 -1] } }")
+                .find("coordIndex -2 is not"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet { coordIndex [0 1 1e300 -1] } }")
+                .find("is not -1 or a point index"),
             std::string::npos);
   EXPECT_NE(ErrorOf("#VRML V2.0 utf8\n}").find("bad.wrl"), std::string::npos);
   // A file of shapes without faces parses to an empty mesh; LoadMesh then names the missing faces.
