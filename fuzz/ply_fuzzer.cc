@@ -7,6 +7,7 @@
 
 #include "fuzz_common.h"
 #include "gigapose/mesh/ply_io.h"
+#include "mesh_check.h"
 
 using namespace gigapose;
 
@@ -18,16 +19,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   options.load_texture = false;  // a TextureFile line names any path on this machine; the image reader is not ours
   fuzz::ExpectCleanError(name, [&] {
     const TriangleMesh mesh = ParsePly(reinterpret_cast<const char*>(data), size, name, options);
+    fuzz::ExpectFaceIndicesInRange(mesh);
     const size_t n = mesh.vertices.size();
-    for (size_t f = 0; f < mesh.faces.size(); ++f) {
-      for (int c = 0; c < 3; ++c) {
-        const int v = mesh.faces[f][c];
-        if (v < 0 || static_cast<size_t>(v) >= n) {
-          fuzz::Fail("face " + std::to_string(f) + " has vertex index " + std::to_string(v) + " outside [0, " +
-                     std::to_string(n) + ")");
-        }
-      }
-    }
     if (!mesh.normals.empty() && mesh.normals.size() != n) fuzz::Fail("normal count != vertex count");
     if (!mesh.colors.empty() && mesh.colors.size() != n) fuzz::Fail("colour count != vertex count");
     if (!mesh.texcoords.empty() && mesh.texcoords.size() != n) fuzz::Fail("texcoord count != vertex count");

@@ -9,6 +9,7 @@
 
 #include "fuzz_common.h"
 #include "gigapose/mesh/vrml_io.h"
+#include "mesh_check.h"
 
 using namespace gigapose;
 
@@ -18,16 +19,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string name = "fuzz-input.wrl";
   fuzz::ExpectCleanError(name, [&] {
     const TriangleMesh mesh = ParseVrml(std::string(reinterpret_cast<const char*>(data), size), name);
-    const size_t n = mesh.vertices.size();
-    for (size_t f = 0; f < mesh.faces.size(); ++f) {
-      for (int c = 0; c < 3; ++c) {
-        const int v = mesh.faces[f][c];
-        if (v < 0 || static_cast<size_t>(v) >= n) {
-          fuzz::Fail("face " + std::to_string(f) + " has vertex index " + std::to_string(v) + " outside [0, " +
-                     std::to_string(n) + ")");
-        }
-      }
-    }
+    fuzz::ExpectFaceIndicesInRange(mesh);
     if (mesh.face_materials.size() != mesh.faces.size()) fuzz::Fail("face material count != face count");
     for (int m : mesh.face_materials) {
       if (m < 0 || static_cast<size_t>(m) >= mesh.materials.size()) fuzz::Fail("face material out of range");

@@ -1,5 +1,6 @@
 #include "gigapose/mesh/vrml_io.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "gigapose/mesh/mesh_io.h"
@@ -108,28 +109,24 @@ TEST(Vrml, LoadMeshReadsWrlInKicadUnits) {
 }
 
 TEST(Vrml, ErrorsNameTheFileAndTheProblem) {
-  EXPECT_NE(ErrorOf("#VRML V1.0 ascii\n").find("not a VRML 2.0 file"), std::string::npos);
-  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nTransform { children [ ] }").find("Transform"), std::string::npos);
-  const std::string out_of_range = ErrorOf(
-      "#VRML V2.0 utf8\nShape { geometry IndexedFaceSet { coordIndex [0 1 7 -1] "
-      "coord Coordinate { point [0 0 0 1 0 0 0 1 0] } } }");
-  EXPECT_NE(out_of_range.find("coordIndex 7 but 3 points"), std::string::npos) << out_of_range;
-  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { appearance Appearance { material USE NOPE } }").find("USE NOPE"),
-            std::string::npos);
-  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet {").find("unclosed"), std::string::npos);
-  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet { coord Coordinate { point [0 0 x] } } }")
-                .find("expected a finite number"),
-            std::string::npos);
-  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet { coord Coordinate { point [0 0 nan] } } }")
-                .find("expected a finite number"),
-            std::string::npos);
-  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet { coordIndex [0 1 -2 -1] } }")
-                .find("coordIndex -2 is not"),
-            std::string::npos);
-  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet { coordIndex [0 1 1e300 -1] } }")
-                .find("is not -1 or a point index"),
-            std::string::npos);
-  EXPECT_NE(ErrorOf("#VRML V2.0 utf8\n}").find("bad.wrl"), std::string::npos);
+  using ::testing::HasSubstr;
+  const std::string header = "#VRML V2.0 utf8\n";
+  EXPECT_THAT(ErrorOf("#VRML V1.0 ascii\n"), HasSubstr("not a VRML 2.0 file"));
+  EXPECT_THAT(ErrorOf(header + "Transform { children [ ] }"), HasSubstr("Transform"));
+  EXPECT_THAT(ErrorOf(header + "Shape { geometry IndexedFaceSet { coordIndex [0 1 7 -1] "
+                               "coord Coordinate { point [0 0 0 1 0 0 0 1 0] } } }"),
+              HasSubstr("coordIndex 7 but 3 points"));
+  EXPECT_THAT(ErrorOf(header + "Shape { appearance Appearance { material USE NOPE } }"), HasSubstr("USE NOPE"));
+  EXPECT_THAT(ErrorOf(header + "Shape { geometry IndexedFaceSet {"), HasSubstr("unclosed"));
+  EXPECT_THAT(ErrorOf(header + "Shape { geometry IndexedFaceSet { coord Coordinate { point [0 0 x] } } }"),
+              HasSubstr("expected a finite number"));
+  EXPECT_THAT(ErrorOf(header + "Shape { geometry IndexedFaceSet { coord Coordinate { point [0 0 nan] } } }"),
+              HasSubstr("expected a finite number"));
+  EXPECT_THAT(ErrorOf(header + "Shape { geometry IndexedFaceSet { coordIndex [0 1 -2 -1] } }"),
+              HasSubstr("coordIndex -2 is not"));
+  EXPECT_THAT(ErrorOf(header + "Shape { geometry IndexedFaceSet { coordIndex [0 1 1e300 -1] } }"),
+              HasSubstr("is not -1 or a point index"));
+  EXPECT_THAT(ErrorOf(header + "}"), HasSubstr("bad.wrl"));
   // A file of shapes without faces parses to an empty mesh; LoadMesh then names the missing faces.
   const std::string dir = testing::CreateTestDir();
   const std::string path = JoinPaths(dir, "empty.wrl");
