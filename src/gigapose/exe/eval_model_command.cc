@@ -48,6 +48,17 @@ int RunEvalModel(int argc, char** argv) {
                  "top coarse hypotheses refined and verified per query (the best is scored; 1 = the top one)")
       ->capture_default_str();
   app.add_option("--max-objects", options.max_objects_per_set, "objects per set (0 = all)")->capture_default_str();
+  bool no_detect_symmetries = false;
+  app.add_flag("--no-detect-symmetries", no_detect_symmetries,
+               "do not find the symmetries of one-colour objects from their geometry when the set's models_info "
+               "declares none (T-LESS of ../shared/data: BOP evaluates every T-LESS object as symmetric)");
+  app.add_option("--symmetry-tolerance-mm", options.symmetry_detection.tolerance_mm,
+                 "symmetry detection: a rotation is a symmetry when the surface moves by less than max(this, "
+                 "--symmetry-tolerance-fraction x diameter) (Hausdorff distance)")
+      ->capture_default_str();
+  app.add_option("--symmetry-tolerance-fraction", options.symmetry_detection.tolerance_diameter_fraction,
+                 "symmetry detection: the tolerance's part relative to the diameter")
+      ->capture_default_str();
   app.add_option("--queries", options.queries_per_object, "synthetic queries per object and distribution")
       ->capture_default_str();
   app.add_option("--mask-ious", ious, "degraded-mask IoUs, comma-separated (the GT mask is always run)")
@@ -63,6 +74,7 @@ int RunEvalModel(int argc, char** argv) {
   bool no_progress = false;
   app.add_flag("--no-progress", no_progress, "no progress bar");
   CLI11_PARSE(app, argc, argv);
+  options.detect_symmetries = !no_detect_symmetries;
 
   if (options.weights.empty()) options.weights = DefaultWeightsPath();
   if (options.models_root.empty()) {

@@ -1,6 +1,7 @@
 // `gigapose mesh-info --mesh FILE [--units auto|mm|cm|m]`: loads a mesh as the pipeline would and
 // prints, as JSON on stdout, its vertex/face counts, bounding box and diameter (mm, BOP
-// models_info conventions), its appearance and any unit-rule warning.
+// models_info conventions), its appearance and any unit-rule warning. With --symmetries, also the global
+// symmetries found from the geometry (mesh/symmetry_detection.h), in models_info.json's form.
 
 #include <cstdio>
 #include <string>
@@ -9,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "gigapose/mesh/mesh_io.h"
+#include "gigapose/mesh/symmetry_detection.h"
 #include "gigapose/util/timer.h"
 
 namespace gigapose {
@@ -17,7 +19,8 @@ int RunMeshInfo(int argc, char** argv) {
   CLI::App app{
       "Load a mesh (PLY, OBJ+MTL, STL or another Assimp format) and print, as JSON on stdout, its vertex and face "
       "counts, bounding box (mm), diameter (mm, the largest vertex-to-vertex distance as in BOP models_info.json), "
-      "appearance (texture, vertex colours or material colours) and any unit warning."};
+      "appearance (texture, vertex colours or material colours) and any unit warning. --symmetries adds the "
+      "geometric symmetries (symmetries_discrete / symmetries_continuous as in BOP models_info.json)."};
   std::string mesh_path;
   std::string units_text = "auto";
   bool no_textures = false;
@@ -27,6 +30,17 @@ int RunMeshInfo(int argc, char** argv) {
                  "mm, cm or m (YCB google_16k OBJ files are in metres)")
       ->check(CLI::IsMember({"auto", "mm", "cm", "m"}));
   app.add_flag("--no-textures", no_textures, "Do not read texture images (faster; texture paths are still reported)");
+  bool symmetries = false;
+  SymmetryDetectionOptions symmetry_options;
+  app.add_flag("--symmetries", symmetries,
+               "Also find the global symmetries from the geometry: rotations about axes through the surface centroid "
+               "whose two-sided Hausdorff distance to the surface is below max(--symmetry-tolerance-mm, "
+               "--symmetry-tolerance-fraction x diameter). Geometry only: texture is not considered");
+  app.add_option("--symmetry-tolerance-mm", symmetry_options.tolerance_mm, "Absolute part of the tolerance (mm)")
+      ->capture_default_str();
+  app.add_option("--symmetry-tolerance-fraction", symmetry_options.tolerance_diameter_fraction,
+                 "Part of the tolerance relative to the diameter")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   MeshLoadOptions options;
@@ -66,6 +80,28 @@ int RunMeshInfo(int argc, char** argv) {
   out["materials"] = materials;
   out["warnings"] = report.warnings;
   out["load_seconds"] = load_seconds;
+  if (symmetries) {
+    Timer symmetry_timer;
+    SymmetryDetectionReport symmetry_report;
+    const ModelInfo found = DetectSymmetries(mesh, report.diameter_mm, symmetry_options, &symmetry_report);
+    nlohmann::json discrete = nlohmann::json::array();
+    for (const Eigen::Matrix4d& T : found.symmetries_discrete) {
+      nlohmann::json row = nlohmann::json::array();
+      for (int r = 0; r < 4; ++r) {
+        for (int c = 0; c < 4; ++c) row.push_back(T(r, c));
+      }
+      discrete.push_back(row);
+    }
+    nlohmann::json continuous = nlohmann::json::array();
+    for (const ContinuousSymmetry& c : found.symmetries_continuous) {
+      continuous.push_back({{"axis", {c.axis.x(), c.axis.y(), c.axis.z()}},
+                            {"offset", {c.offset.x(), c.offset.y(), c.offset.z()}}});
+    }
+    out["symmetries_discrete"] = discrete;
+    out["symmetries_continuous"] = continuous;
+    out["symmetry_tolerance_mm"] = symmetry_report.tolerance_mm;
+    out["symmetry_seconds"] = symmetry_timer.ElapsedSeconds();
+  }
   std::printf("%s\n", out.dump(2).c_str());
   return 0;
 }

@@ -30,6 +30,31 @@ int ObjId(const std::string& stem) { return std::stoi(stem.substr(stem.find('_')
 
 }  // namespace
 
+void ObjectSetOptions::Check() const {
+  GP_CHECK(max_objects >= 0) << "ObjectSetOptions.max_objects must be >= 0, got " << max_objects;
+  symmetry_detection.Check();
+}
+
+bool HasOneColour(const TriangleMesh& mesh) {
+  if (mesh.HasTexture()) return false;
+  const auto all_equal = [](const std::vector<Eigen::Vector3f>& colours) {
+    for (const Eigen::Vector3f& c : colours) {
+      if ((c - colours.front()).cwiseAbs().maxCoeff() > 1e-3f) return false;
+    }
+    return true;
+  };
+  if (mesh.HasColors()) return all_equal(mesh.colors);
+  std::vector<Eigen::Vector3f> used;
+  if (mesh.face_materials.empty()) {
+    if (!mesh.materials.empty()) used.push_back(mesh.materials.front().diffuse_color);
+  } else {
+    for (int m : mesh.face_materials) {
+      if (m >= 0 && m < static_cast<int>(mesh.materials.size())) used.push_back(mesh.materials[m].diffuse_color);
+    }
+  }
+  return used.empty() || all_equal(used);
+}
+
 ObjectSetSpec ParseObjectSetSpec(const std::string& spec, const std::string& models_root) {
   ObjectSetSpec out;
   const size_t eq = spec.find('=');
@@ -47,7 +72,9 @@ ObjectSetSpec ParseObjectSetSpec(const std::string& spec, const std::string& mod
   return out;
 }
 
-std::vector<EvalObject> LoadObjectSet(const ObjectSetSpec& spec, int max_objects) {
+std::vector<EvalObject> LoadObjectSet(const ObjectSetSpec& spec, const ObjectSetOptions& options) {
+  options.Check();
+  const int max_objects = options.max_objects;
   const std::string& dir = spec.dir;
   GP_CHECK(DirExists(dir)) << "evaluation models directory '" << dir << "' does not exist";
   const std::string info_path = JoinPaths(dir, "models_info.json");
@@ -70,11 +97,14 @@ std::vector<EvalObject> LoadObjectSet(const ObjectSetSpec& spec, int max_objects
     load.units = MeshUnits::kMillimetres;
   }
   GP_CHECK(!entries.empty()) << "no model found in '" << dir << "'";
+  const auto declares_any = [](const std::map<int, ModelInfo>& all) {
+    bool any = false;
+    for (const auto& [id, info] : all) any = any || !info.symmetries_discrete.empty() || !info.symmetries_continuous.empty();
+    return any;
+  };
   if (spec.kind == "bop") {
     const std::string eval_info = JoinPaths(JoinPaths(dir, ".."), "models_eval/models_info.json");
-    bool any = false;
-    for (const auto& [id, info] : infos) any = any || !info.symmetries_discrete.empty() || !info.symmetries_continuous.empty();
-    if (!any && FileExists(eval_info)) {
+    if (!declares_any(infos) && FileExists(eval_info)) {
       for (const auto& [id, info] : ReadModelsInfo(eval_info)) {
         if (!infos.count(id)) continue;
         infos[id].symmetries_discrete = info.symmetries_discrete;
@@ -82,6 +112,7 @@ std::vector<EvalObject> LoadObjectSet(const ObjectSetSpec& spec, int max_objects
       }
     }
   }
+  const bool declared = declares_any(infos);
   if (max_objects > 0 && static_cast<int>(entries.size()) > max_objects) entries.resize(max_objects);
   std::vector<EvalObject> objects;
   for (const auto& [file, obj_id] : entries) {
@@ -93,6 +124,7 @@ std::vector<EvalObject> LoadObjectSet(const ObjectSetSpec& spec, int max_objects
       // Centre on the bounding box (as BOP model frames are; T-LESS already is), keep the size.
       NormalizeMesh(&object.mesh, (object.mesh.MaxCorner() - object.mesh.MinCorner()).norm());
     }
+    const bool one_colour = HasOneColour(object.mesh);
     if (object.mesh.colors.empty() && object.mesh.materials.empty()) {
       object.mesh.colors.assign(object.mesh.vertices.size(), Eigen::Vector3f(0.6f, 0.6f, 0.6f));  // grey CAD
     }
@@ -100,7 +132,17 @@ std::vector<EvalObject> LoadObjectSet(const ObjectSetSpec& spec, int max_objects
     const auto info = infos.find(obj_id);
     object.diameter_mm = info != infos.end() && info->second.diameter > 0 ? info->second.diameter
                                                                           : MeshDiameter(object.mesh.vertices);
-    if (info != infos.end()) object.symmetries = GetSymmetryTransformations(info->second);
+    ModelInfo symmetries;
+    if (declared) {
+      if (info != infos.end()) symmetries = info->second;
+      object.symmetry_source = "declared";
+    } else if (options.detect_symmetries && one_colour) {
+      symmetries = DetectSymmetries(object.mesh, object.diameter_mm, options.symmetry_detection);
+      object.symmetry_source = "detected";
+    }
+    object.num_discrete_symmetries = static_cast<int>(symmetries.symmetries_discrete.size());
+    object.num_continuous_symmetries = static_cast<int>(symmetries.symmetries_continuous.size());
+    object.symmetries = GetSymmetryTransformations(symmetries);
     objects.push_back(std::move(object));
   }
   return objects;

@@ -236,6 +236,7 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
                 {"ae_ms", speed.ae_ms},                   {"retrieval_ms", speed.retrieval_ms},
                 {"ist_ms", speed.ist_ms},                 {"ransac_ms", speed.ransac_ms}};
   j["query_rotations"] = query_rotations;
+  for (const auto& [set, list] : object_symmetries) j["object_symmetries"][set] = list;
   j["weights"] = weights_info;
   return j;
 }
@@ -253,6 +254,17 @@ std::string ModelEvaluationReport::Markdown() const {
         << Fixed(100 * m.median_scale_error, 1) << " | " << Fixed(m.ar_mssd, 3) << " | " << Fixed(m.ar_mspd, 3)
         << " | " << Fixed(m.mssd_recall.size() > 1 ? m.mssd_recall[1] : 0, 3) << " | "
         << Fixed(m.mspd_recall.size() > 1 ? m.mspd_recall[1] : 0, 3) << " |\n";
+    }
+  }
+  if (!object_symmetries.empty()) {
+    s << "\nSymmetries honoured in the errors (besides the identity; D = discrete, C = continuous axes):\n\n";
+    for (const auto& [set, list] : object_symmetries) {
+      s << "- " << set << ":";
+      for (const nlohmann::json& o : list) {
+        s << " " << o.at("name").get<std::string>() << " " << o.at("symmetry_source").get<std::string>() << " D"
+          << o.at("discrete").get<int>() << "/C" << o.at("continuous").get<int>() << ";";
+      }
+      s << "\n";
     }
   }
   if (!inplane_sweep.empty()) {

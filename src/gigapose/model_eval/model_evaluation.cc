@@ -238,6 +238,7 @@ void ModelEvaluationOptions::Check() const {
     GP_CHECK(FileExists(JoinPaths(example_dir, "example.json")))
         << "example folder '" << example_dir << "' has no example.json";
   }
+  symmetry_detection.Check();
   scene.Check();
   network.Check();
   refine.Check();
@@ -367,7 +368,17 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   std::vector<EstimateTimings> speed_samples;
   for (size_t set_index = 0; set_index < options.object_sets.size(); ++set_index) {
     const ObjectSetSpec spec = ParseObjectSetSpec(options.object_sets[set_index], options.models_root);
-    std::vector<EvalObject> objects = LoadObjectSet(spec, options.max_objects_per_set);
+    ObjectSetOptions set_options;
+    set_options.max_objects = options.max_objects_per_set;
+    set_options.detect_symmetries = options.detect_symmetries;
+    set_options.symmetry_detection = options.symmetry_detection;
+    std::vector<EvalObject> objects = LoadObjectSet(spec, set_options);
+    nlohmann::json& symmetry_list = report.object_symmetries[spec.name];
+    symmetry_list = nlohmann::json::array();
+    for (const EvalObject& o : objects) {
+      symmetry_list.push_back({{"name", o.name}, {"symmetry_source", o.symmetry_source},
+                               {"discrete", o.num_discrete_symmetries}, {"continuous", o.num_continuous_symmetries}});
+    }
     std::vector<TriangleMesh> meshes;
     for (const EvalObject& o : objects) meshes.push_back(o.mesh);
     PairSamplerOptions scene_options = options.scene;

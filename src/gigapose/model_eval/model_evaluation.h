@@ -40,6 +40,7 @@
 #include <opencv2/core.hpp>
 
 #include "gigapose/eval/pose_error.h"
+#include "gigapose/mesh/symmetry_detection.h"
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/pipeline/onboarding.h"
 #include "gigapose/pipeline/pose_estimator.h"
@@ -60,6 +61,9 @@ struct ModelEvaluationOptions {
   int sweep_scenes_per_object = 2;                    // in-plane sweep scenes (0 = no sweep)
   std::vector<double> sweep_angles_deg = {0, 22.5, 45, 67.5, 90, 112.5, 135, 157.5, 180};
   int query_rotations = 0;                            // PoseEstimatorOptions::query_rotations (0 = the file's)
+  // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
+  bool detect_symmetries = true;
+  SymmetryDetectionOptions symmetry_detection;
   // Render-and-match refinement of every synthetic query (not in the reference; Off() = the coarse output): the
   // top `refine.hypotheses` coarse hypotheses refined `refine.iterations` times and verified, the best becomes the
   // pose that is scored (retrieval and in-plane errors stay the coarse top-1's; timings exclude refinement).
@@ -150,6 +154,8 @@ struct ModelEvaluationReport {
   // object set -> max - min top-1 accuracy over the sweep angles (percentage points): flat = invariant.
   std::map<std::string, double> inplane_sweep_range_points;
   int query_rotations = 1;                                    // what the estimator used
+  // object set -> per object: {"name", "symmetry_source", "discrete", "continuous"} (evaluation_objects.h).
+  std::map<std::string, nlohmann::json> object_symmetries;
   std::vector<RealImageResult> real_images;
   SpeedResult speed;
   nlohmann::json weights_info;                                // architecture, parameter count, provenance

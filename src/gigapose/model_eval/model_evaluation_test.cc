@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include <Eigen/Geometry>
+
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
@@ -134,6 +136,63 @@ TEST(EvaluationObjects, BopFolderTakesTheSymmetriesOfModelsEval) {
   EXPECT_LT(with.mssd_mm, 1e-6);
   EXPECT_GT(without.mssd_mm, 50);
   EXPECT_THROW(ParseObjectSetSpec("kitchen", ""), gigapose::Error);
+}
+
+// The T-LESS CAD models of ../shared declare no symmetry (BOP evaluates every T-LESS object as symmetric): the
+// one-colour objects get theirs from the geometry. Object 2 is a turned part (continuous about z), so its GT pose
+// rotated about z by any angle scores zero error; without detection it scores the full rotation.
+TEST(EvaluationObjects, OneColourObjectsOfASetWithoutSymmetriesGetDetectedOnes) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/models/tless");
+  const ObjectSetSpec spec = ParseObjectSetSpec("tless", testing::SharedPath("data/models"));
+  ObjectSetOptions options;
+  options.max_objects = 1;
+  const std::vector<EvalObject> detected = LoadObjectSet(spec, options);
+  ASSERT_EQ(detected.size(), 1u);
+  const EvalObject& part = detected[0];
+  EXPECT_EQ(part.name, "obj_000002");
+  EXPECT_EQ(part.symmetry_source, "detected");
+  EXPECT_EQ(part.num_continuous_symmetries, 1);
+  EXPECT_GT(part.symmetries.size(), 300u);  // identity + the sampled continuous rotations
+  const Rigid3d gt(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 600));
+  const Rigid3d turned(Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitZ()).toRotationMatrix(), gt.translation);
+  const CameraIntrinsics camera(600, 600, 320, 240, 640, 480);
+  const PoseErrors with = ComputePoseErrors(turned, gt, part.points, part.diameter_mm, camera, part.symmetries);
+  EXPECT_LT(with.mssd_mm, 0.03 * part.diameter_mm);
+
+  options.detect_symmetries = false;
+  const std::vector<EvalObject> plain = LoadObjectSet(spec, options);
+  EXPECT_EQ(plain[0].symmetry_source, "none");
+  ASSERT_EQ(plain[0].symmetries.size(), 1u);
+  const PoseErrors without = ComputePoseErrors(turned, gt, plain[0].points, plain[0].diameter_mm, camera);
+  EXPECT_GT(without.mssd_mm, 0.3 * part.diameter_mm);
+}
+
+// A textured object keeps no detected symmetry: its texture breaks the geometric one (YCB-V 002, a labelled can).
+TEST(EvaluationObjects, TexturedObjectsGetNoDetectedSymmetry) {
+  GIGAPOSE_SKIP_WITHOUT_SHARED("data/models/ycbv");
+  ObjectSetOptions options;
+  options.max_objects = 1;
+  const std::vector<EvalObject> objects =
+      LoadObjectSet(ParseObjectSetSpec("ycbv", testing::SharedPath("data/models")), options);
+  ASSERT_EQ(objects.size(), 1u);
+  EXPECT_FALSE(HasOneColour(objects[0].mesh));
+  EXPECT_EQ(objects[0].symmetry_source, "none");
+  EXPECT_EQ(objects[0].symmetries.size(), 1u);
+}
+
+TEST(EvaluationObjects, OneColourMeansNoTextureAndOneColour) {
+  TriangleMesh box = MakeBoxMesh(Eigen::Vector3f(10, 10, 10));
+  EXPECT_TRUE(HasOneColour(box));
+  box.colors[3] = Eigen::Vector3f(0.1f, 0.9f, 0.1f);
+  EXPECT_FALSE(HasOneColour(box));
+  box.colors.clear();
+  EXPECT_TRUE(HasOneColour(box));  // the default material
+  box.materials.resize(2);
+  box.materials[1].diffuse_color = Eigen::Vector3f(0, 0, 0);
+  box.face_materials.assign(box.faces.size(), 0);
+  EXPECT_TRUE(HasOneColour(box));
+  box.face_materials[0] = 1;
+  EXPECT_FALSE(HasOneColour(box));
 }
 
 TEST(EvaluateModel, RejectsMissingInputsBeforeAnyWork) {
