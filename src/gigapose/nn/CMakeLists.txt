@@ -22,3 +22,8 @@ gigapose_add_test(NAME ae_network_test SRCS ae_network_test.cc LINK_LIBS gigapos
 gigapose_add_test(NAME tfjs_mobilenet_v2_test SRCS tfjs_mobilenet_v2_test.cc LINK_LIBS gigapose_nn ${TORCH_LIBRARIES})
 gigapose_add_test(NAME dnnl_linear_test SRCS dnnl_linear_test.cc LINK_LIBS gigapose_nn ${TORCH_LIBRARIES})
 gigapose_add_test(NAME gemm_peak_test SRCS gemm_peak_test.cc LINK_LIBS gigapose_nn)
+
+gigapose_add_benchmark(NAME query_crops_benchmark SRCS query_crops_benchmark.cc LINK_LIBS gigapose_nn)
+if(TARGET query_crops_benchmark)
+  target_compile_definitions(query_crops_benchmark PRIVATE GIGAPOSE_SOURCE_DIR_PATH="${PROJECT_SOURCE_DIR}")
+endif()
