@@ -350,6 +350,26 @@ void AggregateSet(const std::string& name, const std::vector<EvaluatedQuery>& ro
 
 }  // namespace
 
+namespace {
+
+// The set's objects, and per object what its errors honour (report.object_symmetries).
+std::vector<EvalObject> LoadEvaluationSet(const ObjectSetSpec& spec, const ModelEvaluationOptions& options,
+                                          nlohmann::json* symmetry_list) {
+  ObjectSetOptions set_options;
+  set_options.max_objects = options.max_objects_per_set;
+  set_options.detect_symmetries = options.detect_symmetries;
+  set_options.symmetry_detection = options.symmetry_detection;
+  std::vector<EvalObject> objects = LoadObjectSet(spec, set_options);
+  *symmetry_list = nlohmann::json::array();
+  for (const EvalObject& o : objects) {
+    symmetry_list->push_back({{"name", o.name}, {"symmetry_source", o.symmetry_source},
+                              {"discrete", o.num_discrete_symmetries}, {"continuous", o.num_continuous_symmetries}});
+  }
+  return objects;
+}
+
+}  // namespace
+
 ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   options.Check();
   ModelEvaluationReport report;
@@ -368,17 +388,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   std::vector<EstimateTimings> speed_samples;
   for (size_t set_index = 0; set_index < options.object_sets.size(); ++set_index) {
     const ObjectSetSpec spec = ParseObjectSetSpec(options.object_sets[set_index], options.models_root);
-    ObjectSetOptions set_options;
-    set_options.max_objects = options.max_objects_per_set;
-    set_options.detect_symmetries = options.detect_symmetries;
-    set_options.symmetry_detection = options.symmetry_detection;
-    std::vector<EvalObject> objects = LoadObjectSet(spec, set_options);
-    nlohmann::json& symmetry_list = report.object_symmetries[spec.name];
-    symmetry_list = nlohmann::json::array();
-    for (const EvalObject& o : objects) {
-      symmetry_list.push_back({{"name", o.name}, {"symmetry_source", o.symmetry_source},
-                               {"discrete", o.num_discrete_symmetries}, {"continuous", o.num_continuous_symmetries}});
-    }
+    std::vector<EvalObject> objects = LoadEvaluationSet(spec, options, &report.object_symmetries[spec.name]);
     std::vector<TriangleMesh> meshes;
     for (const EvalObject& o : objects) meshes.push_back(o.mesh);
     PairSamplerOptions scene_options = options.scene;
