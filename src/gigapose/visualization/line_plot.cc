@@ -77,6 +77,9 @@ cv::Mat DrawLinePlot(const std::vector<PlotSeries>& series, const LinePlotOption
 
   cv::Mat image(options.height, options.width, CV_8UC3, cv::Scalar(255, 255, 255));
   const int left = 70, right = 15, top = 30, bottom = 45;
+  // The y label is a vertical strip at x 2-19; the tick labels start right of it (they were drawn at x 5 and the
+  // strip covered their first digits).
+  constexpr int kTickLabelX = 22;
   const cv::Rect area(left, top, options.width - left - right, options.height - top - bottom);
   auto px = [&](double x) { return area.x + static_cast<int>(std::lround((x - x0) / (x1 - x0) * area.width)); };
   auto py = [&](double y) {
@@ -94,13 +97,13 @@ cv::Mat DrawLinePlot(const std::vector<PlotSeries>& series, const LinePlotOption
     for (double e = std::floor(y0); e <= std::ceil(y1); e += 1) {
       if (e < y0 - 1e-9 || e > y1 + 1e-9) continue;
       cv::line(image, {area.x, py(e)}, {area.x + area.width, py(e)}, grid, 1);
-      PutText(image, FormatTick(std::pow(10.0, e)), {5, py(e) + 4}, 0.4, text);
+      PutText(image, FormatTick(std::pow(10.0, e)), {kTickLabelX, py(e) + 4}, 0.4, text);
     }
   } else {
     const double ys = NiceStep(y1 - y0, 5);
     for (double y = std::ceil(y0 / ys) * ys; y <= y1 + 1e-9 * ys; y += ys) {
       cv::line(image, {area.x, py(y)}, {area.x + area.width, py(y)}, grid, 1);
-      PutText(image, FormatTick(std::abs(y) < 1e-12 * ys ? 0.0 : y), {5, py(y) + 4}, 0.4, text);
+      PutText(image, FormatTick(std::abs(y) < 1e-12 * ys ? 0.0 : y), {kTickLabelX, py(y) + 4}, 0.4, text);
     }
   }
   cv::rectangle(image, area, axis, 1);

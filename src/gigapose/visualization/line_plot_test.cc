@@ -35,6 +35,26 @@ TEST(LinePlot, DrawsEachSeriesInItsColourInsideTheAxes) {
   EXPECT_GT(CountColor(image(top_right), cv::Vec3b(31, 119, 180)), 5);
 }
 
+// The vertical y label occupies columns 2-19; the y tick labels must lie right of it, or it hides them.
+TEST(LinePlot, TickLabelsLieRightOfTheYLabel) {
+  PlotSeries s{"s", {0, 1, 2}, {100, 50, 0}};
+  for (bool log_y : {false, true}) {
+    LinePlotOptions options;
+    options.log_y = log_y;
+    if (log_y) s.y = {100, 10, 1};
+    const cv::Mat image = DrawLinePlot({s}, options);  // no y label: only the tick labels are left of the axis
+    int dark_under_strip = 0, dark_right_of_strip = 0;
+    for (int y = 30; y < options.height - 45; ++y) {
+      for (int x = 0; x < 70; ++x) {
+        const cv::Vec3b& p = image.at<cv::Vec3b>(y, x);
+        if (p[0] < 128 && p[1] < 128 && p[2] < 128) (x < 20 ? dark_under_strip : dark_right_of_strip)++;
+      }
+    }
+    EXPECT_EQ(dark_under_strip, 0) << "log_y " << log_y;
+    EXPECT_GT(dark_right_of_strip, 20) << "log_y " << log_y;
+  }
+}
+
 TEST(LinePlot, SkipsNonFiniteAndNonPositiveLogValuesAndRejectsBadInput) {
   PlotSeries s{"s", {0, 1, 2}, {1, std::nan(""), -1}};
   LinePlotOptions log;
