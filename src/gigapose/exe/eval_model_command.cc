@@ -14,6 +14,23 @@
 
 namespace gigapose {
 
+namespace {
+
+void AddSymmetryOptions(CLI::App* app, ModelEvaluationOptions* options, bool* no_detect_symmetries) {
+  app->add_flag("--no-detect-symmetries", *no_detect_symmetries,
+                "do not find the symmetries of one-colour objects from their geometry when the set's models_info "
+                "declares none (T-LESS of ../shared/data: BOP evaluates every T-LESS object as symmetric)");
+  app->add_option("--symmetry-tolerance-mm", options->symmetry_detection.tolerance_mm,
+                  "symmetry detection: a rotation is a symmetry when the surface moves by less than max(this, "
+                  "--symmetry-tolerance-fraction x diameter) (Hausdorff distance)")
+      ->capture_default_str();
+  app->add_option("--symmetry-tolerance-fraction", options->symmetry_detection.tolerance_diameter_fraction,
+                  "symmetry detection: the tolerance's part relative to the diameter")
+      ->capture_default_str();
+}
+
+}  // namespace
+
 int RunEvalModel(int argc, char** argv) {
   CLI::App app{
       "Evaluate a model on held-out objects (the YCB-V and T-LESS models of ../shared/data/models and the LM-O models "
@@ -41,6 +58,10 @@ int RunEvalModel(int argc, char** argv) {
   app.add_option("--query-rotations", options.query_rotations,
                  "in-plane rotated query crops (1 = the reference; 0 = the weight file's recommendation)")
       ->capture_default_str();
+  app.add_option("--canonical-inplane", options.canonical_inplane,
+                 "a second pass on the query cropped rotated back by the top hypothesis's in-plane angle (not in the "
+                 "reference): 1 = on, 0 = off, -1 = the weight file's recommendation")
+      ->capture_default_str();
   app.add_option("--refine", options.refine.iterations,
                  "render-and-match refinement iterations of every synthetic query (not in the reference; 0 = off)")
       ->capture_default_str();
@@ -49,16 +70,7 @@ int RunEvalModel(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--max-objects", options.max_objects_per_set, "objects per set (0 = all)")->capture_default_str();
   bool no_detect_symmetries = false;
-  app.add_flag("--no-detect-symmetries", no_detect_symmetries,
-               "do not find the symmetries of one-colour objects from their geometry when the set's models_info "
-               "declares none (T-LESS of ../shared/data: BOP evaluates every T-LESS object as symmetric)");
-  app.add_option("--symmetry-tolerance-mm", options.symmetry_detection.tolerance_mm,
-                 "symmetry detection: a rotation is a symmetry when the surface moves by less than max(this, "
-                 "--symmetry-tolerance-fraction x diameter) (Hausdorff distance)")
-      ->capture_default_str();
-  app.add_option("--symmetry-tolerance-fraction", options.symmetry_detection.tolerance_diameter_fraction,
-                 "symmetry detection: the tolerance's part relative to the diameter")
-      ->capture_default_str();
+  AddSymmetryOptions(&app, &options, &no_detect_symmetries);
   app.add_option("--queries", options.queries_per_object, "synthetic queries per object and distribution")
       ->capture_default_str();
   app.add_option("--mask-ious", ious, "degraded-mask IoUs, comma-separated (the GT mask is always run)")

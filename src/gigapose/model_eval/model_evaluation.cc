@@ -380,6 +380,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   estimator_options.onboarding = options.onboarding;
   estimator_options.onboarding.show_progress = false;  // one bar for the whole evaluation
   estimator_options.query_rotations = options.query_rotations;
+  estimator_options.canonical_inplane = options.canonical_inplane;
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(estimator_options);
   report.query_rotations = estimator->query_rotations();
   const std::vector<Rigid3d> templates = TemplatePoses(options.onboarding.render.level, 400.0);

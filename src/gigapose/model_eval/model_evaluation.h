@@ -61,6 +61,7 @@ struct ModelEvaluationOptions {
   int sweep_scenes_per_object = 2;                    // in-plane sweep scenes (0 = no sweep)
   std::vector<double> sweep_angles_deg = {0, 22.5, 45, 67.5, 90, 112.5, 135, 157.5, 180};
   int query_rotations = 0;                            // PoseEstimatorOptions::query_rotations (0 = the file's)
+  int canonical_inplane = -1;                         // PoseEstimatorOptions::canonical_inplane (-1 = the file's)
   // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
   bool detect_symmetries = true;
   SymmetryDetectionOptions symmetry_detection;

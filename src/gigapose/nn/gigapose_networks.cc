@@ -30,6 +30,7 @@ struct GigaPoseNetworks::Impl {
   NetworkOptions options;
   std::string hash;
   int query_rotations = 1;  // provenance "query_rotations" (the file's measured recommendation), else 1
+  bool canonical_inplane = false;  // provenance "canonical_inplane" (the same), else off
   torch::Device device = torch::kCPU;
   torch::ScalarType dtype = torch::kFloat32;
   std::shared_ptr<AeNetworkImpl> ae;  // DINOv2 ViT or ResNet (ae_network.h)
@@ -147,6 +148,12 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::Load(const std::string& weig
         << "weight file '" << weights_path << "': provenance query_rotations must be an integer in [1, 64], got "
         << r.dump();
     impl->query_rotations = r.get<int>();
+  }
+  if (weights.provenance.is_object() && weights.provenance.contains("canonical_inplane")) {
+    const nlohmann::json& r = weights.provenance["canonical_inplane"];
+    GP_CHECK(r.is_boolean()) << "weight file '" << weights_path
+                             << "': provenance canonical_inplane must be true or false, got " << r.dump();
+    impl->canonical_inplane = r.get<bool>();
   }
   impl->Build();
   std::set<std::string> consumed;
@@ -267,6 +274,7 @@ const NetworkArchitecture& GigaPoseNetworks::architecture() const { return impl_
 const NetworkOptions& GigaPoseNetworks::options() const { return impl_->options; }
 const std::string& GigaPoseNetworks::weights_hash() const { return impl_->hash; }
 int GigaPoseNetworks::recommended_query_rotations() const { return impl_->query_rotations; }
+bool GigaPoseNetworks::recommended_canonical_inplane() const { return impl_->canonical_inplane; }
 
 std::string GigaPoseNetworks::Description() const {
   std::ostringstream s;

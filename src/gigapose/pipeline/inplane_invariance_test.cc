@@ -10,7 +10,8 @@
 // the crop angles, 16-18 of 21 at the 22.5-degree offsets between them (docs/MODEL.md "Against issue 12's bar").
 // The thresholds hold what is reached, with room for bf16 rounding on other CPUs; they are not the issue's bar.
 // The shipped F_ae alone (query_rotations = 1, the reference) is less invariant (262 / 336); the test records
-// that count and asserts only that the option retrieves more.
+// that count and asserts only that the option retrieves more. A second test holds the canonical second pass
+// (PoseEstimatorOptions::canonical_inplane, one crop) to the issue's bar.
 
 #include <cmath>
 #include <cstdio>
@@ -37,13 +38,14 @@ struct Hits {
 constexpr int kNumAngles = 16;
 constexpr double kAngleStepDeg = 360.0 / kNumAngles;
 
-Hits RetrieveRotatedTemplates(int query_rotations) {
+Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane) {
   const std::string weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
   const std::string mesh_path = JoinPaths(testing::SourceDir(), "examples/lmo_obj5/obj_000005.ply");
   EXPECT_TRUE(FileExists(weights)) << weights;
   PoseEstimatorOptions options;
   options.weights = weights;
   options.query_rotations = query_rotations;
+  options.canonical_inplane = canonical_inplane;
   options.onboarding.show_progress = false;
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(options);
   MeshLoadOptions load;
@@ -84,12 +86,26 @@ Hits RetrieveRotatedTemplates(int query_rotations) {
   for (int k = 0; k < kNumAngles; ++k) {
     std::printf("  %5.1f deg: %d / %d within 20 deg\n", kAngleStepDeg * k, hits_by_angle[k], total_by_angle[k]);
   }
-  std::printf("query crops per detection: %d: %d / %d within 20 deg\n", estimator->query_rotations(), hits, total);
+  std::printf("query crops per detection: %d%s: %d / %d within 20 deg\n", estimator->query_rotations(),
+              canonical_inplane == 1 ? " + the canonical crop" : "", hits, total);
   return {hits, total, hits_by_angle, total_by_angle};
 }
 
+// PoseEstimatorOptions::canonical_inplane with one crop: the first pass's in-plane angle undoes the rotation, and
+// the second crop is retrieved near upright. Issue 12's bar: >= 90 % overall, and flat (>= 80 % at every angle;
+// measured 2026-12-23, bf16: 324 / 336, 19-21 of 21 at every angle).
+TEST(InplaneInvariance, CanonicalSecondPassRetrievesItsOwnTemplatesAtAnyAngle) {
+  const Hits canonical = RetrieveRotatedTemplates(1, 1);
+  ASSERT_GT(canonical.total, 300);
+  EXPECT_GE(canonical.hits, 0.9 * canonical.total)
+      << canonical.hits << " of " << canonical.total << " rotated templates retrieved within 20 deg";
+  for (size_t k = 0; k < canonical.hits_by_angle.size(); ++k) {
+    EXPECT_GE(canonical.hits_by_angle[k], 0.8 * canonical.total_by_angle[k]) << "at " << kAngleStepDeg * k << " deg";
+  }
+}
+
 TEST(InplaneInvariance, RotatedQueryCropsRetrieveItsOwnTemplatesAtAnyAngle) {
-  const Hits rotated = RetrieveRotatedTemplates(8);
+  const Hits rotated = RetrieveRotatedTemplates(8, 0);
   ASSERT_GT(rotated.total, 200);
   EXPECT_GE(rotated.hits, 0.85 * rotated.total)
       << rotated.hits << " of " << rotated.total << " rotated templates retrieved within 20 deg";
@@ -98,7 +114,7 @@ TEST(InplaneInvariance, RotatedQueryCropsRetrieveItsOwnTemplatesAtAnyAngle) {
     EXPECT_GE(rotated.hits_by_angle[k], 0.7 * rotated.total_by_angle[k]) << "at " << kAngleStepDeg * k << " deg";
   }
   // The reference's single crop, for the record: fewer.
-  const Hits one = RetrieveRotatedTemplates(1);
+  const Hits one = RetrieveRotatedTemplates(1, 0);
   EXPECT_LT(one.hits, rotated.hits) << "query_rotations 1: " << one.hits << ", 8: " << rotated.hits;
 }
 

@@ -112,6 +112,8 @@ void PoseEstimatorOptions::Check() const {
   GP_CHECK(min_correspondences >= 1) << "min_correspondences must be >= 1, got " << min_correspondences;
   GP_CHECK(query_rotations >= 0 && query_rotations <= 64)
       << "query_rotations must be in [0, 64] (0 = the weight file's recommendation), got " << query_rotations;
+  GP_CHECK(canonical_inplane >= -1 && canonical_inplane <= 1)
+      << "canonical_inplane must be -1 (the weight file's), 0 (off) or 1 (on), got " << canonical_inplane;
   GP_CHECK(query_rotations <= 1 || coarse.method != CoarsePoseMethod::kPnp)
       << "query_rotations > 1 is not supported with the PnP correspondence method";
 }
@@ -137,6 +139,12 @@ int PoseEstimator::query_rotations() const {
   if (options_.query_rotations > 0) return options_.query_rotations;
   const int recommended = backend_->RecommendedQueryRotations();
   return options_.coarse.method == CoarsePoseMethod::kPnp ? 1 : std::max(1, recommended);
+}
+
+bool PoseEstimator::canonical_inplane() const {
+  if (options_.coarse.method == CoarsePoseMethod::kPnp) return false;
+  if (options_.canonical_inplane >= 0) return options_.canonical_inplane == 1;
+  return backend_->RecommendedCanonicalInplane();
 }
 
 TemplateBank PoseEstimator::Onboard(const TriangleMesh& mesh, const std::string& mesh_path,
@@ -247,19 +255,9 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
   query.angles_deg.push_back(0.0);
   query.crop_from_image.push_back(detection_crop_from_image);
   query.detection_crop_from_crop.push_back(Eigen::Matrix3d::Identity());
+  query.patch_masks.push_back(PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), crop.mask.rows, crop.mask.cols, kPatchGrid));
   const int n = query_rotations();
-  for (int k = 1; k < n; ++k) {
-    Eigen::Matrix3d crop_from_image;
-    const double angle = 2.0 * M_PI * k / n;
-    query.crops.push_back(RotatedQueryCrop(rgb, mask, box, angle, kCropSize, &crop_from_image));
-    query.crops.back().crop_from_image = crop_from_image;
-    query.angles_deg.push_back(360.0 * k / n);
-    query.crop_from_image.push_back(crop_from_image);
-    query.detection_crop_from_crop.push_back(detection_crop_from_image * crop_from_image.inverse());
-  }
-  for (const CropInput& c : query.crops) {
-    query.patch_masks.push_back(PatchMaskFromImageMask(c.mask.ptr<uint8_t>(), c.mask.rows, c.mask.cols, kPatchGrid));
-  }
+  for (int k = 1; k < n; ++k) AddRotatedCrop(rgb, 2.0 * M_PI * k / n, &query);
   report->query_box = box;
   report->query_crop_from_image = detection_crop_from_image;
   crop.rgb.convertTo(report->query_crop_rgb, CV_8UC3, 255.0);
@@ -269,6 +267,19 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
   return query;
 }
 
+void PoseEstimator::AddRotatedCrop(const cv::Mat& rgb, double angle, Query* query) {
+  Eigen::Matrix3d crop_from_image;
+  query->crops.push_back(RotatedQueryCrop(rgb, query->image_mask, query->box, angle, kCropSize, &crop_from_image));
+  const CropInput& crop = query->crops.back();
+  query->crops.back().crop_from_image = crop_from_image;
+  double degrees = std::fmod(angle * 180.0 / M_PI, 360.0);
+  if (degrees < 0) degrees += 360.0;
+  query->angles_deg.push_back(degrees);
+  query->crop_from_image.push_back(crop_from_image);
+  query->detection_crop_from_crop.push_back(query->crop_from_image[0] * crop_from_image.inverse());
+  query->patch_masks.push_back(PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), crop.mask.rows, crop.mask.cols, kPatchGrid));
+}
+
 // F_ae of every query crop, the patch-level search (reference §6) of each, merged: each template keeps its
 // best score over the crops (the first crop on ties), the top-K by that score (ties: lower template id) carry
 // the correspondences of their best crop. One crop = the reference's retrieval.
@@ -276,7 +287,7 @@ PoseEstimator::Retrieval PoseEstimator::Retrieve(const Query& query, const Templ
   Timer timer;
   Retrieval out;
   out.query_ae = backend_->AeFeatures(query.crops);
-  report->timings.ae_ms = timer.ElapsedMs();
+  report->timings.ae_ms += timer.ElapsedMs();
   timer.Restart();
   const TemplateIndex& index = IndexFor(bank);
   FeatureMapsView view;
@@ -307,7 +318,7 @@ PoseEstimator::Retrieval PoseEstimator::Retrieve(const Query& query, const Templ
     out.candidates.push_back(*it);
     out.crop_of.push_back(best_crop[n]);
   }
-  report->timings.retrieval_ms = timer.ElapsedMs();
+  report->timings.retrieval_ms += timer.ElapsedMs();
   report->query_ae_features.assign(out.query_ae.begin(), out.query_ae.begin() + static_cast<size_t>(bank.ae_dim) * kPatchCount);
   return out;
 }
@@ -348,18 +359,13 @@ std::vector<CoarseCandidate> PoseEstimator::RegressCandidates(const Query& query
   return candidates;
 }
 
-EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& detection, const CameraIntrinsics& camera,
-                                       const TemplateBank& bank) {
-  Timer total;
-  EstimateReport report;
-  camera.Check();
+void PoseEstimator::EstimateFromQuery(const Query& query, const CameraIntrinsics& camera, const TemplateBank& bank,
+                                      EstimateReport* report) {
+  report->hypotheses.clear();
+  const Retrieval retrieval = Retrieve(query, bank, report);
   Timer timer;
-  const Query query = PrepareQuery(rgb, detection, bank, &report);
-  report.timings.preprocess_ms = timer.ElapsedMs();
-  const Retrieval retrieval = Retrieve(query, bank, &report);
-  timer.Restart();
   const std::vector<CoarseCandidate> candidates = RegressCandidates(query, retrieval, camera, bank);
-  report.timings.ist_ms = timer.ElapsedMs();
+  report->timings.ist_ms += timer.ElapsedMs();
 
   // --- RANSAC + pose recovery (reference §7, §8).
   timer.Restart();
@@ -373,9 +379,9 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
       geometry.depth[candidate.template_id] = SparseTemplateDepth(bank, candidate.template_id);
     }
   }
-  const CoarsePoseReport coarse = EstimateCoarsePose(candidates, geometry, report.query_crop_from_image, camera.K(),
+  const CoarsePoseReport coarse = EstimateCoarsePose(candidates, geometry, report->query_crop_from_image, camera.K(),
                                                      options_.coarse);
-  report.timings.ransac_ms = timer.ElapsedMs();
+  report->timings.ransac_ms += timer.ElapsedMs();
 
   for (const CoarsePoseHypothesis& h : coarse.hypotheses) {
     const RetrievalCandidate& rc = retrieval.candidates[h.retrieval_rank];
@@ -396,7 +402,29 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
     out.inliers.assign(out.matches.size(), 0);
     for (int i : h.ransac.inliers) out.inliers[i] = 1;
     if (h.ransac.best_hypothesis >= 0) out.inliers[h.ransac.best_hypothesis] = 1;
-    report.hypotheses.push_back(std::move(out));
+    report->hypotheses.push_back(std::move(out));
+  }
+}
+
+EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& detection, const CameraIntrinsics& camera,
+                                       const TemplateBank& bank) {
+  Timer total;
+  EstimateReport report;
+  camera.Check();
+  Timer timer;
+  Query query = PrepareQuery(rgb, detection, bank, &report);
+  report.timings.preprocess_ms = timer.ElapsedMs();
+  EstimateFromQuery(query, camera, bank, &report);
+  if (canonical_inplane() && !report.hypotheses.empty()) {
+    // M (template crop -> the detection's crop 0, whichever crop the hypothesis came from) rotates the template by
+    // its angle; a crop rotated back by that angle shows the object as its template does.
+    const Eigen::Matrix3d& M = report.hypotheses[0].query_crop_from_template_crop;
+    const double angle = -std::atan2(M(1, 0), M(0, 0));
+    timer.Restart();
+    AddRotatedCrop(rgb, angle, &query);
+    report.timings.preprocess_ms += timer.ElapsedMs();
+    report.query_rotations = static_cast<int>(query.crops.size());
+    EstimateFromQuery(query, camera, bank, &report);
   }
   if (report.hypotheses.empty()) {
     report.failure_reason = "no template matched the query (no valid patch correspondence)";

@@ -61,6 +61,12 @@ struct PoseEstimatorOptions {
   // RANSAC's M is mapped back to the detection's crop. It makes retrieval hold at any in-plane angle for an
   // F_ae that is not invariant to it (docs/MODEL.md), for N x the F_ae and retrieval cost.
   int query_rotations = 0;
+  // Improvement over the reference (off = the reference): a second pass that undoes the query's in-plane
+  // rotation. After the first pass over the query crops, the query is cropped once more, rotated by the top
+  // hypothesis's in-plane angle (its RANSAC similarity's rotation) so that it looks like its template, and
+  // retrieval, F_ist and RANSAC run again over all the crops, each template keeping its best score.
+  // -1 = what the weight file recommends (else off), 0 = off (the reference), 1 = on. Not with the PnP method.
+  int canonical_inplane = -1;
   void Check() const;
 };
 
@@ -136,6 +142,8 @@ class PoseEstimator {
   const PoseEstimatorOptions& options() const { return options_; }
   // The number of query crops Estimate uses (options.query_rotations, or the backend's recommendation).
   int query_rotations() const;
+  // Whether Estimate runs the canonical second pass (options.canonical_inplane, or the backend's recommendation).
+  bool canonical_inplane() const;
 
  private:
   struct Query;
@@ -143,9 +151,14 @@ class PoseEstimator {
   PoseEstimator(const PoseEstimatorOptions& options, std::shared_ptr<FeatureBackend> backend);
   const TemplateIndex& IndexFor(const TemplateBank& bank);
   Query PrepareQuery(const cv::Mat& rgb, const Detection& detection, const TemplateBank& bank, EstimateReport* report);
+  // Appends the query cropped rotated in-plane by `angle` (rad, about the detection box centre).
+  static void AddRotatedCrop(const cv::Mat& rgb, double angle, Query* query);
   Retrieval Retrieve(const Query& query, const TemplateBank& bank, EstimateReport* report);
   std::vector<CoarseCandidate> RegressCandidates(const Query& query, const Retrieval& retrieval,
                                                  const CameraIntrinsics& camera, const TemplateBank& bank);
+  // Retrieval, F_ist and RANSAC over the query's crops: sets report->hypotheses, adds to the stage timings.
+  void EstimateFromQuery(const Query& query, const CameraIntrinsics& camera, const TemplateBank& bank,
+                         EstimateReport* report);
 
   PoseEstimatorOptions options_;
   std::shared_ptr<FeatureBackend> backend_;

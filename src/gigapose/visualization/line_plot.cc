@@ -50,6 +50,10 @@ void LinePlotOptions::Check() const {
   GP_CHECK(!(log_y && y_min) || *y_min > 0) << "LinePlotOptions: log_y needs y_min > 0, got " << *y_min;
 }
 
+// The y label is a vertical strip at x 2-19; the tick labels start right of it (they were drawn at x 5 and the
+// strip covered their first digits).
+constexpr int kTickLabelX = 22;
+
 cv::Mat DrawLinePlot(const std::vector<PlotSeries>& series, const LinePlotOptions& options) {
   options.Check();
   auto transform_y = [&](double y) { return options.log_y ? std::log10(y) : y; };
@@ -77,9 +81,6 @@ cv::Mat DrawLinePlot(const std::vector<PlotSeries>& series, const LinePlotOption
 
   cv::Mat image(options.height, options.width, CV_8UC3, cv::Scalar(255, 255, 255));
   const int left = 70, right = 15, top = 30, bottom = 45;
-  // The y label is a vertical strip at x 2-19; the tick labels start right of it (they were drawn at x 5 and the
-  // strip covered their first digits).
-  constexpr int kTickLabelX = 22;
   const cv::Rect area(left, top, options.width - left - right, options.height - top - bottom);
   auto px = [&](double x) { return area.x + static_cast<int>(std::lround((x - x0) / (x1 - x0) * area.width)); };
   auto py = [&](double y) {
