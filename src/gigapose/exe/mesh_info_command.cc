@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "gigapose/mesh/mesh_io.h"
+#include "gigapose/mesh/model_info.h"
 #include "gigapose/mesh/symmetry_detection.h"
 #include "gigapose/util/timer.h"
 
@@ -84,21 +85,9 @@ int RunMeshInfo(int argc, char** argv) {
     Timer symmetry_timer;
     SymmetryDetectionReport symmetry_report;
     const ModelInfo found = DetectSymmetries(mesh, report.diameter_mm, symmetry_options, &symmetry_report);
-    nlohmann::json discrete = nlohmann::json::array();
-    for (const Eigen::Matrix4d& T : found.symmetries_discrete) {
-      nlohmann::json row = nlohmann::json::array();
-      for (int r = 0; r < 4; ++r) {
-        for (int c = 0; c < 4; ++c) row.push_back(T(r, c));
-      }
-      discrete.push_back(row);
-    }
-    nlohmann::json continuous = nlohmann::json::array();
-    for (const ContinuousSymmetry& c : found.symmetries_continuous) {
-      continuous.push_back({{"axis", {c.axis.x(), c.axis.y(), c.axis.z()}},
-                            {"offset", {c.offset.x(), c.offset.y(), c.offset.z()}}});
-    }
-    out["symmetries_discrete"] = discrete;
-    out["symmetries_continuous"] = continuous;
+    const nlohmann::json entry = ModelInfoEntry(found);  // models_info.json's form; empty lists printed too
+    out["symmetries_discrete"] = entry.value("symmetries_discrete", nlohmann::json::array());
+    out["symmetries_continuous"] = entry.value("symmetries_continuous", nlohmann::json::array());
     out["symmetry_tolerance_mm"] = symmetry_report.tolerance_mm;
     out["symmetry_seconds"] = symmetry_timer.ElapsedSeconds();
   }

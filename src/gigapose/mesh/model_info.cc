@@ -59,36 +59,38 @@ std::map<int, ModelInfo> ReadModelsInfo(const std::string& path) {
   return infos;
 }
 
+nlohmann::json ModelInfoEntry(const ModelInfo& info) {
+  nlohmann::json entry;
+  entry["diameter"] = info.diameter;
+  entry["min_x"] = info.min.x();
+  entry["min_y"] = info.min.y();
+  entry["min_z"] = info.min.z();
+  entry["size_x"] = info.size.x();
+  entry["size_y"] = info.size.y();
+  entry["size_z"] = info.size.z();
+  if (!info.symmetries_discrete.empty()) {
+    nlohmann::json list = nlohmann::json::array();
+    for (const Eigen::Matrix4d& m : info.symmetries_discrete) {
+      nlohmann::json values = nlohmann::json::array();
+      for (int i = 0; i < 16; ++i) values.push_back(m(i / 4, i % 4));
+      list.push_back(values);
+    }
+    entry["symmetries_discrete"] = list;
+  }
+  if (!info.symmetries_continuous.empty()) {
+    nlohmann::json list = nlohmann::json::array();
+    for (const ContinuousSymmetry& c : info.symmetries_continuous) {
+      list.push_back({{"axis", {c.axis.x(), c.axis.y(), c.axis.z()}},
+                      {"offset", {c.offset.x(), c.offset.y(), c.offset.z()}}});
+    }
+    entry["symmetries_continuous"] = list;
+  }
+  return entry;
+}
+
 void WriteModelsInfo(const std::string& path, const std::map<int, ModelInfo>& infos) {
   nlohmann::json json = nlohmann::json::object();
-  for (const auto& [obj_id, info] : infos) {
-    nlohmann::json entry;
-    entry["diameter"] = info.diameter;
-    entry["min_x"] = info.min.x();
-    entry["min_y"] = info.min.y();
-    entry["min_z"] = info.min.z();
-    entry["size_x"] = info.size.x();
-    entry["size_y"] = info.size.y();
-    entry["size_z"] = info.size.z();
-    if (!info.symmetries_discrete.empty()) {
-      nlohmann::json list = nlohmann::json::array();
-      for (const Eigen::Matrix4d& m : info.symmetries_discrete) {
-        nlohmann::json values = nlohmann::json::array();
-        for (int i = 0; i < 16; ++i) values.push_back(m(i / 4, i % 4));
-        list.push_back(values);
-      }
-      entry["symmetries_discrete"] = list;
-    }
-    if (!info.symmetries_continuous.empty()) {
-      nlohmann::json list = nlohmann::json::array();
-      for (const ContinuousSymmetry& c : info.symmetries_continuous) {
-        list.push_back({{"axis", {c.axis.x(), c.axis.y(), c.axis.z()}},
-                        {"offset", {c.offset.x(), c.offset.y(), c.offset.z()}}});
-      }
-      entry["symmetries_continuous"] = list;
-    }
-    json[std::to_string(obj_id)] = entry;
-  }
+  for (const auto& [obj_id, info] : infos) json[std::to_string(obj_id)] = ModelInfoEntry(info);
   WriteJsonFile(path, json);
 }
 

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json_fwd.hpp>
 
 #include "gigapose/mesh/triangle_mesh.h"
 
@@ -31,6 +32,8 @@ struct ModelInfo {
 // Keyed by obj_id. Throws naming the file on a missing file or a malformed entry.
 std::map<int, ModelInfo> ReadModelsInfo(const std::string& path);
 void WriteModelsInfo(const std::string& path, const std::map<int, ModelInfo>& infos);
+// One object's models_info.json entry, as WriteModelsInfo writes it (symmetry keys only when there are any).
+nlohmann::json ModelInfoEntry(const ModelInfo& info);
 
 // The largest distance between two vertices (mm), exactly as bop_toolkit misc.calc_pts_diameter
 // (float64 arithmetic; -1 for no vertices). Exact branch and bound over k-d leaves: fast for

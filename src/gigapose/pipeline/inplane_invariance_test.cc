@@ -91,28 +91,28 @@ Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane) {
   return {hits, total, hits_by_angle, total_by_angle};
 }
 
+// At least `overall` of all rotated templates and `per_angle` of those at each angle retrieved within 20 degrees.
+void ExpectRetrievedAtEveryAngle(const Hits& h, double overall, double per_angle) {
+  EXPECT_GE(h.hits, overall * h.total) << h.hits << " of " << h.total << " rotated templates retrieved within 20 deg";
+  for (size_t k = 0; k < h.hits_by_angle.size(); ++k) {
+    EXPECT_GE(h.hits_by_angle[k], per_angle * h.total_by_angle[k]) << "at " << kAngleStepDeg * k << " deg";
+  }
+}
+
 // PoseEstimatorOptions::canonical_inplane with one crop: the first pass's in-plane angle undoes the rotation, and
 // the second crop is retrieved near upright. Issue 12's bar: >= 90 % overall, and flat (>= 80 % at every angle;
 // measured 2026-12-23, bf16: 324 / 336, 19-21 of 21 at every angle).
 TEST(InplaneInvariance, CanonicalSecondPassRetrievesItsOwnTemplatesAtAnyAngle) {
   const Hits canonical = RetrieveRotatedTemplates(1, 1);
   ASSERT_GT(canonical.total, 300);
-  EXPECT_GE(canonical.hits, 0.9 * canonical.total)
-      << canonical.hits << " of " << canonical.total << " rotated templates retrieved within 20 deg";
-  for (size_t k = 0; k < canonical.hits_by_angle.size(); ++k) {
-    EXPECT_GE(canonical.hits_by_angle[k], 0.8 * canonical.total_by_angle[k]) << "at " << kAngleStepDeg * k << " deg";
-  }
+  ExpectRetrievedAtEveryAngle(canonical, 0.9, 0.8);
 }
 
 TEST(InplaneInvariance, RotatedQueryCropsRetrieveItsOwnTemplatesAtAnyAngle) {
   const Hits rotated = RetrieveRotatedTemplates(8, 0);
   ASSERT_GT(rotated.total, 200);
-  EXPECT_GE(rotated.hits, 0.85 * rotated.total)
-      << rotated.hits << " of " << rotated.total << " rotated templates retrieved within 20 deg";
   // No angle below 70 % (measured 2026-12-23, bf16: 16-21 of 21).
-  for (size_t k = 0; k < rotated.hits_by_angle.size(); ++k) {
-    EXPECT_GE(rotated.hits_by_angle[k], 0.7 * rotated.total_by_angle[k]) << "at " << kAngleStepDeg * k << " deg";
-  }
+  ExpectRetrievedAtEveryAngle(rotated, 0.85, 0.7);
   // The reference's single crop, for the record: fewer.
   const Hits one = RetrieveRotatedTemplates(1, 0);
   EXPECT_LT(one.hits, rotated.hits) << "query_rotations 1: " << one.hits << ", 8: " << rotated.hits;
