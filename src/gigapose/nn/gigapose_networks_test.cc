@@ -402,5 +402,33 @@ TEST(GigaPoseNetworks, LoadFollowsTheFilesPrecisionRecommendationUnlessForcedToF
   EXPECT_THROW(forced.Check(), gigapose::Error);
 }
 
+// The in-plane recommendations a weight file may record (query_rotations, canonical_inplane): read when present,
+// the reference's behaviour (1 crop, no second pass) when absent, and a bad value refused naming the file and it.
+TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes) {
+  NetworkArchitecture a;
+  a.ae = AeNetArchitecture::Preset("vit_tiny");
+  a.ist.initial_dim = 8, a.ist.block_dims = {8, 8, 16, 16}, a.ist.descriptor_size = 8, a.ist.hidden_dim = 8;
+  const std::string dir = testing::CreateTestDir();
+  const auto nets = GigaPoseNetworks::CreateRandom(a, NetworkOptions{}, 1);
+  const std::string plain = dir + "/plain.gpw", recommended = dir + "/inplane.gpw";
+  nets->Save(plain, nlohmann::json{{"source", "test"}});
+  nets->Save(recommended, nlohmann::json{{"source", "test"}, {"query_rotations", 4}, {"canonical_inplane", true}});
+  const auto without = GigaPoseNetworks::Load(plain, NetworkOptions{});
+  EXPECT_EQ(without->recommended_query_rotations(), 1);
+  EXPECT_FALSE(without->recommended_canonical_inplane());
+  const auto with = GigaPoseNetworks::Load(recommended, NetworkOptions{});
+  EXPECT_EQ(with->recommended_query_rotations(), 4);
+  EXPECT_TRUE(with->recommended_canonical_inplane());
+  const std::string bad = dir + "/bad_canonical.gpw";
+  nets->Save(bad, nlohmann::json{{"source", "test"}, {"canonical_inplane", "yes"}});
+  try {
+    GigaPoseNetworks::Load(bad, NetworkOptions{});
+    ADD_FAILURE() << "a non-boolean canonical_inplane was accepted";
+  } catch (const gigapose::Error& e) {
+    EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("\"yes\""), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace gigapose

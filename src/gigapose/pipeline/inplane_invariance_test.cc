@@ -23,6 +23,7 @@
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/pipeline/pose_estimator.h"
 #include "gigapose/render/template_renderer.h"
+#include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
 
@@ -106,6 +107,20 @@ TEST(InplaneInvariance, CanonicalSecondPassRetrievesItsOwnTemplatesAtAnyAngle) {
   const Hits canonical = RetrieveRotatedTemplates(1, 1);
   ASSERT_GT(canonical.total, 300);
   ExpectRetrievedAtEveryAngle(canonical, 0.9, 0.8);
+}
+
+TEST(InplaneInvariance, BadInplaneOptionsAreRefusedNamingTheValue) {
+  PoseEstimatorOptions options;
+  options.canonical_inplane = 2;
+  try {
+    options.Check();
+    ADD_FAILURE() << "canonical_inplane 2 was accepted";
+  } catch (const gigapose::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("canonical_inplane must be -1"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("got 2"), std::string::npos) << e.what();
+  }
+  options.canonical_inplane = 1;
+  EXPECT_NO_THROW(options.Check());
 }
 
 TEST(InplaneInvariance, RotatedQueryCropsRetrieveItsOwnTemplatesAtAnyAngle) {
