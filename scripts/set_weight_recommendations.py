@@ -5,8 +5,9 @@ A weight file's provenance may recommend how the commands run it (GigaPoseNetwor
   "inference_dtype": "bf16" | "fp32"   the networks' precision (--force-fp32 overrides it);
   "query_rotations": N                 in-plane rotated query crops (PoseEstimatorOptions::query_rotations = 0
                                        follows it; --query_rotations 1 gives the reference's single crop);
-  "canonical_inplane": true | false    the canonical second pass (PoseEstimatorOptions::canonical_inplane = -1
-                                       follows it; --canonical_inplane 0 turns it off).
+  "canonical_inplane": N | true | false  the canonical second pass with N canonical crops (true = 1; false = 0
+                                       = off; PoseEstimatorOptions::canonical_inplane = -1 follows it;
+                                       --canonical_inplane 0 turns it off).
 Set them only after measuring (docs/MODEL.md says which measurement stands behind the shipped file's values);
 converted official checkpoints carry none and run as the reference does. The tensors are copied unchanged.
 
@@ -41,8 +42,9 @@ def main(argv=None):
     parser.add_argument("output", nargs="?")
     parser.add_argument("--inference-dtype", choices=["bf16", "fp32", "none"])
     parser.add_argument("--query-rotations", type=int, help="1..64, or 0 to remove the recommendation")
-    parser.add_argument("--canonical-inplane", choices=["on", "off", "none"],
-                        help="recommend the canonical second pass (on / off), or remove the recommendation (none)")
+    parser.add_argument("--canonical-inplane",
+                        help="recommend the canonical second pass: on (1 crop), off, a number of canonical crops "
+                             "(1..16, 0 = off), or none to remove the recommendation")
     parser.add_argument("--note", help="where the measurement behind the recommendations is written down")
     parser.add_argument("--show", action="store_true", help="print the file's provenance and exit")
     args = parser.parse_args(argv)
@@ -68,8 +70,13 @@ def main(argv=None):
             provenance["query_rotations"] = args.query_rotations
     if args.canonical_inplane == "none":
         provenance.pop("canonical_inplane", None)
-    elif args.canonical_inplane:
+    elif args.canonical_inplane in ("on", "off"):
         provenance["canonical_inplane"] = args.canonical_inplane == "on"
+    elif args.canonical_inplane is not None:
+        if not args.canonical_inplane.isdigit() or not 0 <= int(args.canonical_inplane) <= 16:
+            parser.error("--canonical-inplane must be on, off, none or a count in [0, 16], got %r"
+                         % args.canonical_inplane)
+        provenance["canonical_inplane"] = int(args.canonical_inplane)
     if args.note:
         provenance["recommendations_measured_in"] = args.note
     data["meta"] = json.dumps(meta)

@@ -59,8 +59,8 @@ int RunEvalModel(int argc, char** argv) {
                  "in-plane rotated query crops (1 = the reference; 0 = the weight file's recommendation)")
       ->capture_default_str();
   app.add_option("--canonical-inplane", options.canonical_inplane,
-                 "a second pass on the query cropped rotated back by the top hypothesis's in-plane angle (not in the "
-                 "reference): 1 = on, 0 = off, -1 = the weight file's recommendation")
+                 "a second pass on the query cropped rotated back by the in-plane angles of the N best hypotheses (not "
+                 "in the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight file's recommendation")
       ->capture_default_str();
   app.add_option("--refine", options.refine.iterations,
                  "render-and-match refinement iterations of every synthetic query (not in the reference; 0 = off)")

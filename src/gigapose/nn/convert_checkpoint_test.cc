@@ -1,6 +1,7 @@
 // Tests python/convert_checkpoint.py (run with Debian's /usr/bin/python3 + python3-torch) against the C++
 // weight reader: the official key listing (dry run, ViT-L + ISTNet, no tensor data) and a scaled-down
-// synthetic Lightning checkpoint built by python/make_synthetic_checkpoint.py.
+// synthetic Lightning checkpoint built by python/make_synthetic_checkpoint.py. Also
+// scripts/set_weight_recommendations.py, which writes the recommendations GigaPoseNetworks::Load reads.
 
 #include <gtest/gtest.h>
 
@@ -9,6 +10,7 @@
 #include "gigapose/nn/gigapose_networks.h"
 #include "gigapose/nn/torch_test_util.h"
 #include "gigapose/nn/weight_file.h"
+#include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
 
 namespace gigapose {
@@ -154,6 +156,30 @@ TEST_F(SyntheticCheckpoint, ConverterRejectsUnknownMissingAndMisshapedKeys) {
   EXPECT_FALSE(FileExists(dir_ + "/shape.gpw"));
 
   EXPECT_NE(Convert(dir_ + "/absent.ckpt", dir_ + "/absent.gpw"), 0);
+}
+
+// scripts/set_weight_recommendations.py records what GigaPoseNetworks::Load reads back: a count of canonical crops,
+// on (= 1), off (= 0); anything else is refused; the tensors are unchanged.
+TEST_F(SyntheticCheckpoint, SetWeightRecommendationsWritesWhatLoadReads) {
+  ASSERT_EQ(Convert(dir_ + "/synth.ckpt", dir_ + "/synth.gpw"), 0);
+  auto set = [&](const std::string& args, const std::string& out) {
+    return RunCommand(std::string(kPython) + " " + gigapose::testing::SourceDir() +
+                          "/scripts/set_weight_recommendations.py " + dir_ + "/synth.gpw " + out + " " + args,
+                      dir_ + "/set.txt");
+  };
+  ASSERT_EQ(set("--query-rotations 4 --canonical-inplane 2", dir_ + "/two.gpw"), 0);
+  const auto two = GigaPoseNetworks::Load(dir_ + "/two.gpw", NetworkOptions{});
+  EXPECT_EQ(two->recommended_query_rotations(), 4);
+  EXPECT_EQ(two->recommended_canonical_inplane(), 2);
+  ASSERT_EQ(set("--canonical-inplane on", dir_ + "/on.gpw"), 0);
+  EXPECT_EQ(GigaPoseNetworks::Load(dir_ + "/on.gpw", NetworkOptions{})->recommended_canonical_inplane(), 1);
+  ASSERT_EQ(set("--canonical-inplane off", dir_ + "/off.gpw"), 0);
+  EXPECT_EQ(GigaPoseNetworks::Load(dir_ + "/off.gpw", NetworkOptions{})->recommended_canonical_inplane(), 0);
+  EXPECT_NE(set("--canonical-inplane yes", dir_ + "/bad.gpw"), 0);
+  EXPECT_FALSE(FileExists(dir_ + "/bad.gpw"));
+  const WeightFile original = ReadWeightFile(dir_ + "/synth.gpw"), changed = ReadWeightFile(dir_ + "/two.gpw");
+  ASSERT_EQ(original.tensors.size(), changed.tensors.size());
+  for (const auto& [name, tensor] : original.tensors) EXPECT_TRUE(torch::equal(tensor, changed.tensors.at(name))) << name;
 }
 
 }  // namespace

@@ -30,7 +30,7 @@ struct GigaPoseNetworks::Impl {
   NetworkOptions options;
   std::string hash;
   int query_rotations = 1;  // provenance "query_rotations" (the file's measured recommendation), else 1
-  bool canonical_inplane = false;  // provenance "canonical_inplane" (the same), else off
+  int canonical_inplane = 0;  // provenance "canonical_inplane" (the same; true = 1 crop), else 0 = off
   torch::Device device = torch::kCPU;
   torch::ScalarType dtype = torch::kFloat32;
   std::shared_ptr<AeNetworkImpl> ae;  // DINOv2 ViT or ResNet (ae_network.h)
@@ -151,9 +151,11 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::Load(const std::string& weig
   }
   if (weights.provenance.is_object() && weights.provenance.contains("canonical_inplane")) {
     const nlohmann::json& r = weights.provenance["canonical_inplane"];
-    GP_CHECK(r.is_boolean()) << "weight file '" << weights_path
-                             << "': provenance canonical_inplane must be true or false, got " << r.dump();
-    impl->canonical_inplane = r.get<bool>();
+    GP_CHECK(r.is_boolean() || (r.is_number_integer() && r.get<int>() >= 0 && r.get<int>() <= 16))
+        << "weight file '" << weights_path
+        << "': provenance canonical_inplane must be true, false or a number of canonical crops in [0, 16], got "
+        << r.dump();
+    impl->canonical_inplane = r.is_boolean() ? (r.get<bool>() ? 1 : 0) : r.get<int>();
   }
   impl->Build();
   std::set<std::string> consumed;
@@ -274,7 +276,7 @@ const NetworkArchitecture& GigaPoseNetworks::architecture() const { return impl_
 const NetworkOptions& GigaPoseNetworks::options() const { return impl_->options; }
 const std::string& GigaPoseNetworks::weights_hash() const { return impl_->hash; }
 int GigaPoseNetworks::recommended_query_rotations() const { return impl_->query_rotations; }
-bool GigaPoseNetworks::recommended_canonical_inplane() const { return impl_->canonical_inplane; }
+int GigaPoseNetworks::recommended_canonical_inplane() const { return impl_->canonical_inplane; }
 
 std::string GigaPoseNetworks::Description() const {
   std::ostringstream s;

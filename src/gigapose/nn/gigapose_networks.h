@@ -104,9 +104,9 @@ class GigaPoseNetworks {
   // In-plane rotated query crops the file recommends (provenance "query_rotations", written for a model whose
   // accuracy was measured with them; PoseEstimatorOptions::query_rotations = 0 follows it); 1 without.
   int recommended_query_rotations() const;
-  // Whether the file recommends PoseEstimatorOptions::canonical_inplane (provenance "canonical_inplane"); false
-  // without.
-  bool recommended_canonical_inplane() const;
+  // The canonical crops the file recommends (PoseEstimatorOptions::canonical_inplane; provenance
+  // "canonical_inplane": a count, or true = 1 and false = 0); 0 (no second pass) without.
+  int recommended_canonical_inplane() const;
   // One line, e.g. "F_ae DINOv2 ViT D=1024 depth=24 heads=16 patch=14 (304.4M params); F_ist ... ; cpu fp32".
   std::string Description() const;
 

@@ -415,15 +415,18 @@ TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes)
   nets->Save(recommended, nlohmann::json{{"source", "test"}, {"query_rotations", 4}, {"canonical_inplane", true}});
   const auto without = GigaPoseNetworks::Load(plain, NetworkOptions{});
   EXPECT_EQ(without->recommended_query_rotations(), 1);
-  EXPECT_FALSE(without->recommended_canonical_inplane());
+  EXPECT_EQ(without->recommended_canonical_inplane(), 0);
   const auto with = GigaPoseNetworks::Load(recommended, NetworkOptions{});
   EXPECT_EQ(with->recommended_query_rotations(), 4);
-  EXPECT_TRUE(with->recommended_canonical_inplane());
+  EXPECT_EQ(with->recommended_canonical_inplane(), 1);  // true = one canonical crop
+  const std::string two = dir + "/two_canonical.gpw";
+  nets->Save(two, nlohmann::json{{"source", "test"}, {"canonical_inplane", 2}});
+  EXPECT_EQ(GigaPoseNetworks::Load(two, NetworkOptions{})->recommended_canonical_inplane(), 2);
   const std::string bad = dir + "/bad_canonical.gpw";
   nets->Save(bad, nlohmann::json{{"source", "test"}, {"canonical_inplane", "yes"}});
   try {
     GigaPoseNetworks::Load(bad, NetworkOptions{});
-    ADD_FAILURE() << "a non-boolean canonical_inplane was accepted";
+    ADD_FAILURE() << "a canonical_inplane that is neither a boolean nor a count was accepted";
   } catch (const gigapose::Error& e) {
     EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("\"yes\""), std::string::npos) << e.what();

@@ -65,7 +65,8 @@ class FeatureBackend {
   virtual int IstDim() const = 0;
   // In-plane rotated query crops the features were measured with (PoseEstimatorOptions::query_rotations = 0).
   virtual int RecommendedQueryRotations() const { return 1; }
-  virtual bool RecommendedCanonicalInplane() const { return false; }
+  // Canonical crops of the second pass (PoseEstimatorOptions::canonical_inplane = -1); 0 = none.
+  virtual int RecommendedCanonicalInplane() const { return 0; }
   // Whether AeFeatures / IstFeatures read CropInput.xyz of rendered crops (the oracle does). When false,
   // onboarding computes object coordinates only at the 16 x 16 patch points the bank keeps.
   virtual bool NeedsObjectCoordinates() const { return true; }

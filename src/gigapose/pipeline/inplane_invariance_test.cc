@@ -111,15 +111,17 @@ TEST(InplaneInvariance, CanonicalSecondPassRetrievesItsOwnTemplatesAtAnyAngle) {
 
 TEST(InplaneInvariance, BadInplaneOptionsAreRefusedNamingTheValue) {
   PoseEstimatorOptions options;
-  options.canonical_inplane = 2;
+  options.canonical_inplane = 6;  // more canonical crops than the top-K (5) has hypotheses
   try {
     options.Check();
-    ADD_FAILURE() << "canonical_inplane 2 was accepted";
+    ADD_FAILURE() << "canonical_inplane 6 was accepted";
   } catch (const gigapose::Error& e) {
     EXPECT_NE(std::string(e.what()).find("canonical_inplane must be -1"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("got 2"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("got 6"), std::string::npos) << e.what();
   }
-  options.canonical_inplane = 1;
+  options.canonical_inplane = -2;
+  EXPECT_THROW(options.Check(), gigapose::Error);
+  options.canonical_inplane = 5;
   EXPECT_NO_THROW(options.Check());
 }
 

@@ -22,7 +22,7 @@ class NetworkBackend : public FeatureBackend {
   int AeDim() const override { return networks_->ae_dim(); }
   int IstDim() const override { return networks_->ist_dim(); }
   int RecommendedQueryRotations() const override { return networks_->recommended_query_rotations(); }
-  bool RecommendedCanonicalInplane() const override { return networks_->recommended_canonical_inplane(); }
+  int RecommendedCanonicalInplane() const override { return networks_->recommended_canonical_inplane(); }
   bool NeedsObjectCoordinates() const override { return false; }  // the networks see RGB only
 
   std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override;

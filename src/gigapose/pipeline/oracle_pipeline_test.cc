@@ -344,6 +344,52 @@ TEST(PoseEstimator, RefusesABankMadeWithOtherFeatures) {
   }
 }
 
+// The oracle, counting the crops each network is asked to encode.
+class CountingOracle : public OracleBackend {
+ public:
+  using OracleBackend::OracleBackend;
+  std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override {
+    ae_crops += static_cast<int>(crops.size());
+    return OracleBackend::AeFeatures(crops);
+  }
+  std::vector<float> IstFeatures(const std::vector<CropInput>& crops) override {
+    ist_crops += static_cast<int>(crops.size());
+    return OracleBackend::IstFeatures(crops);
+  }
+  int ae_crops = 0, ist_crops = 0;
+};
+
+// The canonical second pass (canonical_inplane = N) adds one crop per distinct in-plane angle of the N best
+// hypotheses and encodes only those: F_ae runs once per crop in all, F_ist at most once per crop.
+TEST(PoseEstimator, CanonicalPassEncodesOnlyTheCropsItAdds) {
+  const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
+  auto backend = std::make_shared<CountingOracle>(MeshDiameter(mesh.vertices));
+  PoseEstimatorOptions options;
+  options.onboarding.show_progress = false;
+  options.onboarding.render.level = 0;
+  options.query_rotations = 4;
+  options.canonical_inplane = 3;
+  auto estimator = PoseEstimator::Create(options, backend);
+  EXPECT_EQ(estimator->canonical_crops(), 3);
+  const TemplateBank bank = estimator->Onboard(mesh);
+  auto renderer = Renderer::Create(RendererOptions());
+  renderer->AddMesh(0, mesh);
+  std::mt19937 rng(5);
+  const SyntheticScene scene = RenderSyntheticScene(*renderer, 0, MeshDiameter(mesh.vertices),
+                                                    SyntheticSceneOptions(), rng);
+  Detection detection;
+  detection.mask = scene.mask;
+  backend->SetQuery(scene.xyz, scene.cam_from_obj);
+  backend->ae_crops = backend->ist_crops = 0;
+  const EstimateReport report = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
+  ASSERT_TRUE(report.success) << report.failure_reason;
+  EXPECT_GE(report.query_rotations, 5);
+  EXPECT_LE(report.query_rotations, 4 + 3);
+  EXPECT_EQ(backend->ae_crops, report.query_rotations);
+  EXPECT_GE(backend->ist_crops, 1);
+  EXPECT_LE(backend->ist_crops, report.query_rotations);
+}
+
 // A bank freed and another allocated at the same address (eval-model's loop over objects) must not be searched
 // with the old bank's index: the second object's estimate equals a fresh estimator's.
 TEST(PoseEstimator, NewBankAtTheAddressOfAnOldOneGetsItsOwnIndex) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <numeric>
 
 #include <opencv2/imgproc.hpp>
@@ -16,6 +17,8 @@
 namespace gigapose {
 namespace {
 
+// Canonical crops (PoseEstimatorOptions::canonical_inplane) closer in angle than this are one crop.
+constexpr double kCanonicalSeparationDeg = 10.0;
 
 // A sparse template depth image holding, at the pixels the PnP variant reads (inv(M_T) * 14 * patch), the
 // depth of the stored template patch points: the bank keeps patch_xyz instead of 162 full depth maps.
@@ -95,13 +98,16 @@ struct PoseEstimator::Query {
   std::vector<Eigen::Matrix3d> crop_from_image;
   std::vector<Eigen::Matrix3d> detection_crop_from_crop;  // crop k pixels -> crop 0 pixels
   std::vector<std::vector<uint8_t>> patch_masks;
+  // What the passes computed per crop, so that a second pass (canonical_inplane) computes only the crops it adds.
+  std::vector<float> ae;                       // [crops searched][D][16][16] F_ae
+  std::vector<LocalSimilarityReport> searches;  // the patch-level search of each crop searched
+  std::map<int, std::vector<float>> ist;        // crop -> [D_ist][16][16] F_ist, for the crops a candidate used
 };
 
 // The retrieval merged over the query crops: the top-K templates, each with the crop it scored best in.
 struct PoseEstimator::Retrieval {
   std::vector<RetrievalCandidate> candidates;
   std::vector<int> crop_of;
-  std::vector<float> query_ae;  // [N][D][16][16]
 };
 
 void PoseEstimatorOptions::Check() const {
@@ -112,8 +118,9 @@ void PoseEstimatorOptions::Check() const {
   GP_CHECK(min_correspondences >= 1) << "min_correspondences must be >= 1, got " << min_correspondences;
   GP_CHECK(query_rotations >= 0 && query_rotations <= 64)
       << "query_rotations must be in [0, 64] (0 = the weight file's recommendation), got " << query_rotations;
-  GP_CHECK(canonical_inplane >= -1 && canonical_inplane <= 1)
-      << "canonical_inplane must be -1 (the weight file's), 0 (off) or 1 (on), got " << canonical_inplane;
+  GP_CHECK(canonical_inplane >= -1 && canonical_inplane <= similarity.k)
+      << "canonical_inplane must be -1 (the weight file's), 0 (off) or a number of canonical crops up to the top-K ("
+      << similarity.k << "), got " << canonical_inplane;
   GP_CHECK(query_rotations <= 1 || coarse.method != CoarsePoseMethod::kPnp)
       << "query_rotations > 1 is not supported with the PnP correspondence method";
 }
@@ -141,12 +148,11 @@ int PoseEstimator::query_rotations() const {
   return options_.coarse.method == CoarsePoseMethod::kPnp ? 1 : std::max(1, recommended);
 }
 
-bool PoseEstimator::canonical_inplane() const {
-  if (options_.coarse.method == CoarsePoseMethod::kPnp) return false;
-  if (options_.canonical_inplane >= 0) return options_.canonical_inplane == 1;
-  return backend_->RecommendedCanonicalInplane();
+int PoseEstimator::canonical_crops() const {
+  if (options_.coarse.method == CoarsePoseMethod::kPnp) return 0;
+  if (options_.canonical_inplane >= 0) return options_.canonical_inplane;
+  return std::clamp(backend_->RecommendedCanonicalInplane(), 0, options_.similarity.k);
 }
-
 TemplateBank PoseEstimator::Onboard(const TriangleMesh& mesh, const std::string& mesh_path,
                                     OnboardingReport* report) {
   return OnboardObject(mesh, mesh_path, *backend_, options_.onboarding, report);
@@ -283,19 +289,31 @@ void PoseEstimator::AddRotatedCrop(const cv::Mat& rgb, double angle, Query* quer
 // F_ae of every query crop, the patch-level search (reference §6) of each, merged: each template keeps its
 // best score over the crops (the first crop on ties), the top-K by that score (ties: lower template id) carry
 // the correspondences of their best crop. One crop = the reference's retrieval.
-PoseEstimator::Retrieval PoseEstimator::Retrieve(const Query& query, const TemplateBank& bank, EstimateReport* report) {
+PoseEstimator::Retrieval PoseEstimator::Retrieve(Query* query, const TemplateBank& bank, EstimateReport* report) {
+  // F_ae and the search of the crops no earlier pass searched.
+  const size_t done = query->searches.size();
+  const size_t ae_stride = static_cast<size_t>(bank.ae_dim) * kPatchCount;
+  if (done < query->crops.size()) {
+    Timer timer;
+    const std::vector<CropInput> added(query->crops.begin() + done, query->crops.end());
+    const std::vector<float> ae = backend_->AeFeatures(added);
+    query->ae.insert(query->ae.end(), ae.begin(), ae.end());
+    report->timings.ae_ms += timer.ElapsedMs();
+    timer.Restart();
+    FeatureMapsView view;
+    view.data = query->ae.data() + done * ae_stride;
+    view.num_maps = static_cast<int>(added.size());
+    view.channels = bank.ae_dim;
+    view.grid = kPatchGrid;
+    const std::vector<std::vector<uint8_t>> masks(query->patch_masks.begin() + done, query->patch_masks.end());
+    for (LocalSimilarityReport& search : IndexFor(bank).SearchBatch(view, masks)) {
+      query->searches.push_back(std::move(search));
+    }
+    report->timings.retrieval_ms += timer.ElapsedMs();
+  }
   Timer timer;
   Retrieval out;
-  out.query_ae = backend_->AeFeatures(query.crops);
-  report->timings.ae_ms += timer.ElapsedMs();
-  timer.Restart();
-  const TemplateIndex& index = IndexFor(bank);
-  FeatureMapsView view;
-  view.data = out.query_ae.data();
-  view.num_maps = static_cast<int>(query.crops.size());
-  view.channels = bank.ae_dim;
-  view.grid = kPatchGrid;
-  const std::vector<LocalSimilarityReport> searches = index.SearchBatch(view, query.patch_masks);
+  const std::vector<LocalSimilarityReport>& searches = query->searches;
   const int num_templates = bank.num_templates;
   std::vector<float> best(num_templates, -1.f);
   std::vector<int> best_crop(num_templates, 0);
@@ -319,22 +337,28 @@ PoseEstimator::Retrieval PoseEstimator::Retrieve(const Query& query, const Templ
     out.crop_of.push_back(best_crop[n]);
   }
   report->timings.retrieval_ms += timer.ElapsedMs();
-  report->query_ae_features.assign(out.query_ae.begin(), out.query_ae.begin() + static_cast<size_t>(bank.ae_dim) * kPatchCount);
+  report->query_ae_features.assign(query->ae.begin(), query->ae.begin() + ae_stride);
   return out;
 }
 
 // F_ist of the query crops the candidates use, and the heads for every correspondence (reference §7).
-std::vector<CoarseCandidate> PoseEstimator::RegressCandidates(const Query& query, const Retrieval& retrieval,
+std::vector<CoarseCandidate> PoseEstimator::RegressCandidates(Query* query, const Retrieval& retrieval,
                                                               const CameraIntrinsics& camera,
                                                               const TemplateBank& bank) {
-  std::vector<int> crops_used;
+  // F_ist of the crops the candidates use that no earlier pass encoded.
+  std::vector<int> missing;
   for (int k : retrieval.crop_of) {
-    if (std::find(crops_used.begin(), crops_used.end(), k) == crops_used.end()) crops_used.push_back(k);
+    if (!query->ist.count(k) && std::find(missing.begin(), missing.end(), k) == missing.end()) missing.push_back(k);
   }
-  std::vector<CropInput> inputs;
-  for (int k : crops_used) inputs.push_back(query.crops[k]);
-  const std::vector<float> query_ist = inputs.empty() ? std::vector<float>() : backend_->IstFeatures(inputs);
   const size_t ist_stride = static_cast<size_t>(bank.ist_dim) * kPatchCount;
+  if (!missing.empty()) {
+    std::vector<CropInput> inputs;
+    for (int k : missing) inputs.push_back(query->crops[k]);
+    const std::vector<float> ist = backend_->IstFeatures(inputs);
+    for (size_t i = 0; i < missing.size(); ++i) {
+      query->ist[missing[i]].assign(ist.begin() + i * ist_stride, ist.begin() + (i + 1) * ist_stride);
+    }
+  }
   std::vector<CoarseCandidate> candidates;
   RegressionContext context;
   context.template_camera = bank.template_camera;
@@ -342,29 +366,29 @@ std::vector<CoarseCandidate> PoseEstimator::RegressCandidates(const Query& query
   for (size_t i = 0; i < retrieval.candidates.size(); ++i) {
     const RetrievalCandidate& candidate = retrieval.candidates[i];
     const int crop = retrieval.crop_of[i];
-    const size_t slot_of_crop = std::find(crops_used.begin(), crops_used.end(), crop) - crops_used.begin();
     context.template_cam_from_obj = bank.poses[candidate.template_id];
     context.template_crop_from_image = bank.crop_from_image[candidate.template_id];
-    context.query_crop_from_image = query.crop_from_image[crop];
+    context.query_crop_from_image = query->crop_from_image[crop];
     CoarseCandidate coarse;
     coarse.template_id = candidate.template_id;
     coarse.matches = candidate.matches;
     if (!coarse.matches.empty()) {
-      backend_->Regress(query_ist.data() + slot_of_crop * ist_stride, bank.IstFeatures(candidate.template_id),
+      backend_->Regress(query->ist.at(crop).data(), bank.IstFeatures(candidate.template_id),
                         &coarse.matches, context);
     }
-    if (crop != 0) coarse.detection_crop_from_candidate_crop = query.detection_crop_from_crop[crop];
+    if (crop != 0) coarse.detection_crop_from_candidate_crop = query->detection_crop_from_crop[crop];
     candidates.push_back(std::move(coarse));
   }
   return candidates;
 }
 
-void PoseEstimator::EstimateFromQuery(const Query& query, const CameraIntrinsics& camera, const TemplateBank& bank,
+void PoseEstimator::EstimateFromQuery(Query* query_in_out, const CameraIntrinsics& camera, const TemplateBank& bank,
                                       EstimateReport* report) {
   report->hypotheses.clear();
-  const Retrieval retrieval = Retrieve(query, bank, report);
+  const Retrieval retrieval = Retrieve(query_in_out, bank, report);
   Timer timer;
-  const std::vector<CoarseCandidate> candidates = RegressCandidates(query, retrieval, camera, bank);
+  const std::vector<CoarseCandidate> candidates = RegressCandidates(query_in_out, retrieval, camera, bank);
+  const Query& query = *query_in_out;
   report->timings.ist_ms += timer.ElapsedMs();
 
   // --- RANSAC + pose recovery (reference §7, §8).
@@ -414,17 +438,27 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
   Timer timer;
   Query query = PrepareQuery(rgb, detection, bank, &report);
   report.timings.preprocess_ms = timer.ElapsedMs();
-  EstimateFromQuery(query, camera, bank, &report);
-  if (canonical_inplane() && !report.hypotheses.empty()) {
+  EstimateFromQuery(&query, camera, bank, &report);
+  const int canonical = canonical_crops();
+  if (canonical > 0 && !report.hypotheses.empty()) {
     // M (template crop -> the detection's crop 0, whichever crop the hypothesis came from) rotates the template by
-    // its angle; a crop rotated back by that angle shows the object as its template does.
-    const Eigen::Matrix3d& M = report.hypotheses[0].query_crop_from_template_crop;
-    const double angle = -std::atan2(M(1, 0), M(0, 0));
+    // its angle; a crop rotated back by that angle shows the object as its template does. One crop per
+    // hypothesis, best first, skipping angles within kCanonicalSeparationDeg of one already added.
+    std::vector<double> angles;
+    for (const PoseHypothesis& h : report.hypotheses) {
+      if (static_cast<int>(angles.size()) == canonical) break;
+      const Eigen::Matrix3d& M = h.query_crop_from_template_crop;
+      const double angle = -std::atan2(M(1, 0), M(0, 0));
+      const bool near = std::any_of(angles.begin(), angles.end(), [angle](double a) {
+        return std::abs(std::remainder(angle - a, 2.0 * M_PI)) < kCanonicalSeparationDeg * M_PI / 180.0;
+      });
+      if (!near) angles.push_back(angle);
+    }
     timer.Restart();
-    AddRotatedCrop(rgb, angle, &query);
+    for (double angle : angles) AddRotatedCrop(rgb, angle, &query);
     report.timings.preprocess_ms += timer.ElapsedMs();
     report.query_rotations = static_cast<int>(query.crops.size());
-    EstimateFromQuery(query, camera, bank, &report);
+    EstimateFromQuery(&query, camera, bank, &report);
   }
   if (report.hypotheses.empty()) {
     report.failure_reason = "no template matched the query (no valid patch correspondence)";

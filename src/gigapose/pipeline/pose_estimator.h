@@ -62,10 +62,12 @@ struct PoseEstimatorOptions {
   // F_ae that is not invariant to it (docs/MODEL.md), for N x the F_ae and retrieval cost.
   int query_rotations = 0;
   // Improvement over the reference (off = the reference): a second pass that undoes the query's in-plane
-  // rotation. After the first pass over the query crops, the query is cropped once more, rotated by the top
-  // hypothesis's in-plane angle (its RANSAC similarity's rotation) so that it looks like its template, and
-  // retrieval, F_ist and RANSAC run again over all the crops, each template keeping its best score.
-  // -1 = what the weight file recommends (else off), 0 = off (the reference), 1 = on. Not with the PnP method.
+  // rotation. After the first pass over the query crops, the query is cropped once more per hypothesis of the
+  // N best (N = this value; hypotheses whose angles lie within 10 degrees of one already taken are skipped),
+  // rotated back by its in-plane angle (its RANSAC similarity's rotation) so that it looks like its template, and
+  // retrieval, F_ist and RANSAC run again over all the crops, each template keeping its best score. The first
+  // pass's crops are not recomputed. -1 = what the weight file recommends (else off), 0 = off (the reference),
+  // N in [1, similarity.k] = on. Not with the PnP method.
   int canonical_inplane = -1;
   void Check() const;
 };
@@ -142,8 +144,9 @@ class PoseEstimator {
   const PoseEstimatorOptions& options() const { return options_; }
   // The number of query crops Estimate uses (options.query_rotations, or the backend's recommendation).
   int query_rotations() const;
-  // Whether Estimate runs the canonical second pass (options.canonical_inplane, or the backend's recommendation).
-  bool canonical_inplane() const;
+  // The canonical crops of Estimate's second pass, 0 = no second pass (options.canonical_inplane, or the
+  // backend's recommendation).
+  int canonical_crops() const;
 
  private:
   struct Query;
@@ -153,11 +156,14 @@ class PoseEstimator {
   Query PrepareQuery(const cv::Mat& rgb, const Detection& detection, const TemplateBank& bank, EstimateReport* report);
   // Appends the query cropped rotated in-plane by `angle` (rad, about the detection box centre).
   static void AddRotatedCrop(const cv::Mat& rgb, double angle, Query* query);
-  Retrieval Retrieve(const Query& query, const TemplateBank& bank, EstimateReport* report);
-  std::vector<CoarseCandidate> RegressCandidates(const Query& query, const Retrieval& retrieval,
+  // Computes F_ae and the search of the crops not searched yet (kept in *query), and merges all crops' searches.
+  Retrieval Retrieve(Query* query, const TemplateBank& bank, EstimateReport* report);
+  // F_ist (of the crops not encoded yet, kept in *query) and the heads of the candidates' correspondences.
+  std::vector<CoarseCandidate> RegressCandidates(Query* query, const Retrieval& retrieval,
                                                  const CameraIntrinsics& camera, const TemplateBank& bank);
-  // Retrieval, F_ist and RANSAC over the query's crops: sets report->hypotheses, adds to the stage timings.
-  void EstimateFromQuery(const Query& query, const CameraIntrinsics& camera, const TemplateBank& bank,
+  // Retrieval, F_ist and RANSAC over the query's crops: sets report->hypotheses, adds to the stage timings. A
+  // second call after crops were added computes the networks and the search of the added crops only.
+  void EstimateFromQuery(Query* query, const CameraIntrinsics& camera, const TemplateBank& bank,
                          EstimateReport* report);
 
   PoseEstimatorOptions options_;
