@@ -236,6 +236,9 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
                 {"ae_ms", speed.ae_ms},                   {"retrieval_ms", speed.retrieval_ms},
                 {"ist_ms", speed.ist_ms},                 {"ransac_ms", speed.ransac_ms}};
   j["query_rotations"] = query_rotations;
+  j["canonical_crops"] = canonical_crops;
+  j["refine_translation"] = refine_translation;
+  j["correct_off_axis"] = correct_off_axis;
   for (const auto& [set, list] : object_symmetries) j["object_symmetries"][set] = list;
   j["weights"] = weights_info;
   return j;
@@ -243,6 +246,9 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
 
 std::string ModelEvaluationReport::Markdown() const {
   std::ostringstream s;
+  s << "Estimator: " << query_rotations << " query crop(s), " << canonical_crops << " canonical crop(s)"
+    << (refine_translation ? ", refine_translation" : "") << (correct_off_axis ? ", correct_off_axis" : "")
+    << ".\n\n";
   s << "| set | rotations | mask | mean IoU | queries | top-1 < 20° | top-5 < 20° | median view err (°) | median "
        "in-plane err (°) | median scale err (%) | AR_MSSD | AR_MSPD | MSSD recall @0.1d | MSPD recall @10px |\n"
        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";

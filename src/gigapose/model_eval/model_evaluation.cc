@@ -220,6 +220,7 @@ void ModelEvaluationOptions::Check() const {
   GP_CHECK(!weights.empty()) << "ModelEvaluationOptions.weights is empty";
   GP_CHECK(FileExists(weights)) << "weight file '" << weights << "' does not exist";
   GP_CHECK(!object_sets.empty()) << "ModelEvaluationOptions.object_sets is empty";
+  coarse.Check();
   for (const std::string& spec : object_sets) {
     const ObjectSetSpec s = ParseObjectSetSpec(spec, models_root);
     GP_CHECK(DirExists(s.dir)) << "models directory '" << s.dir << "' of object set '" << s.name << "' does not exist";
@@ -381,8 +382,12 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   estimator_options.onboarding.show_progress = false;  // one bar for the whole evaluation
   estimator_options.query_rotations = options.query_rotations;
   estimator_options.canonical_inplane = options.canonical_inplane;
+  estimator_options.coarse = options.coarse;
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(estimator_options);
   report.query_rotations = estimator->query_rotations();
+  report.canonical_crops = estimator->canonical_crops();
+  report.refine_translation = options.coarse.ransac.refine_translation;
+  report.correct_off_axis = options.coarse.recovery.correct_off_axis;
   const std::vector<Rigid3d> templates = TemplatePoses(options.onboarding.render.level, 400.0);
 
   std::vector<double> onboard_total, onboard_render, onboard_ae, onboard_ist;

@@ -62,6 +62,7 @@ struct ModelEvaluationOptions {
   std::vector<double> sweep_angles_deg = {0, 22.5, 45, 67.5, 90, 112.5, 135, 157.5, 180};
   int query_rotations = 0;                            // PoseEstimatorOptions::query_rotations (0 = the file's)
   int canonical_inplane = -1;                         // PoseEstimatorOptions::canonical_inplane (-1 = the file's)
+  CoarsePoseOptions coarse;                           // PoseEstimatorOptions::coarse (the reference's by default)
   // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
   bool detect_symmetries = true;
   SymmetryDetectionOptions symmetry_detection;
@@ -155,6 +156,8 @@ struct ModelEvaluationReport {
   // object set -> max - min top-1 accuracy over the sweep angles (percentage points): flat = invariant.
   std::map<std::string, double> inplane_sweep_range_points;
   int query_rotations = 1;                                    // what the estimator used
+  int canonical_crops = 0;                                    // the same (0 = no canonical second pass)
+  bool refine_translation = false, correct_off_axis = false;  // the coarse improvements used
   // object set -> per object: {"name", "symmetry_source", "discrete", "continuous"} (evaluation_objects.h).
   std::map<std::string, nlohmann::json> object_symmetries;
   std::vector<RealImageResult> real_images;

@@ -71,7 +71,14 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
   options.example_dir = JoinPaths(testing::SourceDir(), "examples/lmo_obj5");
   options.out_dir = JoinPaths(dir, "eval");
   options.progress_bar = false;
+  options.query_rotations = 2;  // the estimator's settings reach it and the report names them
+  options.canonical_inplane = 1;
+  options.coarse.recovery.correct_off_axis = true;
   const ModelEvaluationReport report = EvaluateModel(options);
+  EXPECT_EQ(report.query_rotations, 2);
+  EXPECT_EQ(report.canonical_crops, 1);
+  EXPECT_TRUE(report.correct_off_axis);
+  EXPECT_FALSE(report.refine_translation);
   ASSERT_EQ(report.sets.size(), 2u);
   for (const auto& [set, conditions] : report.sets) {
     ASSERT_EQ(conditions.size(), 4u) << set;  // 2 distributions x (gt, iou_0.70)
@@ -108,7 +115,13 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
   for (const char* file : {"queries.csv", "report.json", "report.md", "mask_iou.png", "inplane.png"}) {
     EXPECT_TRUE(FileExists(JoinPaths(options.out_dir, file))) << file;
   }
-  EXPECT_EQ(ReadJsonFile(JoinPaths(options.out_dir, "report.json"))["sets"]["ycbv"].size(), 4u);
+  const nlohmann::json json = ReadJsonFile(JoinPaths(options.out_dir, "report.json"));
+  EXPECT_EQ(json["sets"]["ycbv"].size(), 4u);
+  EXPECT_EQ(json["canonical_crops"], 1);
+  EXPECT_EQ(json["correct_off_axis"], true);
+  EXPECT_EQ(ReadTextFile(JoinPaths(options.out_dir, "report.md")).rfind(
+                "Estimator: 2 query crop(s), 1 canonical crop(s), correct_off_axis.", 0),
+            0u);
 }
 
 // A BOP models folder brings its symmetries (from models_eval when models/ lists none): LM-O object 10 (egg box)
