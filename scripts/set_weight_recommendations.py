@@ -7,7 +7,10 @@ A weight file's provenance may recommend how the commands run it (GigaPoseNetwor
                                        follows it; --query_rotations 1 gives the reference's single crop);
   "canonical_inplane": N | true | false  the canonical second pass with N canonical crops (true = 1; false = 0
                                        = off; PoseEstimatorOptions::canonical_inplane = -1 follows it;
-                                       --canonical_inplane 0 turns it off).
+                                       --canonical_inplane 0 turns it off);
+  "coarse_improvements": true | false  ransac.refine_translation + recovery.correct_off_axis
+                                       (PoseEstimatorOptions::coarse_improvements = -1 follows it;
+                                       --coarse_improvements 0 turns them off).
 Set them only after measuring (docs/MODEL.md says which measurement stands behind the shipped file's values);
 converted official checkpoints carry none and run as the reference does. The tensors are copied unchanged.
 
@@ -45,6 +48,8 @@ def main(argv=None):
     parser.add_argument("--canonical-inplane",
                         help="recommend the canonical second pass: on (1 crop), off, a number of canonical crops "
                              "(1..16, 0 = off), or none to remove the recommendation")
+    parser.add_argument("--coarse-improvements", choices=["on", "off", "none"],
+                        help="recommend the coarse improvements (on / off), or remove the recommendation (none)")
     parser.add_argument("--note", help="where the measurement behind the recommendations is written down")
     parser.add_argument("--show", action="store_true", help="print the file's provenance and exit")
     args = parser.parse_args(argv)
@@ -77,6 +82,10 @@ def main(argv=None):
             parser.error("--canonical-inplane must be on, off, none or a count in [0, 16], got %r"
                          % args.canonical_inplane)
         provenance["canonical_inplane"] = int(args.canonical_inplane)
+    if args.coarse_improvements == "none":
+        provenance.pop("coarse_improvements", None)
+    elif args.coarse_improvements:
+        provenance["coarse_improvements"] = args.coarse_improvements == "on"
     if args.note:
         provenance["recommendations_measured_in"] = args.note
     data["meta"] = json.dumps(meta)

@@ -62,6 +62,10 @@ int RunEvalModel(int argc, char** argv) {
                  "a second pass on the query cropped rotated back by the in-plane angles of the N best hypotheses (not "
                  "in the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight file's recommendation")
       ->capture_default_str();
+  app.add_option("--coarse-improvements", options.coarse_improvements,
+                 "--refine-translation and --correct-off-axis together (not in the reference): 1 = on, 0 = off, -1 = "
+                 "the weight file's recommendation")
+      ->capture_default_str();
   app.add_flag("--refine-translation", options.coarse.ransac.refine_translation,
                "least-squares translation over the RANSAC winner's inliers (not in the reference)");
   app.add_flag("--correct-off-axis", options.coarse.recovery.correct_off_axis,

@@ -383,11 +383,12 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   estimator_options.query_rotations = options.query_rotations;
   estimator_options.canonical_inplane = options.canonical_inplane;
   estimator_options.coarse = options.coarse;
+  estimator_options.coarse_improvements = options.coarse_improvements;
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(estimator_options);
   report.query_rotations = estimator->query_rotations();
   report.canonical_crops = estimator->canonical_crops();
-  report.refine_translation = options.coarse.ransac.refine_translation;
-  report.correct_off_axis = options.coarse.recovery.correct_off_axis;
+  report.refine_translation = estimator->coarse_options().ransac.refine_translation;
+  report.correct_off_axis = estimator->coarse_options().recovery.correct_off_axis;
   const std::vector<Rigid3d> templates = TemplatePoses(options.onboarding.render.level, 400.0);
 
   std::vector<double> onboard_total, onboard_render, onboard_ae, onboard_ist;

@@ -63,6 +63,7 @@ struct ModelEvaluationOptions {
   int query_rotations = 0;                            // PoseEstimatorOptions::query_rotations (0 = the file's)
   int canonical_inplane = -1;                         // PoseEstimatorOptions::canonical_inplane (-1 = the file's)
   CoarsePoseOptions coarse;                           // PoseEstimatorOptions::coarse (the reference's by default)
+  int coarse_improvements = -1;                       // PoseEstimatorOptions::coarse_improvements (-1 = the file's)
   // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
   bool detect_symmetries = true;
   SymmetryDetectionOptions symmetry_detection;

@@ -159,7 +159,7 @@ TEST_F(SyntheticCheckpoint, ConverterRejectsUnknownMissingAndMisshapedKeys) {
 }
 
 // scripts/set_weight_recommendations.py records what GigaPoseNetworks::Load reads back: a count of canonical crops,
-// on (= 1), off (= 0); anything else is refused; the tensors are unchanged.
+// on (= 1), off (= 0), the coarse improvements; anything else is refused; the tensors are unchanged.
 TEST_F(SyntheticCheckpoint, SetWeightRecommendationsWritesWhatLoadReads) {
   ASSERT_EQ(Convert(dir_ + "/synth.ckpt", dir_ + "/synth.gpw"), 0);
   auto set = [&](const std::string& args, const std::string& out) {
@@ -171,8 +171,10 @@ TEST_F(SyntheticCheckpoint, SetWeightRecommendationsWritesWhatLoadReads) {
   const auto two = GigaPoseNetworks::Load(dir_ + "/two.gpw", NetworkOptions{});
   EXPECT_EQ(two->recommended_query_rotations(), 4);
   EXPECT_EQ(two->recommended_canonical_inplane(), 2);
-  ASSERT_EQ(set("--canonical-inplane on", dir_ + "/on.gpw"), 0);
+  EXPECT_FALSE(two->recommended_coarse_improvements());
+  ASSERT_EQ(set("--canonical-inplane on --coarse-improvements on", dir_ + "/on.gpw"), 0);
   EXPECT_EQ(GigaPoseNetworks::Load(dir_ + "/on.gpw", NetworkOptions{})->recommended_canonical_inplane(), 1);
+  EXPECT_TRUE(GigaPoseNetworks::Load(dir_ + "/on.gpw", NetworkOptions{})->recommended_coarse_improvements());
   ASSERT_EQ(set("--canonical-inplane off", dir_ + "/off.gpw"), 0);
   EXPECT_EQ(GigaPoseNetworks::Load(dir_ + "/off.gpw", NetworkOptions{})->recommended_canonical_inplane(), 0);
   EXPECT_NE(set("--canonical-inplane yes", dir_ + "/bad.gpw"), 0);

@@ -31,6 +31,7 @@ struct GigaPoseNetworks::Impl {
   std::string hash;
   int query_rotations = 1;  // provenance "query_rotations" (the file's measured recommendation), else 1
   int canonical_inplane = 0;  // provenance "canonical_inplane" (the same; true = 1 crop), else 0 = off
+  bool coarse_improvements = false;  // provenance "coarse_improvements" (the same), else off
   torch::Device device = torch::kCPU;
   torch::ScalarType dtype = torch::kFloat32;
   std::shared_ptr<AeNetworkImpl> ae;  // DINOv2 ViT or ResNet (ae_network.h)
@@ -157,6 +158,12 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::Load(const std::string& weig
         << r.dump();
     impl->canonical_inplane = r.is_boolean() ? (r.get<bool>() ? 1 : 0) : r.get<int>();
   }
+  if (weights.provenance.is_object() && weights.provenance.contains("coarse_improvements")) {
+    const nlohmann::json& r = weights.provenance["coarse_improvements"];
+    GP_CHECK(r.is_boolean()) << "weight file '" << weights_path
+                             << "': provenance coarse_improvements must be true or false, got " << r.dump();
+    impl->coarse_improvements = r.get<bool>();
+  }
   impl->Build();
   std::set<std::string> consumed;
   if (impl->ae) LoadModuleTensors(*impl->ae, weights.tensors, "ae.", weights_path, &consumed);
@@ -277,6 +284,7 @@ const NetworkOptions& GigaPoseNetworks::options() const { return impl_->options;
 const std::string& GigaPoseNetworks::weights_hash() const { return impl_->hash; }
 int GigaPoseNetworks::recommended_query_rotations() const { return impl_->query_rotations; }
 int GigaPoseNetworks::recommended_canonical_inplane() const { return impl_->canonical_inplane; }
+bool GigaPoseNetworks::recommended_coarse_improvements() const { return impl_->coarse_improvements; }
 
 std::string GigaPoseNetworks::Description() const {
   std::ostringstream s;

@@ -107,6 +107,9 @@ class GigaPoseNetworks {
   // The canonical crops the file recommends (PoseEstimatorOptions::canonical_inplane; provenance
   // "canonical_inplane": a count, or true = 1 and false = 0); 0 (no second pass) without.
   int recommended_canonical_inplane() const;
+  // Whether the file recommends PoseEstimatorOptions::coarse_improvements (provenance "coarse_improvements");
+  // false without.
+  bool recommended_coarse_improvements() const;
   // One line, e.g. "F_ae DINOv2 ViT D=1024 depth=24 heads=16 patch=14 (304.4M params); F_ist ... ; cpu fp32".
   std::string Description() const;
 

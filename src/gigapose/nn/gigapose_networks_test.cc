@@ -402,8 +402,9 @@ TEST(GigaPoseNetworks, LoadFollowsTheFilesPrecisionRecommendationUnlessForcedToF
   EXPECT_THROW(forced.Check(), gigapose::Error);
 }
 
-// The in-plane recommendations a weight file may record (query_rotations, canonical_inplane): read when present,
-// the reference's behaviour (1 crop, no second pass) when absent, and a bad value refused naming the file and it.
+// The recommendations a weight file may record (query_rotations, canonical_inplane, coarse_improvements): read when
+// present, the reference's behaviour (1 crop, no second pass, no improvement) when absent, and a bad value refused
+// naming the file and it.
 TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes) {
   NetworkArchitecture a;
   a.ae = AeNetArchitecture::Preset("vit_tiny");
@@ -412,13 +413,16 @@ TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes)
   const auto nets = GigaPoseNetworks::CreateRandom(a, NetworkOptions{}, 1);
   const std::string plain = dir + "/plain.gpw", recommended = dir + "/inplane.gpw";
   nets->Save(plain, nlohmann::json{{"source", "test"}});
-  nets->Save(recommended, nlohmann::json{{"source", "test"}, {"query_rotations", 4}, {"canonical_inplane", true}});
+  nets->Save(recommended, nlohmann::json{{"source", "test"}, {"query_rotations", 4}, {"canonical_inplane", true},
+                                         {"coarse_improvements", true}});
   const auto without = GigaPoseNetworks::Load(plain, NetworkOptions{});
   EXPECT_EQ(without->recommended_query_rotations(), 1);
   EXPECT_EQ(without->recommended_canonical_inplane(), 0);
+  EXPECT_FALSE(without->recommended_coarse_improvements());
   const auto with = GigaPoseNetworks::Load(recommended, NetworkOptions{});
   EXPECT_EQ(with->recommended_query_rotations(), 4);
   EXPECT_EQ(with->recommended_canonical_inplane(), 1);  // true = one canonical crop
+  EXPECT_TRUE(with->recommended_coarse_improvements());
   const std::string two = dir + "/two_canonical.gpw";
   nets->Save(two, nlohmann::json{{"source", "test"}, {"canonical_inplane", 2}});
   EXPECT_EQ(GigaPoseNetworks::Load(two, NetworkOptions{})->recommended_canonical_inplane(), 2);
@@ -430,6 +434,16 @@ TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes)
   } catch (const gigapose::Error& e) {
     EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("\"yes\""), std::string::npos) << e.what();
+  }
+  const std::string bad_coarse = dir + "/bad_coarse.gpw";
+  nets->Save(bad_coarse, nlohmann::json{{"source", "test"}, {"coarse_improvements", 1}});
+  try {
+    GigaPoseNetworks::Load(bad_coarse, NetworkOptions{});
+    ADD_FAILURE() << "a non-boolean coarse_improvements was accepted";
+  } catch (const gigapose::Error& e) {
+    EXPECT_NE(std::string(e.what()).find(bad_coarse), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("coarse_improvements must be true or false, got 1"), std::string::npos)
+        << e.what();
   }
 }
 

@@ -46,6 +46,9 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
   r->Add("canonical_inplane", &o->canonical_inplane,
          "a second pass on the query cropped rotated back by the in-plane angles of the N best hypotheses (not in "
          "the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight file's recommendation");
+  r->Add("coarse_improvements", &o->coarse_improvements,
+         "ransac.refine_translation + recovery.correct_off_axis together (not in the reference): 1 = on, 0 = off, "
+         "-1 = the weight file's recommendation");
   r->Add("min_correspondences", &o->min_correspondences, "fewer correspondences for the best candidate = failure");
   r->Add("onboarding.level", &o->onboarding.render.level, "template icosphere level (1 = 162 views, the reference)");
   r->Add("onboarding.batch_size", &o->onboarding.batch_size, "template crops per network call");

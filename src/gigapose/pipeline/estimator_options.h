@@ -6,7 +6,7 @@
 //   similarity.*  LocalSimilarityOptions (k, sim_threshold, patch_threshold)
 //   ransac.*      RansacOptions (pixel_threshold, method one|kabsch|pnp, refine_translation, ...)
 //   recovery.*    PoseRecoveryOptions (correct_off_axis)
-//   query_rotations, min_correspondences, onboarding.level, onboarding.batch_size, network.batch_size,
+//   query_rotations, canonical_inplane, coarse_improvements, min_correspondences, onboarding.level, onboarding.batch_size, network.batch_size,
 //   network.threads
 //   refine.*      RefinementOptions (iterations, hypotheses, subdivisions, ...)
 // Defaults are the reference's (see each struct).

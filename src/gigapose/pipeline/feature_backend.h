@@ -67,6 +67,8 @@ class FeatureBackend {
   virtual int RecommendedQueryRotations() const { return 1; }
   // Canonical crops of the second pass (PoseEstimatorOptions::canonical_inplane = -1); 0 = none.
   virtual int RecommendedCanonicalInplane() const { return 0; }
+  // Whether the coarse improvements (PoseEstimatorOptions::coarse_improvements = -1) are recommended.
+  virtual bool RecommendedCoarseImprovements() const { return false; }
   // Whether AeFeatures / IstFeatures read CropInput.xyz of rendered crops (the oracle does). When false,
   // onboarding computes object coordinates only at the 16 x 16 patch points the bank keeps.
   virtual bool NeedsObjectCoordinates() const { return true; }

@@ -23,6 +23,7 @@ class NetworkBackend : public FeatureBackend {
   int IstDim() const override { return networks_->ist_dim(); }
   int RecommendedQueryRotations() const override { return networks_->recommended_query_rotations(); }
   int RecommendedCanonicalInplane() const override { return networks_->recommended_canonical_inplane(); }
+  bool RecommendedCoarseImprovements() const override { return networks_->recommended_coarse_improvements(); }
   bool NeedsObjectCoordinates() const override { return false; }  // the networks see RGB only
 
   std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override;

@@ -390,6 +390,48 @@ TEST(PoseEstimator, CanonicalPassEncodesOnlyTheCropsItAdds) {
   EXPECT_LE(backend->ist_crops, report.query_rotations);
 }
 
+// The oracle, recommending what a weight file may (the canonical pass, the coarse improvements).
+class RecommendingOracle : public OracleBackend {
+ public:
+  using OracleBackend::OracleBackend;
+  int RecommendedCanonicalInplane() const override { return 2; }
+  bool RecommendedCoarseImprovements() const override { return true; }
+};
+
+// -1 (the default) follows the backend's recommendation; 0 and 1 override it; the reference's backend (the oracle)
+// recommends nothing, so the defaults are the reference's.
+TEST(PoseEstimator, InferenceSettingsFollowTheBackendUnlessSet) {
+  auto recommending = std::make_shared<RecommendingOracle>(100.0);
+  PoseEstimatorOptions options;
+  const auto follows = PoseEstimator::Create(options, recommending);
+  EXPECT_EQ(follows->canonical_crops(), 2);
+  EXPECT_TRUE(follows->coarse_options().ransac.refine_translation);
+  EXPECT_TRUE(follows->coarse_options().recovery.correct_off_axis);
+  options.canonical_inplane = 0;
+  options.coarse_improvements = 0;
+  const auto off = PoseEstimator::Create(options, recommending);
+  EXPECT_EQ(off->canonical_crops(), 0);
+  EXPECT_FALSE(off->coarse_options().ransac.refine_translation);
+  EXPECT_FALSE(off->coarse_options().recovery.correct_off_axis);
+  const auto reference = PoseEstimator::Create(PoseEstimatorOptions(), std::make_shared<OracleBackend>(100.0));
+  EXPECT_EQ(reference->canonical_crops(), 0);
+  EXPECT_EQ(reference->query_rotations(), 1);
+  EXPECT_FALSE(reference->coarse_options().ransac.refine_translation);
+  EXPECT_FALSE(reference->coarse_options().recovery.correct_off_axis);
+  options.coarse_improvements = 1;
+  options.coarse.recovery.correct_off_axis = false;
+  const auto on = PoseEstimator::Create(options, std::make_shared<OracleBackend>(100.0));
+  EXPECT_TRUE(on->coarse_options().ransac.refine_translation);
+  EXPECT_TRUE(on->coarse_options().recovery.correct_off_axis);
+  options.coarse_improvements = 2;
+  try {
+    options.Check();
+    ADD_FAILURE() << "coarse_improvements 2 was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("coarse_improvements must be -1"), std::string::npos) << e.what();
+  }
+}
+
 // A bank freed and another allocated at the same address (eval-model's loop over objects) must not be searched
 // with the old bank's index: the second object's estimate equals a fresh estimator's.
 TEST(PoseEstimator, NewBankAtTheAddressOfAnOldOneGetsItsOwnIndex) {

@@ -121,6 +121,8 @@ void PoseEstimatorOptions::Check() const {
   GP_CHECK(canonical_inplane >= -1 && canonical_inplane <= similarity.k)
       << "canonical_inplane must be -1 (the weight file's), 0 (off) or a number of canonical crops up to the top-K ("
       << similarity.k << "), got " << canonical_inplane;
+  GP_CHECK(coarse_improvements >= -1 && coarse_improvements <= 1)
+      << "coarse_improvements must be -1 (the weight file's), 0 (off) or 1 (on), got " << coarse_improvements;
   GP_CHECK(query_rotations <= 1 || coarse.method != CoarsePoseMethod::kPnp)
       << "query_rotations > 1 is not supported with the PnP correspondence method";
 }
@@ -146,6 +148,14 @@ int PoseEstimator::query_rotations() const {
   if (options_.query_rotations > 0) return options_.query_rotations;
   const int recommended = backend_->RecommendedQueryRotations();
   return options_.coarse.method == CoarsePoseMethod::kPnp ? 1 : std::max(1, recommended);
+}
+
+CoarsePoseOptions PoseEstimator::coarse_options() const {
+  CoarsePoseOptions coarse = options_.coarse;
+  const bool on = options_.coarse_improvements == 1 ||
+                  (options_.coarse_improvements == -1 && backend_->RecommendedCoarseImprovements());
+  if (on) coarse.ransac.refine_translation = coarse.recovery.correct_off_axis = true;
+  return coarse;
 }
 
 int PoseEstimator::canonical_crops() const {
@@ -404,7 +414,7 @@ void PoseEstimator::EstimateFromQuery(Query* query_in_out, const CameraIntrinsic
     }
   }
   const CoarsePoseReport coarse = EstimateCoarsePose(candidates, geometry, report->query_crop_from_image, camera.K(),
-                                                     options_.coarse);
+                                                     coarse_options());
   report->timings.ransac_ms += timer.ElapsedMs();
 
   for (const CoarsePoseHypothesis& h : coarse.hypotheses) {

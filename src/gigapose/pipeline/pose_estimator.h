@@ -69,6 +69,10 @@ struct PoseEstimatorOptions {
   // pass's crops are not recomputed. -1 = what the weight file recommends (else off), 0 = off (the reference),
   // N in [1, similarity.k] = on. Not with the PnP method.
   int canonical_inplane = -1;
+  // The coarse pose's improvements over the reference, together: coarse.ransac.refine_translation and
+  // coarse.recovery.correct_off_axis (each also on when set there). -1 = what the weight file recommends (else
+  // off), 0 = off (coarse as given; the reference by default), 1 = on.
+  int coarse_improvements = -1;
   void Check() const;
 };
 
@@ -147,6 +151,8 @@ class PoseEstimator {
   // The canonical crops of Estimate's second pass, 0 = no second pass (options.canonical_inplane, or the
   // backend's recommendation).
   int canonical_crops() const;
+  // The coarse pose options Estimate uses: options.coarse with coarse_improvements applied.
+  CoarsePoseOptions coarse_options() const;
 
  private:
   struct Query;
