@@ -1,5 +1,6 @@
 // gigapose eval-model: the held-out metrics of a trained model (model_eval/model_evaluation.h; docs/MODEL.md).
 
+#include <algorithm>
 #include <cstdio>
 #include <sstream>
 #include <string>
@@ -97,10 +98,6 @@ int RunEvalModel(int argc, char** argv) {
   options.detect_symmetries = !no_detect_symmetries;
 
   if (options.weights.empty()) options.weights = DefaultWeightsPath();
-  if (options.models_root.empty()) {
-    options.models_root = FindInRepository("../shared/data/models");
-    GP_CHECK(!options.models_root.empty()) << "no ../shared/data/models beside the repository: pass --models DIR";
-  }
   if (options.example_dir.empty()) options.example_dir = FindInRepository("examples/lmo_obj5");
   if (options.example_dir == "none") options.example_dir.clear();
   options.progress_bar = !no_progress;
@@ -113,6 +110,13 @@ int RunEvalModel(int argc, char** argv) {
       s = "lmo=" + lmo;
     }
     if (!s.empty()) options.object_sets.push_back(s);
+  }
+  // Only the named sets (ycbv, tless) live under --models; NAME=DIR sets bring their folder.
+  const bool needs_models_root = std::any_of(options.object_sets.begin(), options.object_sets.end(),
+                                             [](const std::string& s) { return s.find('=') == std::string::npos; });
+  if (options.models_root.empty() && needs_models_root) {
+    options.models_root = FindInRepository("../shared/data/models");
+    GP_CHECK(!options.models_root.empty()) << "no ../shared/data/models beside the repository: pass --models DIR";
   }
   options.distributions.clear();
   std::stringstream distribution_list(distributions);

@@ -359,8 +359,9 @@ class CountingOracle : public OracleBackend {
   int ae_crops = 0, ist_crops = 0;
 };
 
-// The canonical second pass (canonical_inplane = N) adds one crop per distinct in-plane angle of the N best
-// hypotheses and encodes only those: F_ae runs once per crop in all, F_ist at most once per crop.
+// The canonical second pass (canonical_inplane = N) adds at most one crop per in-plane angle of the N best
+// hypotheses (none for an angle the query's crops already have) and encodes only those: F_ae runs once per crop in
+// all, F_ist at most once per crop.
 TEST(PoseEstimator, CanonicalPassEncodesOnlyTheCropsItAdds) {
   const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
   auto backend = std::make_shared<CountingOracle>(MeshDiameter(mesh.vertices));
@@ -375,19 +376,22 @@ TEST(PoseEstimator, CanonicalPassEncodesOnlyTheCropsItAdds) {
   auto renderer = Renderer::Create(RendererOptions());
   renderer->AddMesh(0, mesh);
   std::mt19937 rng(5);
-  const SyntheticScene scene = RenderSyntheticScene(*renderer, 0, MeshDiameter(mesh.vertices),
-                                                    SyntheticSceneOptions(), rng);
-  Detection detection;
-  detection.mask = scene.mask;
-  backend->SetQuery(scene.xyz, scene.cam_from_obj);
-  backend->ae_crops = backend->ist_crops = 0;
-  const EstimateReport report = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
-  ASSERT_TRUE(report.success) << report.failure_reason;
-  EXPECT_GE(report.query_rotations, 5);
-  EXPECT_LE(report.query_rotations, 4 + 3);
-  EXPECT_EQ(backend->ae_crops, report.query_rotations);
-  EXPECT_GE(backend->ist_crops, 1);
-  EXPECT_LE(backend->ist_crops, report.query_rotations);
+  int second_passes = 0;
+  for (int i = 0; i < 6; ++i) {
+    const SyntheticScene scene = RenderSyntheticScene(*renderer, 0, MeshDiameter(mesh.vertices),
+                                                      SyntheticSceneOptions(), rng);
+    Detection detection;
+    detection.mask = scene.mask;
+    backend->SetQuery(scene.xyz, scene.cam_from_obj);
+    backend->ae_crops = backend->ist_crops = 0;
+    const EstimateReport report = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
+    EXPECT_GE(report.query_rotations, 4);
+    EXPECT_LE(report.query_rotations, 4 + 3);
+    EXPECT_EQ(backend->ae_crops, report.query_rotations) << "scene " << i;
+    EXPECT_LE(backend->ist_crops, report.query_rotations) << "scene " << i;
+    second_passes += report.query_rotations > 4;
+  }
+  EXPECT_GT(second_passes, 0) << "no scene added a canonical crop";
 }
 
 // The oracle, recommending what a weight file may (the canonical pass, the coarse improvements).

@@ -40,9 +40,10 @@ cv::Mat SparseTemplateDepth(const TemplateBank& bank, int n) {
 
 // The query crop rotated in-plane by `angle` (radians, in pixel coordinates: x right, y down) about the centre
 // of `box`: the object's rotated mask pixels get a tight integer box, which is letterboxed to `size` as the
-// reference crop (the same scale and padding rule, nearest sampling). Returns the crop (RGB in [0, 1] and mask
-// 0/1, background black) and sets *crop_from_image, a similarity that includes the rotation.
-CropInput RotatedQueryCrop(const cv::Mat& rgb, const cv::Mat& mask, const BoxXyxy& box, double angle, int size,
+// reference crop (the same scale and padding rule, nearest sampling). `rgba` is MaskedRgba(rgb, mask). Returns the
+// crop (RGB in [0, 1] and mask 0/1, background black) and sets *crop_from_image, a similarity that includes the
+// rotation.
+CropInput RotatedQueryCrop(const cv::Mat& rgba, const cv::Mat& mask, const BoxXyxy& box, double angle, int size,
                            Eigen::Matrix3d* crop_from_image) {
   const double c = std::cos(angle), s = std::sin(angle);
   const double cx = 0.5 * (box.x1 + box.x2), cy = 0.5 * (box.y1 + box.y2);
@@ -75,7 +76,6 @@ CropInput RotatedQueryCrop(const cv::Mat& rgb, const cv::Mat& mask, const BoxXyx
   cv::Mat warp(2, 3, CV_64F);
   for (int r = 0; r < 2; ++r)
     for (int k = 0; k < 3; ++k) warp.at<double>(r, k) = image_from_crop(r, k);
-  const cv::Mat rgba = MaskedRgba(rgb, mask);
   cv::Mat crop;
   cv::warpAffine(rgba, crop, warp, cv::Size(size, size), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
                  cv::BORDER_CONSTANT, cv::Scalar::all(0));
@@ -93,6 +93,7 @@ CropInput RotatedQueryCrop(const cv::Mat& rgb, const cv::Mat& mask, const BoxXyx
 struct PoseEstimator::Query {
   BoxXyxy box;
   cv::Mat image_mask;                          // H x W CV_8U, non-zero = object
+  cv::Mat masked_rgba;                         // MaskedRgba(image, image_mask), for the rotated crops
   std::vector<CropInput> crops;
   std::vector<double> angles_deg;
   std::vector<Eigen::Matrix3d> crop_from_image;
@@ -102,6 +103,7 @@ struct PoseEstimator::Query {
   std::vector<float> ae;                       // [crops searched][D][16][16] F_ae
   std::vector<LocalSimilarityReport> searches;  // the patch-level search of each crop searched
   std::map<int, std::vector<float>> ist;        // crop -> [D_ist][16][16] F_ist, for the crops a candidate used
+  std::map<std::pair<int, int>, std::vector<PatchMatch>> regressed;  // (crop, template) -> matches with the heads
 };
 
 // The retrieval merged over the query crops: the top-K templates, each with the crop it scored best in.
@@ -258,6 +260,7 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
     mask(inside).setTo(255);
   }
   // Crop 0: rgb * mask, crop box, nearest resize, letterbox, M_Q.
+  query.masked_rgba = MaskedRgba(rgb, mask);
   const PreparedCrop prepared = PrepareCrop(rgb, mask, box, kCropSize);
   CropInput crop;
   cv::Mat channels[4];
@@ -273,7 +276,7 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
   query.detection_crop_from_crop.push_back(Eigen::Matrix3d::Identity());
   query.patch_masks.push_back(PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), crop.mask.rows, crop.mask.cols, kPatchGrid));
   const int n = query_rotations();
-  for (int k = 1; k < n; ++k) AddRotatedCrop(rgb, 2.0 * M_PI * k / n, &query);
+  for (int k = 1; k < n; ++k) AddRotatedCrop(2.0 * M_PI * k / n, &query);
   report->query_box = box;
   report->query_crop_from_image = detection_crop_from_image;
   crop.rgb.convertTo(report->query_crop_rgb, CV_8UC3, 255.0);
@@ -283,9 +286,10 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
   return query;
 }
 
-void PoseEstimator::AddRotatedCrop(const cv::Mat& rgb, double angle, Query* query) {
+void PoseEstimator::AddRotatedCrop(double angle, Query* query) {
   Eigen::Matrix3d crop_from_image;
-  query->crops.push_back(RotatedQueryCrop(rgb, query->image_mask, query->box, angle, kCropSize, &crop_from_image));
+  query->crops.push_back(RotatedQueryCrop(query->masked_rgba, query->image_mask, query->box, angle, kCropSize,
+                                          &crop_from_image));
   const CropInput& crop = query->crops.back();
   query->crops.back().crop_from_image = crop_from_image;
   double degrees = std::fmod(angle * 180.0 / M_PI, 360.0);
@@ -381,10 +385,19 @@ std::vector<CoarseCandidate> PoseEstimator::RegressCandidates(Query* query, cons
     context.query_crop_from_image = query->crop_from_image[crop];
     CoarseCandidate coarse;
     coarse.template_id = candidate.template_id;
-    coarse.matches = candidate.matches;
-    if (!coarse.matches.empty()) {
-      backend_->Regress(query->ist.at(crop).data(), bank.IstFeatures(candidate.template_id),
-                        &coarse.matches, context);
+    // A candidate of an earlier pass (the same crop and template: the same search, so the same matches) keeps its
+    // predictions.
+    const std::pair<int, int> key(crop, candidate.template_id);
+    auto done = query->regressed.find(key);
+    if (done != query->regressed.end()) {
+      coarse.matches = done->second;
+    } else {
+      coarse.matches = candidate.matches;
+      if (!coarse.matches.empty()) {
+        backend_->Regress(query->ist.at(crop).data(), bank.IstFeatures(candidate.template_id), &coarse.matches,
+                          context);
+      }
+      query->regressed[key] = coarse.matches;
     }
     if (crop != 0) coarse.detection_crop_from_candidate_crop = query->detection_crop_from_crop[crop];
     candidates.push_back(std::move(coarse));
@@ -453,22 +466,26 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
   if (canonical > 0 && !report.hypotheses.empty()) {
     // M (template crop -> the detection's crop 0, whichever crop the hypothesis came from) rotates the template by
     // its angle; a crop rotated back by that angle shows the object as its template does. One crop per
-    // hypothesis, best first, skipping angles within kCanonicalSeparationDeg of one already added.
-    std::vector<double> angles;
-    for (const PoseHypothesis& h : report.hypotheses) {
-      if (static_cast<int>(angles.size()) == canonical) break;
-      const Eigen::Matrix3d& M = h.query_crop_from_template_crop;
+    // hypothesis of the `canonical` best, skipping angles within kCanonicalSeparationDeg of a crop the query
+    // already has (a first-pass crop or one added here); no second pass when none is left.
+    std::vector<double> angles;  // radians: the query's crops, then the added ones
+    for (double degrees : query.angles_deg) angles.push_back(degrees * M_PI / 180.0);
+    const size_t first_added = angles.size();
+    for (int r = 0; r < canonical && r < static_cast<int>(report.hypotheses.size()); ++r) {
+      const Eigen::Matrix3d& M = report.hypotheses[r].query_crop_from_template_crop;
       const double angle = -std::atan2(M(1, 0), M(0, 0));
       const bool near = std::any_of(angles.begin(), angles.end(), [angle](double a) {
         return std::abs(std::remainder(angle - a, 2.0 * M_PI)) < kCanonicalSeparationDeg * M_PI / 180.0;
       });
       if (!near) angles.push_back(angle);
     }
-    timer.Restart();
-    for (double angle : angles) AddRotatedCrop(rgb, angle, &query);
-    report.timings.preprocess_ms += timer.ElapsedMs();
-    report.query_rotations = static_cast<int>(query.crops.size());
-    EstimateFromQuery(&query, camera, bank, &report);
+    if (angles.size() > first_added) {
+      timer.Restart();
+      for (size_t k = first_added; k < angles.size(); ++k) AddRotatedCrop(angles[k], &query);
+      report.timings.preprocess_ms += timer.ElapsedMs();
+      report.query_rotations = static_cast<int>(query.crops.size());
+      EstimateFromQuery(&query, camera, bank, &report);
+    }
   }
   if (report.hypotheses.empty()) {
     report.failure_reason = "no template matched the query (no valid patch correspondence)";
