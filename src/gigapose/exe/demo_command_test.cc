@@ -51,8 +51,8 @@ TEST(DemoCommand, EstimatesTheRealAndTheSyntheticCaseAndWritesThePictures) {
 }
 
 // The shipped default model (docs/MODEL.md): present, within the 30 MB budget, loadable by the production path
-// with the recommendations measured for it (bf16, 8 in-plane rotated query crops: docs/MODEL.md "Recommendations
-// recorded in the weight file"), and the README's main job runs on it.
+// with the recommendations measured for it (bf16; 4 in-plane rotated query crops, 1 canonical crop and the coarse
+// improvements: docs/MODEL.md "Against issue 12's bar"), and the README's main job runs on it.
 TEST(DemoCommand, RunsOnTheShippedDefaultModel) {
   const std::string weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
   ASSERT_TRUE(FileExists(weights)) << weights;
@@ -60,7 +60,9 @@ TEST(DemoCommand, RunsOnTheShippedDefaultModel) {
   const std::unique_ptr<GigaPoseNetworks> networks = GigaPoseNetworks::Load(weights, NetworkOptions());
   EXPECT_NE(networks->Description().find("F_ae ResNet"), std::string::npos);
   EXPECT_NE(networks->Description().find("bf16"), std::string::npos) << networks->Description();
-  EXPECT_EQ(networks->recommended_query_rotations(), 8);
+  EXPECT_EQ(networks->recommended_query_rotations(), 4);
+  EXPECT_EQ(networks->recommended_canonical_inplane(), 1);
+  EXPECT_TRUE(networks->recommended_coarse_improvements());
   const std::string out = JoinPaths(testing::CreateTestDir(), "demo");
   ASSERT_EQ(RunCli({"gigapose", "demo", "--weights", weights, "--example",
                     JoinPaths(testing::SourceDir(), "examples/lmo_obj5"), "--out", out, "--level", "0"}),

@@ -30,6 +30,31 @@ void AddSymmetryOptions(CLI::App* app, ModelEvaluationOptions* options, bool* no
       ->capture_default_str();
 }
 
+// The inference settings of the estimator under evaluation (-1 / 0 = the weight file's recommendation).
+void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options) {
+  app->add_option("--query-rotations", options->query_rotations,
+                  "in-plane rotated query crops (1 = the reference; 0 = the weight file's recommendation)")
+      ->capture_default_str();
+  app->add_option("--canonical-inplane", options->canonical_inplane,
+                  "a second pass on the query cropped rotated back by the in-plane angles of the N best hypotheses (not "
+                  "in the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight file's recommendation")
+      ->capture_default_str();
+  app->add_option("--coarse-improvements", options->coarse_improvements,
+                  "--refine-translation and --correct-off-axis together (not in the reference): 1 = on, 0 = off, -1 = "
+                  "the weight file's recommendation")
+      ->capture_default_str();
+  app->add_flag("--refine-translation", options->coarse.ransac.refine_translation,
+                "least-squares translation over the RANSAC winner's inliers (not in the reference)");
+  app->add_flag("--correct-off-axis", options->coarse.recovery.correct_off_axis,
+                "rotate the recovered pose by the ray to the object (not in the reference)");
+  app->add_option("--refine", options->refine.iterations,
+                  "render-and-match refinement iterations of every synthetic query (not in the reference; 0 = off)")
+      ->capture_default_str();
+  app->add_option("--hypotheses", options->refine.hypotheses,
+                  "top coarse hypotheses refined and verified per query (the best is scored; 1 = the top one)")
+      ->capture_default_str();
+}
+
 }  // namespace
 
 int RunEvalModel(int argc, char** argv) {
@@ -56,27 +81,7 @@ int RunEvalModel(int argc, char** argv) {
   app.add_option("--sweep-scenes", options.sweep_scenes_per_object,
                  "scenes per object of the in-plane sweep (each at 0, 22.5, ..., 180 deg; 0 = none)")
       ->capture_default_str();
-  app.add_option("--query-rotations", options.query_rotations,
-                 "in-plane rotated query crops (1 = the reference; 0 = the weight file's recommendation)")
-      ->capture_default_str();
-  app.add_option("--canonical-inplane", options.canonical_inplane,
-                 "a second pass on the query cropped rotated back by the in-plane angles of the N best hypotheses (not "
-                 "in the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight file's recommendation")
-      ->capture_default_str();
-  app.add_option("--coarse-improvements", options.coarse_improvements,
-                 "--refine-translation and --correct-off-axis together (not in the reference): 1 = on, 0 = off, -1 = "
-                 "the weight file's recommendation")
-      ->capture_default_str();
-  app.add_flag("--refine-translation", options.coarse.ransac.refine_translation,
-               "least-squares translation over the RANSAC winner's inliers (not in the reference)");
-  app.add_flag("--correct-off-axis", options.coarse.recovery.correct_off_axis,
-               "rotate the recovered pose by the ray to the object (not in the reference)");
-  app.add_option("--refine", options.refine.iterations,
-                 "render-and-match refinement iterations of every synthetic query (not in the reference; 0 = off)")
-      ->capture_default_str();
-  app.add_option("--hypotheses", options.refine.hypotheses,
-                 "top coarse hypotheses refined and verified per query (the best is scored; 1 = the top one)")
-      ->capture_default_str();
+  AddEstimatorOptions(&app, &options);
   app.add_option("--max-objects", options.max_objects_per_set, "objects per set (0 = all)")->capture_default_str();
   bool no_detect_symmetries = false;
   AddSymmetryOptions(&app, &options, &no_detect_symmetries);

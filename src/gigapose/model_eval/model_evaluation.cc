@@ -369,22 +369,27 @@ std::vector<EvalObject> LoadEvaluationSet(const ObjectSetSpec& spec, const Model
   return objects;
 }
 
+// The estimator an evaluation runs: its weights, networks, templates and inference settings.
+PoseEstimatorOptions EstimatorOptions(const ModelEvaluationOptions& options) {
+  PoseEstimatorOptions estimator;
+  estimator.weights = options.weights;
+  estimator.network = options.network;
+  estimator.onboarding = options.onboarding;
+  estimator.onboarding.show_progress = false;  // one bar for the whole evaluation
+  estimator.query_rotations = options.query_rotations;
+  estimator.canonical_inplane = options.canonical_inplane;
+  estimator.coarse = options.coarse;
+  estimator.coarse_improvements = options.coarse_improvements;
+  return estimator;
+}
+
 }  // namespace
 
 ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   options.Check();
   ModelEvaluationReport report;
   report.weights_info = WeightsInfo(options.weights);
-  PoseEstimatorOptions estimator_options;
-  estimator_options.weights = options.weights;
-  estimator_options.network = options.network;
-  estimator_options.onboarding = options.onboarding;
-  estimator_options.onboarding.show_progress = false;  // one bar for the whole evaluation
-  estimator_options.query_rotations = options.query_rotations;
-  estimator_options.canonical_inplane = options.canonical_inplane;
-  estimator_options.coarse = options.coarse;
-  estimator_options.coarse_improvements = options.coarse_improvements;
-  std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(estimator_options);
+  std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(EstimatorOptions(options));
   report.query_rotations = estimator->query_rotations();
   report.canonical_crops = estimator->canonical_crops();
   report.refine_translation = estimator->coarse_options().ransac.refine_translation;

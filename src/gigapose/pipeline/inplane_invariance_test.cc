@@ -1,17 +1,13 @@
 // In-plane invariance of the retrieval with the shipped model: queries are the model's own templates of the
 // shipped example object (every 8th of 162), rotated in-plane about the object centre by 0..337.5 degrees in steps
-// of 22.5 (image and mask; 22.5 degrees is the farthest an angle can be from the nearest of 8 query crops). With
-// the test-time option PoseEstimatorOptions::query_rotations = 8 (the query also cropped rotated by k * 45
-// degrees, each template keeping its best score; the shipped weight file recommends these 8 crops, so the
-// commands use them by default), the top-1 retrieved template must lie within 20 degrees of the source view for
-// >= 85 % of them, and for >= 70 % at every angle.
+// of 22.5 (image and mask). The top-1 retrieved template must lie within 20 degrees of the source view.
 //
-// Issue 12 asks >= 90 % at any angle. The shipped model (version 2, bf16) reaches 302 / 336 = 89.9 %: 21 of 21 at
-// the crop angles, 16-18 of 21 at the 22.5-degree offsets between them (docs/MODEL.md "Against issue 12's bar").
-// The thresholds hold what is reached, with room for bf16 rounding on other CPUs; they are not the issue's bar.
-// The shipped F_ae alone (query_rotations = 1, the reference) is less invariant (262 / 336); the test records
-// that count and asserts only that the option retrieves more. A second test holds the canonical second pass
-// (PoseEstimatorOptions::canonical_inplane, one crop) to the issue's bar.
+// The shipped F_ae alone (query_rotations = 1, the reference) is not invariant (262 / 336). What the commands run,
+// the weight file's recommendation (4 in-plane rotated query crops, then PoseEstimatorOptions::canonical_inplane's
+// one crop rotated back by the first pass's in-plane angle), is held to issue 12's bar: >= 90 % overall and
+// >= 80 % at every angle. So is one crop + the canonical crop. 8 crops without the canonical pass (version 2's
+// first recommendation) reach 302 / 336, 16-18 of 21 at the 22.5-degree offsets between the crops; that test
+// holds what is reached (>= 85 %, >= 70 % per angle), with room for bf16 rounding on other CPUs.
 
 #include <cmath>
 #include <cstdio>
@@ -39,21 +35,42 @@ struct Hits {
 constexpr int kNumAngles = 16;
 constexpr double kAngleStepDeg = 360.0 / kNumAngles;
 
+// The shipped weights and the example object's template bank and renders, made once for all the tests (the bank
+// depends on the weights only, not on the query settings).
+struct Shipped {
+  std::string weights;
+  TemplateBank bank;
+  TemplateSet templates;  // the onboarding views (flat light, K_T, 400 mm)
+};
+
+const Shipped& ShippedExample() {
+  static const Shipped* shipped = [] {
+    auto* s = new Shipped;
+    s->weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
+    const std::string mesh_path = JoinPaths(testing::SourceDir(), "examples/lmo_obj5/obj_000005.ply");
+    PoseEstimatorOptions options;
+    options.weights = s->weights;
+    options.onboarding.show_progress = false;
+    MeshLoadOptions load;
+    load.units = MeshUnits::kMillimetres;
+    const TriangleMesh mesh = LoadMesh(mesh_path, load);
+    s->bank = PoseEstimator::Create(options)->Onboard(mesh, mesh_path);
+    s->templates = RenderTemplates(mesh);
+    return s;
+  }();
+  return *shipped;
+}
+
+// query_rotations / canonical_inplane as in PoseEstimatorOptions (0 / -1 = the weight file's recommendation).
 Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane) {
-  const std::string weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
-  const std::string mesh_path = JoinPaths(testing::SourceDir(), "examples/lmo_obj5/obj_000005.ply");
-  EXPECT_TRUE(FileExists(weights)) << weights;
+  const Shipped& shipped = ShippedExample();
   PoseEstimatorOptions options;
-  options.weights = weights;
+  options.weights = shipped.weights;
   options.query_rotations = query_rotations;
   options.canonical_inplane = canonical_inplane;
-  options.onboarding.show_progress = false;
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(options);
-  MeshLoadOptions load;
-  load.units = MeshUnits::kMillimetres;
-  const TriangleMesh mesh = LoadMesh(mesh_path, load);
-  const TemplateBank bank = estimator->Onboard(mesh, mesh_path);
-  const TemplateSet templates = RenderTemplates(mesh);  // the onboarding views (flat light, K_T, 400 mm)
+  const TemplateBank& bank = shipped.bank;
+  const TemplateSet& templates = shipped.templates;
   const CameraIntrinsics& camera = templates.camera;
   int hits = 0, total = 0;
   std::vector<int> hits_by_angle(kNumAngles, 0), total_by_angle(kNumAngles, 0);
@@ -87,8 +104,8 @@ Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane) {
   for (int k = 0; k < kNumAngles; ++k) {
     std::printf("  %5.1f deg: %d / %d within 20 deg\n", kAngleStepDeg * k, hits_by_angle[k], total_by_angle[k]);
   }
-  std::printf("query crops per detection: %d%s: %d / %d within 20 deg\n", estimator->query_rotations(),
-              canonical_inplane == 1 ? " + the canonical crop" : "", hits, total);
+  std::printf("query crops per detection: %d + %d canonical: %d / %d within 20 deg\n", estimator->query_rotations(),
+              estimator->canonical_crops(), hits, total);
   return {hits, total, hits_by_angle, total_by_angle};
 }
 
@@ -100,9 +117,17 @@ void ExpectRetrievedAtEveryAngle(const Hits& h, double overall, double per_angle
   }
 }
 
+// What the commands run: the shipped weight file's recommendation (4 query crops + 1 canonical crop, docs/MODEL.md).
+// Issue 12's bar: >= 90 % overall, and flat (>= 80 % at every angle; measured 2026-12-24, bf16: 327 / 336, 20-21 of
+// 21 at every angle).
+TEST(InplaneInvariance, ShippedRecommendationRetrievesItsOwnTemplatesAtAnyAngle) {
+  const Hits shipped = RetrieveRotatedTemplates(0, -1);
+  ASSERT_GT(shipped.total, 300);
+  ExpectRetrievedAtEveryAngle(shipped, 0.9, 0.8);
+}
+
 // PoseEstimatorOptions::canonical_inplane with one crop: the first pass's in-plane angle undoes the rotation, and
-// the second crop is retrieved near upright. Issue 12's bar: >= 90 % overall, and flat (>= 80 % at every angle;
-// measured 2026-12-23, bf16: 324 / 336, 19-21 of 21 at every angle).
+// the second crop is retrieved near upright. The same bar (measured 2026-12-23, bf16: 324 / 336, 19-21 of 21).
 TEST(InplaneInvariance, CanonicalSecondPassRetrievesItsOwnTemplatesAtAnyAngle) {
   const Hits canonical = RetrieveRotatedTemplates(1, 1);
   ASSERT_GT(canonical.total, 300);
@@ -125,6 +150,7 @@ TEST(InplaneInvariance, BadInplaneOptionsAreRefusedNamingTheValue) {
   EXPECT_NO_THROW(options.Check());
 }
 
+// 8 rotated query crops without the canonical pass (version 2's first recommendation): >= 85 %, >= 70 % per angle.
 TEST(InplaneInvariance, RotatedQueryCropsRetrieveItsOwnTemplatesAtAnyAngle) {
   const Hits rotated = RetrieveRotatedTemplates(8, 0);
   ASSERT_GT(rotated.total, 200);

@@ -287,12 +287,18 @@ TEST(PoseRefiner, CropsPerPassAndSharedRendersGiveIdenticalResults) {
   EXPECT_THROW(PoseRefiner(mesh, *backend, refine), gigapose::Error);
 }
 
+// Estimator options of the small-object tests below: no progress bar, icosphere level 0 (42 views are enough).
+PoseEstimatorOptions QuickOnboardingOptions() {
+  PoseEstimatorOptions options;
+  options.onboarding.show_progress = false;
+  options.onboarding.render.level = 0;
+  return options;
+}
+
 TEST(PoseEstimator, RejectsBadDetections) {
   const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
   auto backend = std::make_shared<OracleBackend>(MeshDiameter(mesh.vertices));
-  PoseEstimatorOptions options;
-  options.onboarding.show_progress = false;
-  options.onboarding.render.level = 0;  // 42 views are enough here
+  PoseEstimatorOptions options = QuickOnboardingOptions();
   auto estimator = PoseEstimator::Create(options, backend);
   const TemplateBank bank = estimator->Onboard(mesh);
   const cv::Mat rgb(480, 640, CV_8UC3, cv::Scalar::all(0));
@@ -327,9 +333,7 @@ TEST(PoseEstimator, RejectsBadDetections) {
 TEST(PoseEstimator, RefusesABankMadeWithOtherFeatures) {
   const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
   auto backend = std::make_shared<OracleBackend>(MeshDiameter(mesh.vertices));
-  PoseEstimatorOptions options;
-  options.onboarding.show_progress = false;
-  options.onboarding.render.level = 0;
+  PoseEstimatorOptions options = QuickOnboardingOptions();
   auto estimator = PoseEstimator::Create(options, backend);
   TemplateBank bank = estimator->Onboard(mesh);
   bank.features_id = "0123456789abcdef";
@@ -359,15 +363,12 @@ class CountingOracle : public OracleBackend {
   int ae_crops = 0, ist_crops = 0;
 };
 
-// The canonical second pass (canonical_inplane = N) adds at most one crop per in-plane angle of the N best
-// hypotheses (none for an angle the query's crops already have) and encodes only those: F_ae runs once per crop in
-// all, F_ist at most once per crop.
+// The canonical second pass (canonical_inplane = N) adds one crop per distinct in-plane angle of the N best
+// hypotheses and encodes only those: F_ae runs once per crop in all, F_ist at most once per crop.
 TEST(PoseEstimator, CanonicalPassEncodesOnlyTheCropsItAdds) {
   const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
   auto backend = std::make_shared<CountingOracle>(MeshDiameter(mesh.vertices));
-  PoseEstimatorOptions options;
-  options.onboarding.show_progress = false;
-  options.onboarding.render.level = 0;
+  PoseEstimatorOptions options = QuickOnboardingOptions();
   options.query_rotations = 4;
   options.canonical_inplane = 3;
   auto estimator = PoseEstimator::Create(options, backend);
@@ -376,7 +377,6 @@ TEST(PoseEstimator, CanonicalPassEncodesOnlyTheCropsItAdds) {
   auto renderer = Renderer::Create(RendererOptions());
   renderer->AddMesh(0, mesh);
   std::mt19937 rng(5);
-  int second_passes = 0;
   for (int i = 0; i < 6; ++i) {
     const SyntheticScene scene = RenderSyntheticScene(*renderer, 0, MeshDiameter(mesh.vertices),
                                                       SyntheticSceneOptions(), rng);
@@ -385,13 +385,11 @@ TEST(PoseEstimator, CanonicalPassEncodesOnlyTheCropsItAdds) {
     backend->SetQuery(scene.xyz, scene.cam_from_obj);
     backend->ae_crops = backend->ist_crops = 0;
     const EstimateReport report = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
-    EXPECT_GE(report.query_rotations, 4);
+    EXPECT_GE(report.query_rotations, 5);
     EXPECT_LE(report.query_rotations, 4 + 3);
     EXPECT_EQ(backend->ae_crops, report.query_rotations) << "scene " << i;
     EXPECT_LE(backend->ist_crops, report.query_rotations) << "scene " << i;
-    second_passes += report.query_rotations > 4;
   }
-  EXPECT_GT(second_passes, 0) << "no scene added a canonical crop";
 }
 
 // The oracle, recommending what a weight file may (the canonical pass, the coarse improvements).
@@ -442,9 +440,7 @@ TEST(PoseEstimator, NewBankAtTheAddressOfAnOldOneGetsItsOwnIndex) {
   const TriangleMesh box_a = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
   const TriangleMesh box_b = MakeBoxMesh(Eigen::Vector3f(30, 90, 60));
   auto backend = std::make_shared<OracleBackend>(MeshDiameter(box_b.vertices));
-  PoseEstimatorOptions options;
-  options.onboarding.show_progress = false;
-  options.onboarding.render.level = 0;
+  PoseEstimatorOptions options = QuickOnboardingOptions();
   auto estimator = PoseEstimator::Create(options, backend);
   TemplateBank bank = estimator->Onboard(box_a);
   const TemplateBank bank_b = estimator->Onboard(box_b);

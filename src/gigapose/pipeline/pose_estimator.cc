@@ -466,26 +466,24 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
   if (canonical > 0 && !report.hypotheses.empty()) {
     // M (template crop -> the detection's crop 0, whichever crop the hypothesis came from) rotates the template by
     // its angle; a crop rotated back by that angle shows the object as its template does. One crop per
-    // hypothesis of the `canonical` best, skipping angles within kCanonicalSeparationDeg of a crop the query
-    // already has (a first-pass crop or one added here); no second pass when none is left.
-    std::vector<double> angles;  // radians: the query's crops, then the added ones
-    for (double degrees : query.angles_deg) angles.push_back(degrees * M_PI / 180.0);
-    const size_t first_added = angles.size();
-    for (int r = 0; r < canonical && r < static_cast<int>(report.hypotheses.size()); ++r) {
-      const Eigen::Matrix3d& M = report.hypotheses[r].query_crop_from_template_crop;
+    // hypothesis, best first, skipping angles within kCanonicalSeparationDeg of one already added. A first-pass
+    // crop at nearly the same angle does not replace it: the canonical crop is the better one (measured:
+    // docs/MODEL.md "Against issue 12's bar").
+    std::vector<double> angles;
+    for (const PoseHypothesis& h : report.hypotheses) {
+      if (static_cast<int>(angles.size()) == canonical) break;
+      const Eigen::Matrix3d& M = h.query_crop_from_template_crop;
       const double angle = -std::atan2(M(1, 0), M(0, 0));
       const bool near = std::any_of(angles.begin(), angles.end(), [angle](double a) {
         return std::abs(std::remainder(angle - a, 2.0 * M_PI)) < kCanonicalSeparationDeg * M_PI / 180.0;
       });
       if (!near) angles.push_back(angle);
     }
-    if (angles.size() > first_added) {
-      timer.Restart();
-      for (size_t k = first_added; k < angles.size(); ++k) AddRotatedCrop(angles[k], &query);
-      report.timings.preprocess_ms += timer.ElapsedMs();
-      report.query_rotations = static_cast<int>(query.crops.size());
-      EstimateFromQuery(&query, camera, bank, &report);
-    }
+    timer.Restart();
+    for (double angle : angles) AddRotatedCrop(angle, &query);
+    report.timings.preprocess_ms += timer.ElapsedMs();
+    report.query_rotations = static_cast<int>(query.crops.size());
+    EstimateFromQuery(&query, camera, bank, &report);
   }
   if (report.hypotheses.empty()) {
     report.failure_reason = "no template matched the query (no valid patch correspondence)";

@@ -63,10 +63,10 @@ struct PoseEstimatorOptions {
   int query_rotations = 0;
   // Improvement over the reference (off = the reference): a second pass that undoes the query's in-plane
   // rotation. After the first pass over the query crops, the query is cropped once more per hypothesis of the
-  // N best (N = this value), rotated back by its in-plane angle (its RANSAC similarity's rotation) so that it
-  // looks like its template, and retrieval, F_ist and RANSAC run again over all the crops, each template keeping
-  // its best score. An angle within 10 degrees of a crop the query already has adds no crop, and no second pass
-  // runs when none is added. The first pass's crops are not recomputed. -1 = what the weight file recommends (else off), 0 = off (the reference),
+  // N best (N = this value; hypotheses whose angles lie within 10 degrees of one already taken are skipped),
+  // rotated back by its in-plane angle (its RANSAC similarity's rotation) so that it looks like its template, and
+  // retrieval, F_ist and RANSAC run again over all the crops, each template keeping its best score. The first
+  // pass's crops and the heads' predictions of its candidates are not recomputed. -1 = what the weight file recommends (else off), 0 = off (the reference),
   // N in [1, similarity.k] = on. Not with the PnP method.
   int canonical_inplane = -1;
   // The coarse pose's improvements over the reference, together: coarse.ransac.refine_translation and

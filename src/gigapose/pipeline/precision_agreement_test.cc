@@ -49,7 +49,9 @@ std::unique_ptr<PoseEstimator> MakeEstimator(bool bf16) {
   options.network.force_fp32 = !bf16;  // fp32 even if the file recommends bf16
   options.onboarding.render.level = 0;
   options.onboarding.show_progress = false;
-  options.query_rotations = 1;         // the networks' agreement, not the test-time option's
+  options.query_rotations = 1;         // the networks' agreement, not the test-time options'
+  options.canonical_inplane = 0;
+  options.coarse_improvements = 0;
   return PoseEstimator::Create(options);
 }
 
