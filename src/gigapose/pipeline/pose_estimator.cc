@@ -259,17 +259,18 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
     const cv::Rect inside = cv::Rect(box.x1, box.y1, box.width(), box.height()) & cv::Rect(0, 0, rgb.cols, rgb.rows);
     mask(inside).setTo(255);
   }
-  // Crop 0: rgb * mask, crop box, nearest resize, letterbox, M_Q.
+  // Crop 0: rgb * mask, crop box, nearest resize, letterbox, M_Q (PrepareCrop without its network input; the
+  // masked image is kept for the rotated crops).
   query.masked_rgba = MaskedRgba(rgb, mask);
-  const PreparedCrop prepared = PrepareCrop(rgb, mask, box, kCropSize);
+  const CropTransform transform = ComputeCropResizePad(box, kCropSize);
   CropInput crop;
   cv::Mat channels[4];
-  cv::split(prepared.rgba, channels);
+  cv::split(ApplyCropResizePad(query.masked_rgba, transform), channels);
   cv::merge(channels, 3, crop.rgb);
-  prepared.mask.convertTo(crop.mask, CV_8U);
-  const Eigen::Matrix3d detection_crop_from_image = prepared.transform.crop_from_image;
+  channels[3].convertTo(crop.mask, CV_8U);
+  const Eigen::Matrix3d detection_crop_from_image = transform.crop_from_image;
   crop.crop_from_image = detection_crop_from_image;
-  crop.reference_crop = prepared.transform;
+  crop.reference_crop = transform;
   query.crops.push_back(crop);
   query.angles_deg.push_back(0.0);
   query.crop_from_image.push_back(detection_crop_from_image);
@@ -290,8 +291,8 @@ void PoseEstimator::AddRotatedCrop(double angle, Query* query) {
   Eigen::Matrix3d crop_from_image;
   query->crops.push_back(RotatedQueryCrop(query->masked_rgba, query->image_mask, query->box, angle, kCropSize,
                                           &crop_from_image));
-  const CropInput& crop = query->crops.back();
-  query->crops.back().crop_from_image = crop_from_image;
+  CropInput& crop = query->crops.back();
+  crop.crop_from_image = crop_from_image;
   double degrees = std::fmod(angle * 180.0 / M_PI, 360.0);
   if (degrees < 0) degrees += 360.0;
   query->angles_deg.push_back(degrees);
@@ -464,16 +465,15 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
   EstimateFromQuery(&query, camera, bank, &report);
   const int canonical = canonical_crops();
   if (canonical > 0 && !report.hypotheses.empty()) {
-    // M (template crop -> the detection's crop 0, whichever crop the hypothesis came from) rotates the template by
-    // its angle; a crop rotated back by that angle shows the object as its template does. One crop per
-    // hypothesis, best first, skipping angles within kCanonicalSeparationDeg of one already added. A first-pass
-    // crop at nearly the same angle does not replace it: the canonical crop is the better one (measured:
-    // docs/MODEL.md "Against issue 12's bar").
+    // M = query_crop_from_template_crop (template crop -> the detection's crop 0, whichever crop the hypothesis
+    // came from) rotates the template by its angle; a crop rotated back by that angle shows the object as its
+    // template does. One crop per hypothesis, best first, skipping angles within kCanonicalSeparationDeg of one
+    // already added. A first-pass crop at nearly the same angle does not replace it: the canonical crop is the
+    // better one (measured: docs/MODEL.md "Against issue 12's bar").
     std::vector<double> angles;
     for (const PoseHypothesis& h : report.hypotheses) {
       if (static_cast<int>(angles.size()) == canonical) break;
-      const Eigen::Matrix3d& M = h.query_crop_from_template_crop;
-      const double angle = -std::atan2(M(1, 0), M(0, 0));
+      const double angle = -SimilarityAngle(h.query_crop_from_template_crop);
       const bool near = std::any_of(angles.begin(), angles.end(), [angle](double a) {
         return std::abs(std::remainder(angle - a, 2.0 * M_PI)) < kCanonicalSeparationDeg * M_PI / 180.0;
       });

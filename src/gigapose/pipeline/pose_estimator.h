@@ -66,8 +66,8 @@ struct PoseEstimatorOptions {
   // N best (N = this value; hypotheses whose angles lie within 10 degrees of one already taken are skipped),
   // rotated back by its in-plane angle (its RANSAC similarity's rotation) so that it looks like its template, and
   // retrieval, F_ist and RANSAC run again over all the crops, each template keeping its best score. The first
-  // pass's crops and the heads' predictions of its candidates are not recomputed. -1 = what the weight file recommends (else off), 0 = off (the reference),
-  // N in [1, similarity.k] = on. Not with the PnP method.
+  // pass's crops and the heads' predictions of its candidates are not recomputed. -1 = what the weight file
+  // recommends (else off), 0 = off (the reference), N in [1, similarity.k] = on. Not with the PnP method.
   int canonical_inplane = -1;
   // The coarse pose's improvements over the reference, together: coarse.ransac.refine_translation and
   // coarse.recovery.correct_off_axis (each also on when set there). -1 = what the weight file recommends (else
