@@ -43,6 +43,13 @@ void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options) {
                   "--refine-translation and --correct-off-axis together (not in the reference): 1 = on, 0 = off, -1 = "
                   "the weight file's recommendation")
       ->capture_default_str();
+  app->add_option("--inplane-smoothing-deg", options->onboarding.inplane_smoothing_deg,
+                  "average each template's F_ae features with copies rotated in-plane by -+ this angle (degrees; not "
+                  "in the reference; 0 = off)")
+      ->capture_default_str();
+  app->add_option("--inplane-smoothing-copies", options->onboarding.inplane_smoothing_copies,
+                  "with --inplane-smoothing-deg: rotated copies per side, at k / n x the angle")
+      ->capture_default_str();
   app->add_flag("--refine-translation", options->coarse.ransac.refine_translation,
                 "least-squares translation over the RANSAC winner's inliers (not in the reference)");
   app->add_flag("--correct-off-axis", options->coarse.recovery.correct_off_axis,

@@ -52,6 +52,11 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
   r->Add("min_correspondences", &o->min_correspondences, "fewer correspondences for the best candidate = failure");
   r->Add("onboarding.level", &o->onboarding.render.level, "template icosphere level (1 = 162 views, the reference)");
   r->Add("onboarding.batch_size", &o->onboarding.batch_size, "template crops per network call");
+  r->Add("onboarding.inplane_smoothing_deg", &o->onboarding.inplane_smoothing_deg,
+         "average each template's F_ae features with copies rotated in-plane by -+ this angle (degrees; not in the "
+         "reference; 0 = off)");
+  r->Add("onboarding.inplane_smoothing_copies", &o->onboarding.inplane_smoothing_copies,
+         "with onboarding.inplane_smoothing_deg: rotated copies per side, at k / n x the angle");
   r->Add("network.batch_size", &o->network.batch_size, "images per forward pass");
   r->Add("network.threads", &o->network.num_threads, "torch threads (0 = all cores)");
 }

@@ -12,6 +12,8 @@
 
 #include "gigapose/geometry/template_poses.h"
 #include "gigapose/mesh/model_info.h"
+#include "gigapose/nn/preprocess.h"
+#include "gigapose/pipeline/rotated_crop.h"
 #include "gigapose/retrieval/local_similarity.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
@@ -23,6 +25,10 @@ namespace gigapose {
 void OnboardingOptions::Check() const {
   render.Check();
   GP_CHECK(batch_size > 0) << "onboarding batch_size must be positive, got " << batch_size;
+  GP_CHECK(inplane_smoothing_deg >= 0 && inplane_smoothing_deg < 90)
+      << "onboarding inplane_smoothing_deg must be in [0, 90), got " << inplane_smoothing_deg;
+  GP_CHECK(inplane_smoothing_copies >= 1 && inplane_smoothing_copies <= 8)
+      << "onboarding inplane_smoothing_copies must be in [1, 8], got " << inplane_smoothing_copies;
 }
 
 namespace {
@@ -193,10 +199,50 @@ void BatchPipeline(const std::function<void(const std::function<void(std::vector
 
 }  // namespace
 
+std::vector<float> InplaneSmoothedAeFeatures(FeatureBackend& backend, const std::vector<CropInput>& batch,
+                                             double degrees, int copies_per_side) {
+  std::vector<float> features = backend.AeFeatures(batch);
+  std::vector<CropInput> copies;
+  std::vector<Eigen::Matrix3d> crop_from_copy;
+  for (const CropInput& crop : batch) {
+    const cv::Mat rgba = MaskedRgba(crop.rgb, crop.mask);
+    for (int k = 1; k <= copies_per_side; ++k) {
+      for (const double sign : {-1.0, 1.0}) {
+        const double angle = sign * k * degrees / copies_per_side * M_PI / 180.0;
+        Eigen::Matrix3d copy_from_crop;
+        copies.push_back(InplaneRotatedCrop(rgba, crop.mask, TightBox(crop.mask), angle, kCropSize, &copy_from_crop));
+        crop_from_copy.push_back(copy_from_crop.inverse());
+      }
+    }
+  }
+  const std::vector<float> copy_features = backend.AeFeatures(copies);
+  const int d = backend.AeDim();
+  for (size_t j = 0; j < copies.size(); ++j) {
+    float* out = features.data() + (j / (2 * copies_per_side)) * d * kPatchCount;
+    const float* in = copy_features.data() + j * d * kPatchCount;
+    for (const PatchMatch& m : RotatedCopyMatches(copies[j].mask, crop_from_copy[j])) {
+      for (int k = 0; k < d; ++k) out[k * kPatchCount + m.templ.index()] += in[k * kPatchCount + m.query.index()];
+    }
+  }
+  for (size_t i = 0; i < batch.size(); ++i) {
+    float* f = features.data() + i * d * kPatchCount;
+    for (int cell = 0; cell < kPatchCount; ++cell) {
+      double norm = 0;
+      for (int k = 0; k < d; ++k) norm += static_cast<double>(f[k * kPatchCount + cell]) * f[k * kPatchCount + cell];
+      const float scale = norm > 0 ? static_cast<float>(1.0 / std::sqrt(norm)) : 0.0f;
+      for (int k = 0; k < d; ++k) f[k * kPatchCount + cell] *= scale;
+    }
+  }
+  return features;
+}
+
 TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_path, FeatureBackend& backend,
                            const OnboardingOptions& options, OnboardingReport* report) {
   options.Check();
   mesh.Check();
+  GP_CHECK(options.inplane_smoothing_deg == 0 || !backend.NeedsObjectCoordinates())
+      << "onboarding inplane_smoothing_deg needs network features; the backend '" << backend.Description()
+      << "' reads object coordinates";
   Timer total;
   OnboardingReport local_report;
   TemplateBank bank;
@@ -232,7 +278,11 @@ TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_pat
     report_progress(static_cast<int>(batch.size()));  // rendered
     for (const bool ae : {true, false}) {
       Timer t;
-      const std::vector<float> features = ae ? backend.AeFeatures(batch) : backend.IstFeatures(batch);
+      const std::vector<float> features =
+          !ae                                  ? backend.IstFeatures(batch)
+          : options.inplane_smoothing_deg > 0 ? InplaneSmoothedAeFeatures(backend, batch, options.inplane_smoothing_deg,
+                                                                            options.inplane_smoothing_copies)
+                                               : backend.AeFeatures(batch);
       std::vector<float>& out = ae ? bank.ae_features : bank.ist_features;
       out.insert(out.end(), features.begin(), features.end());
       (ae ? local_report.ae_seconds : local_report.ist_seconds) += t.ElapsedSeconds();

@@ -21,6 +21,14 @@ struct OnboardingOptions {
   // report's stage times then overlap and add up to more than total_seconds).
   bool overlap_rendering = true;
   bool show_progress = true;     // progress bars on stderr
+  // Improvement over the reference (0 = off, the reference): each template's F_ae patch features are averaged
+  // with those of copies of its crop rotated in-plane by -+ k / n x this angle (degrees; k = 1..n, n =
+  // inplane_smoothing_copies; InplaneRotatedCrop, cells matched through the rotation), then L2-normalised.
+  // Widens the in-plane angle an F_ae that is not invariant tolerates, for (1 + 2 n) x the templates' F_ae at
+  // onboarding and no cost per query (docs/MODEL.md). Networks only (the oracle reads object coordinates that
+  // the copies do not carry).
+  double inplane_smoothing_deg = 0;
+  int inplane_smoothing_copies = 1;  // n, copies per side
   // Optional progress hook (the Python API's callback); empty = none. Called with the work done so far and the
   // total: one unit per template rendered, per template encoded by F_ae and per template encoded by F_ist
   // (total = 3 x the number of templates; a batch is rendered, then encoded).
@@ -40,6 +48,13 @@ struct OnboardingReport {
 TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_path, FeatureBackend& backend,
                            const OnboardingOptions& options = OnboardingOptions(),
                            OnboardingReport* report = nullptr);
+
+// F_ae of a batch of template crops with OnboardingOptions::inplane_smoothing_*: [N, AeDim, 16, 16], each cell
+// the L2-normalised sum of its own feature and those of the cells of the 2 x copies_per_side rotated copies
+// (InplaneRotatedCrop about the centre of the crop's mask box, at -+ k / copies_per_side x degrees) that map into
+// it (RotatedCopyMatches). One AeFeatures call for the crops and one for the copies.
+std::vector<float> InplaneSmoothedAeFeatures(FeatureBackend& backend, const std::vector<CropInput>& batch,
+                                             double degrees, int copies_per_side);
 
 // Object coordinates (mm, CV_32FC3, 0 where depth is 0) of a rendered depth map (camera z, mm) with the pixel-centre
 // convention (pixel (i, j) at (i + 0.5, j + 0.5)).

@@ -155,6 +155,75 @@ TEST(Onboarding, OverlappedRenderingGivesTheSequentialBank) {
   EXPECT_GT(report.total_seconds, 0);
 }
 
+// F_ae = the colour at the cell centre, (R, G, B): with a crop coloured by the pixel's own position, a cell's
+// smoothed feature says where the pixels averaged into it came from.
+class CentreColourBackend : public ZeroBackend {
+ public:
+  CentreColourBackend() : ZeroBackend(false) {}
+  int AeDim() const override { return 3; }
+  std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override {
+    calls.push_back(static_cast<int>(crops.size()));
+    std::vector<float> out(crops.size() * 3 * kPatchCount);
+    for (size_t i = 0; i < crops.size(); ++i) {
+      for (int cell = 0; cell < kPatchCount; ++cell) {
+        const Eigen::Vector2d c = PatchCell::FromIndex(cell).Centre();
+        const cv::Vec3f v = crops[i].rgb.at<cv::Vec3f>(static_cast<int>(c.y()), static_cast<int>(c.x()));
+        for (int k = 0; k < 3; ++k) out[(i * 3 + k) * kPatchCount + cell] = v[k];
+      }
+    }
+    return out;
+  }
+  std::vector<int> calls;  // crops per AeFeatures call
+};
+
+TEST(Onboarding, InplaneSmoothingAveragesTheRotatedCopiesCellByCell) {
+  // A disc coloured (x / 224, y / 224, 0.5): every feature has the same third component, so the direction of a
+  // smoothed feature gives the mean position (x, y) of what was summed.
+  CropInput crop;
+  crop.mask = cv::Mat::zeros(kCropSize, kCropSize, CV_8U);
+  cv::circle(crop.mask, cv::Point(112, 112), 100, cv::Scalar(1), cv::FILLED);
+  crop.rgb = cv::Mat::zeros(kCropSize, kCropSize, CV_32FC3);
+  for (int y = 0; y < kCropSize; ++y) {
+    for (int x = 0; x < kCropSize; ++x) {
+      if (crop.mask.at<uint8_t>(y, x)) crop.rgb.at<cv::Vec3f>(y, x) = cv::Vec3f(x / 224.0f, y / 224.0f, 0.5f);
+    }
+  }
+  CentreColourBackend backend;
+  const std::vector<float> plain = backend.AeFeatures({crop});
+  const std::vector<float> smoothed = InplaneSmoothedAeFeatures(backend, {crop, crop}, 20.0, 2);
+  EXPECT_EQ(backend.calls, (std::vector<int>{1, 2, 8})) << "the crops, then their 2 x 2 copies, in one call each";
+  ASSERT_EQ(smoothed.size(), 2 * plain.size());
+  int inside = 0, cells = 0, moved = 0;
+  for (int cell = 0; cell < kPatchCount; ++cell) {
+    const Eigen::Vector2d c = PatchCell::FromIndex(cell).Centre();
+    if (std::hypot(c.x() - 112, c.y() - 112) > 90) continue;  // away from the rim, where copies fall outside
+    ++cells;
+    const float* f = smoothed.data();
+    const double norm = std::sqrt(f[cell] * f[cell] + f[kPatchCount + cell] * f[kPatchCount + cell] +
+                                  f[2 * kPatchCount + cell] * f[2 * kPatchCount + cell]);
+    EXPECT_NEAR(norm, 1.0, 1e-5) << "L2-normalised";
+    const double x = 0.5 * f[cell] / f[2 * kPatchCount + cell] * 224, y = 0.5 * f[kPatchCount + cell] / f[2 * kPatchCount + cell] * 224;
+    const Eigen::Vector2d corner = PatchCell::FromIndex(cell).Corner();
+    if (x >= corner.x() - 2 && x <= corner.x() + 16 && y >= corner.y() - 2 && y <= corner.y() + 16) ++inside;
+    if (std::abs(x - c.x()) > 0.5 || std::abs(y - c.y()) > 0.5) ++moved;  // the copies' pixels are off-centre
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(smoothed[3 * kPatchCount + k * kPatchCount + cell], smoothed[k * kPatchCount + cell]) << "same crop";
+    }
+  }
+  EXPECT_GT(cells, 100);
+  EXPECT_EQ(inside, cells) << "each cell averages pixels of its own cell only";
+  EXPECT_GT(moved, cells / 2) << "the copies contributed";
+}
+
+TEST(Onboarding, InplaneSmoothingNeedsNetworkFeatures) {
+  OnboardingOptions options = Level0Options();
+  options.inplane_smoothing_deg = 22.5;
+  ZeroBackend reads_xyz(/*needs_xyz=*/true);
+  EXPECT_THROW(OnboardObject(ExampleMesh(), "", reads_xyz, options), Error);
+  options.inplane_smoothing_deg = 95;
+  EXPECT_THROW(options.Check(), Error);
+}
+
 // A backend error in the middle of onboarding stops the render thread and reaches the caller with its message
 // (no hang, no std::terminate), in both modes.
 TEST(Onboarding, BackendErrorStopsOnboarding) {

@@ -11,6 +11,7 @@
 #include "gigapose/geometry/sim2.h"
 #include "gigapose/nn/preprocess.h"
 #include "gigapose/pipeline/network_backend.h"
+#include "gigapose/pipeline/rotated_crop.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/timer.h"
 
@@ -36,55 +37,6 @@ cv::Mat SparseTemplateDepth(const TemplateBank& bank, int n) {
     depth.at<float>(v, u) = static_cast<float>(point_in_cam.z());
   }
   return depth;
-}
-
-// The query crop rotated in-plane by `angle` (radians, in pixel coordinates: x right, y down) about the centre
-// of `box`: the object's rotated mask pixels get a tight integer box, which is letterboxed to `size` as the
-// reference crop (the same scale and padding rule, nearest sampling). `rgba` is MaskedRgba(rgb, mask). Returns the
-// crop (RGB in [0, 1] and mask 0/1, background black) and sets *crop_from_image, a similarity that includes the
-// rotation.
-CropInput RotatedQueryCrop(const cv::Mat& rgba, const cv::Mat& mask, const BoxXyxy& box, double angle, int size,
-                           Eigen::Matrix3d* crop_from_image) {
-  const double c = std::cos(angle), s = std::sin(angle);
-  const double cx = 0.5 * (box.x1 + box.x2), cy = 0.5 * (box.y1 + box.y2);
-  const double margin = std::hypot(box.width(), box.height()) + 2.0;  // keeps rotated coordinates positive
-  Eigen::Matrix3d rotated_from_image;
-  rotated_from_image << c, -s, margin - c * cx + s * cy, s, c, margin - s * cx - c * cy, 0, 0, 1;
-  // Tight box of the rotated mask pixels (their centres, +-0.5 px), as integers.
-  std::vector<cv::Point> pixels;
-  cv::findNonZero(mask(cv::Rect(box.x1, box.y1, box.width(), box.height()) & cv::Rect(0, 0, mask.cols, mask.rows)),
-                  pixels);
-  double x_min = 1e30, y_min = 1e30, x_max = -1e30, y_max = -1e30;
-  const int ox = std::max(box.x1, 0), oy = std::max(box.y1, 0);
-  for (const cv::Point& p : pixels) {
-    const Eigen::Vector3d q = rotated_from_image * Eigen::Vector3d(p.x + ox + 0.5, p.y + oy + 0.5, 1.0);
-    x_min = std::min(x_min, q.x()), x_max = std::max(x_max, q.x());
-    y_min = std::min(y_min, q.y()), y_max = std::max(y_max, q.y());
-  }
-  BoxXyxy rotated_box;
-  rotated_box.x1 = static_cast<int>(std::floor(x_min - 0.5));
-  rotated_box.y1 = static_cast<int>(std::floor(y_min - 0.5));
-  rotated_box.x2 = std::max(rotated_box.x1 + 1, static_cast<int>(std::ceil(x_max + 0.5)));
-  rotated_box.y2 = std::max(rotated_box.y1 + 1, static_cast<int>(std::ceil(y_max + 0.5)));
-  *crop_from_image = ComputeCropResizePad(rotated_box, size).crop_from_image * rotated_from_image;
-  // Nearest sampling of the pixel whose area holds the destination pixel centre (floor of the mapped centre),
-  // the rule of the reference's nearest resize.
-  Eigen::Matrix3d shift_in = Eigen::Matrix3d::Identity(), shift_out = Eigen::Matrix3d::Identity();
-  shift_in.topRightCorner<2, 1>().setConstant(0.5);
-  shift_out.topRightCorner<2, 1>().setConstant(-0.5);
-  const Eigen::Matrix3d image_from_crop = shift_out * crop_from_image->inverse() * shift_in;
-  cv::Mat warp(2, 3, CV_64F);
-  for (int r = 0; r < 2; ++r)
-    for (int k = 0; k < 3; ++k) warp.at<double>(r, k) = image_from_crop(r, k);
-  cv::Mat crop;
-  cv::warpAffine(rgba, crop, warp, cv::Size(size, size), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
-                 cv::BORDER_CONSTANT, cv::Scalar::all(0));
-  CropInput input;
-  cv::Mat channels[4];
-  cv::split(crop, channels);
-  cv::merge(channels, 3, input.rgb);
-  channels[3].convertTo(input.mask, CV_8U);
-  return input;
 }
 
 }  // namespace
@@ -289,7 +241,7 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
 
 void PoseEstimator::AddRotatedCrop(double angle, Query* query) {
   Eigen::Matrix3d crop_from_image;
-  query->crops.push_back(RotatedQueryCrop(query->masked_rgba, query->image_mask, query->box, angle, kCropSize,
+  query->crops.push_back(InplaneRotatedCrop(query->masked_rgba, query->image_mask, query->box, angle, kCropSize,
                                           &crop_from_image));
   CropInput& crop = query->crops.back();
   crop.crop_from_image = crop_from_image;

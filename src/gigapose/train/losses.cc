@@ -10,6 +10,7 @@ void LossOptions::Check() const {
   GP_CHECK(inplane_eps >= 0 && inplane_eps < 1) << "LossOptions.inplane_eps must be in [0, 1), got " << inplane_eps;
   GP_CHECK(warmup_steps >= 0) << "LossOptions.warmup_steps must be >= 0, got " << warmup_steps;
   GP_CHECK(inplane_norm_weight >= 0) << "LossOptions.inplane_norm_weight must be >= 0, got " << inplane_norm_weight;
+  GP_CHECK(rotation_weight >= 0) << "LossOptions.rotation_weight must be >= 0, got " << rotation_weight;
 }
 
 namespace {

@@ -25,6 +25,12 @@ struct LossOptions {
   // predicts one constant angle for ever (the first gigapose-lite run, docs/MODEL.md). Inference uses the raw
   // output, and its length multiplies the 2D scale (reference §7), so length 1 is also what inference assumes.
   double inplane_norm_weight = 0.0;
+  // Not in the reference (0 = off): weight of a second InfoNCE, between each template crop and a copy of it
+  // rotated in-plane by a random angle (rotated_crop.h: the exact patch correspondences), over the batch's
+  // patches. The reference's pairs already rotate the query uniformly, but its InfoNCE did not make this
+  // model's F_ae invariant (docs/MODEL.md); this term asks for the invariance directly, on the templates'
+  // own renders.
+  double rotation_weight = 0.0;
   void Check() const;
 };
 

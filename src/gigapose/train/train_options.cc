@@ -87,6 +87,7 @@ void RegisterOptions(TrainOptions* o, OptionRegistry* r) {
   r->Add("loss.inplane_eps", &o->loss.inplane_eps, "");
   r->Add("loss.warmup_steps", &o->loss.warmup_steps, "");
   r->Add("loss.inplane_norm_weight", &o->loss.inplane_norm_weight, "");
+  r->Add("loss.rotation_weight", &o->loss.rotation_weight, "");
   r->Add("validation.source", &o->validation.source, "");
   r->Add("validation.models_dir", &o->validation.models_dir, "");
   r->Add("validation.max_objects", &o->validation.max_objects, "");

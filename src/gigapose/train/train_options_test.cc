@@ -69,6 +69,7 @@ TEST(TrainOptions, ToJsonWritesEveryFieldAndOmitsANullArchitecture) {
   o.sampler.inplane_deg = 12.5;
   o.corpus.excluded_categories = {"Lights"};
   o.validation.seed = 99;
+  o.loss.rotation_weight = 0.75;
   const json j = ToJson(o);
   EXPECT_FALSE(j.contains("architecture"));
   EXPECT_EQ(j.at("seed"), 7);
@@ -76,7 +77,8 @@ TEST(TrainOptions, ToJsonWritesEveryFieldAndOmitsANullArchitecture) {
   EXPECT_EQ(j.at("corpus").at("excluded_categories"), json({"Lights"}));
   EXPECT_EQ(j.at("validation").at("seed"), 99);
   EXPECT_EQ(j.at("queue").size(), 3u);
-  EXPECT_EQ(j.at("loss").size(), 5u);
+  EXPECT_EQ(j.at("loss").size(), 6u);
+  EXPECT_EQ(j.at("loss").at("rotation_weight"), 0.75);
   EXPECT_EQ(j.at("corpus").size(), 9u);
   EXPECT_EQ(j.at("sampler").size(), 22u);
   EXPECT_EQ(j.at("validation").size(), 7u);
@@ -84,6 +86,7 @@ TEST(TrainOptions, ToJsonWritesEveryFieldAndOmitsANullArchitecture) {
   const TrainOptions back = TrainOptionsFromJson(j);
   EXPECT_EQ(back.seed, 7u);
   EXPECT_EQ(back.sampler.inplane_deg, 12.5);
+  EXPECT_EQ(back.loss.rotation_weight, 0.75);
   EXPECT_EQ(back.corpus.excluded_categories, std::vector<std::string>({"Lights"}));
   o.architecture = ToJson(NetworkArchitecture());
   EXPECT_EQ(ToJson(o).at("architecture"), o.architecture);

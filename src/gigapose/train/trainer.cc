@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iomanip>
 #include <map>
+#include <random>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -14,6 +15,7 @@
 #include <ATen/autocast_mode.h>
 
 #include "gigapose/nn/weight_file.h"
+#include "gigapose/pipeline/rotated_crop.h"
 #include "gigapose/train/training_plot.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
@@ -35,15 +37,15 @@ std::string StepDirName(int64_t step) {
   return s.str();
 }
 
-torch::Tensor ImagesToTensor(const std::vector<TrainingPair>& pairs, bool query) {
-  // CLIP normalisation (configs/data/transform.yaml), images already masked (black background).
+// CLIP normalisation (configs/data/transform.yaml) of 224 x 224 RGB crops, already masked (black background).
+torch::Tensor CropsToTensor(const std::vector<const cv::Mat*>& crops) {
   static const float kMean[3] = {0.48145466f, 0.4578275f, 0.40821073f};
   static const float kStd[3] = {0.26862954f, 0.26130258f, 0.27577711f};
-  const int64_t b = static_cast<int64_t>(pairs.size());
+  const int64_t b = static_cast<int64_t>(crops.size());
   torch::Tensor out = torch::empty({b, 3, 224, 224}, torch::kFloat32);
   float* data = out.data_ptr<float>();
   for (int64_t i = 0; i < b; ++i) {
-    const cv::Mat& rgb = query ? pairs[i].query_rgb : pairs[i].template_rgb;
+    const cv::Mat& rgb = *crops[i];
     GP_CHECK(rgb.rows == 224 && rgb.cols == 224 && rgb.type() == CV_8UC3) << "CollateBatch: crops must be 224x224 RGB";
     for (int c = 0; c < 3; ++c) {
       float* plane = data + (i * 3 + c) * 224 * 224;
@@ -56,6 +58,49 @@ torch::Tensor ImagesToTensor(const std::vector<TrainingPair>& pairs, bool query)
   return out;
 }
 
+torch::Tensor ImagesToTensor(const std::vector<TrainingPair>& pairs, bool query) {
+  std::vector<const cv::Mat*> crops;
+  for (const TrainingPair& pair : pairs) crops.push_back(query ? &pair.query_rgb : &pair.template_rgb);
+  return CropsToTensor(crops);
+}
+
+// The rotated template copies of a batch (TrainingBatch::rotated_*): the angle is drawn from the pair's seed, so a
+// pair read back from the cache gets the same copy.
+void AddRotatedTemplates(const std::vector<TrainingPair>& pairs, TrainingBatch* batch) {
+  const int64_t b = static_cast<int64_t>(pairs.size());
+  std::vector<RotatedCrop> copies;
+  for (const TrainingPair& pair : pairs) {
+    std::mt19937_64 rng(pair.seed ^ 0x9e3779b97f4a7c15ULL);
+    const double angle = std::uniform_real_distribution<double>(0, 2 * M_PI)(rng);
+    copies.push_back(RotateCrop(pair.template_rgb, pair.template_mask, angle));
+  }
+  std::vector<const cv::Mat*> crops;
+  for (const RotatedCrop& copy : copies) crops.push_back(&copy.rgb);
+  batch->rotated_images = CropsToTensor(crops);
+  batch->rotated_points = torch::full({b, kPatchCount, 2}, -1, torch::kInt64);
+  batch->rotated_source_points = torch::full({b, kPatchCount, 2}, -1, torch::kInt64);
+  auto rp = batch->rotated_points.accessor<int64_t, 3>();
+  auto sp = batch->rotated_source_points.accessor<int64_t, 3>();
+  for (int64_t i = 0; i < b; ++i) {
+    for (const PatchMatch& m : copies[i].matches) {
+      const int64_t k = m.query.index();
+      rp[i][k][0] = m.query.x;
+      rp[i][k][1] = m.query.y;
+      sp[i][k][0] = m.templ.x;
+      sp[i][k][1] = m.templ.y;
+    }
+  }
+}
+
+// The features of the valid slots of a (B x 256 x 2) point layout: B x D x g x g features -> N x D.
+torch::Tensor GatherPatchFeatures(const torch::Tensor& features, const torch::Tensor& points,
+                                  const torch::Tensor& valid) {
+  const int64_t b = features.size(0), d = features.size(1), g = features.size(3);
+  const torch::Tensor b_index = torch::arange(b).unsqueeze(1).expand_as(valid).index({valid});
+  const torch::Tensor flat = (points.select(2, 1) * g + points.select(2, 0)).index({valid});
+  return features.reshape({b, d, -1}).permute({0, 2, 1}).index({b_index, flat}).to(torch::kFloat32);
+}
+
 }  // namespace
 
 void InstallTrainingSignalHandlers() {
@@ -65,7 +110,7 @@ void InstallTrainingSignalHandlers() {
 bool TrainingStopRequested() { return g_stop_requested.load(); }
 void ResetTrainingStopRequest() { g_stop_requested.store(false); }
 
-TrainingBatch CollateBatch(const std::vector<TrainingPair>& pairs) {
+TrainingBatch CollateBatch(const std::vector<TrainingPair>& pairs, bool rotated_templates) {
   GP_CHECK(!pairs.empty()) << "CollateBatch: empty batch";
   const int64_t b = static_cast<int64_t>(pairs.size());
   TrainingBatch batch;
@@ -91,6 +136,7 @@ TrainingBatch CollateBatch(const std::vector<TrainingPair>& pairs) {
     batch.gt_scale[i] = static_cast<float>(pairs[i].relative_scale);
     batch.gt_inplane[i] = static_cast<float>(pairs[i].inplane_angle);
   }
+  if (rotated_templates) AddRotatedTemplates(pairs, &batch);
   return batch;
 }
 
@@ -283,15 +329,24 @@ StepStats Trainer::Forward(const TrainingBatch& batch, bool backward) {
     if (options_.train_ae) {
       const torch::Tensor f_t = ae_->AeFeatures(batch.template_images);  // B x D x 16 x 16, normalised
       const torch::Tensor f_q = ae_->AeFeatures(batch.query_images);
-      const int64_t d = f_t.size(1), g = f_t.size(3);
-      const torch::Tensor b_index = torch::arange(b).unsqueeze(1).expand_as(valid).index({valid});
-      const torch::Tensor t_flat = (batch.template_points.select(2, 1) * g + batch.template_points.select(2, 0)).index({valid});
-      const torch::Tensor q_flat = (batch.query_points.select(2, 1) * g + batch.query_points.select(2, 0)).index({valid});
-      const torch::Tensor t_feat = f_t.reshape({b, d, -1}).permute({0, 2, 1}).index({b_index, t_flat});
-      const torch::Tensor q_feat = f_q.reshape({b, d, -1}).permute({0, 2, 1}).index({b_index, q_flat});
-      const torch::Tensor infonce = InfoNceLoss(t_feat.to(torch::kFloat32), q_feat.to(torch::kFloat32), options_.loss.tau);
+      const torch::Tensor infonce = InfoNceLoss(GatherPatchFeatures(f_t, batch.template_points, valid),
+                                                GatherPatchFeatures(f_q, batch.query_points, valid),
+                                                options_.loss.tau);
       stats.infonce = infonce.item<double>();
       total = total + infonce;
+      if (options_.loss.rotation_weight > 0) {
+        GP_CHECK(batch.rotated_images.defined())
+            << "loss.rotation_weight > 0 needs the batch's rotated templates (CollateBatch(pairs, true))";
+        const torch::Tensor f_r = ae_->AeFeatures(batch.rotated_images);
+        const torch::Tensor rotated_valid = (batch.rotated_points >= 0).all(-1);
+        if (rotated_valid.any().item<bool>()) {
+          const torch::Tensor rotation = InfoNceLoss(GatherPatchFeatures(f_t, batch.rotated_source_points, rotated_valid),
+                                                     GatherPatchFeatures(f_r, batch.rotated_points, rotated_valid),
+                                                     options_.loss.tau);
+          stats.rotation_infonce = rotation.item<double>();
+          total = total + options_.loss.rotation_weight * rotation;
+        }
+      }
     }
     if (options_.train_ist) {
       const IstForwardOutput out =
@@ -392,7 +447,7 @@ TrainingBatch Trainer::NextBatch() {
   std::vector<TrainingPair> pairs;
   for (int i = 0; i < options_.batch_size; ++i) pairs.push_back(queue_->Next());
   next_sample_ += options_.batch_size;
-  return CollateBatch(pairs);
+  return CollateBatch(pairs, options_.train_ae && options_.loss.rotation_weight > 0);
 }
 
 void Trainer::SaveCheckpoint() {
@@ -481,7 +536,8 @@ int64_t Trainer::Run() {
   std::ofstream csv(csv_path, std::ios::app);
   GP_CHECK(csv.good()) << "cannot write '" << csv_path << "'";
   const std::string header =
-      "step,loss,infonce,scale,inplane,inplane_error_deg,num_pairs,lr_ae,lr_ist,samples_per_s,seconds,inplane_norm";
+      "step,loss,infonce,scale,inplane,inplane_error_deg,num_pairs,lr_ae,lr_ist,samples_per_s,seconds,inplane_norm,"
+      "rotation_infonce";
   if (!new_csv) {
     std::ifstream in(csv_path);
     std::string first;
@@ -506,12 +562,12 @@ int64_t Trainer::Run() {
     if (step_ % options_.log_every == 0 || step_ == options_.steps) {
       csv << step_ << "," << s.loss << "," << s.infonce << "," << s.scale << "," << s.inplane << ","
           << s.inplane_error_deg << "," << s.num_pairs << "," << s.lr_ae << "," << s.lr_ist << "," << rate << ","
-          << elapsed << "," << s.inplane_norm << "\n";
+          << elapsed << "," << s.inplane_norm << "," << s.rotation_infonce << "\n";
       csv.flush();
     }
     std::ostringstream suffix;
-    suffix << std::setprecision(4) << "loss " << s.loss << " (nce " << s.infonce << ", scale " << s.scale
-           << ", inplane " << s.inplane << ") " << std::setprecision(3) << rate << " pairs/s";
+    suffix << std::setprecision(4) << "loss " << s.loss << " (nce " << s.infonce << ", rotation " << s.rotation_infonce
+           << ", scale " << s.scale << ", inplane " << s.inplane << ") " << std::setprecision(3) << rate << " pairs/s";
     bar.Tick(1, suffix.str());
     if (step_ % options_.checkpoint_every == 0) SaveCheckpoint();
     if (options_.validation.enabled() && options_.validation.every > 0 &&

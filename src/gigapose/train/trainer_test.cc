@@ -159,6 +159,31 @@ TEST(Trainer, InitWeightsKeepRandomRestartsOnlyTheNamedTensors) {
   EXPECT_LE(b.loss - a.loss, 2.0 + 1e-6);  // the penalty is <= 1: tanh keeps the length in [0, sqrt 2]
 }
 
+TEST(Trainer, RotationWeightAddsTheRotatedTemplatesInfoNce) {
+  TrainOptions o = TinyOptions();
+  const std::string dir = testing::CreateTestDir();
+  PairSampler sampler(MakeMeshSource(o), o.sampler);
+  const std::vector<TrainingPair> pairs = {sampler.Sample(31), sampler.Sample(32)};
+  const TrainingBatch plain_batch = CollateBatch(pairs);
+  EXPECT_FALSE(plain_batch.rotated_images.defined()) << "rotated copies only when asked for";
+  const TrainingBatch batch = CollateBatch(pairs, /*rotated_templates=*/true);
+  ASSERT_TRUE(batch.rotated_images.defined());
+  EXPECT_EQ(batch.rotated_images.sizes(), batch.template_images.sizes());
+  EXPECT_GT((batch.rotated_points >= 0).all(-1).sum().item<int64_t>(), 10);
+  EXPECT_TRUE(torch::equal(CollateBatch(pairs, true).rotated_images, batch.rotated_images))
+      << "the angle comes from the pair's seed";
+
+  Trainer plain(o, JoinPaths(dir, "plain"));
+  o.loss.rotation_weight = 0.5;
+  Trainer rotating(o, JoinPaths(dir, "rotating"));
+  const StepStats a = plain.Evaluate(batch), b = rotating.Evaluate(batch);
+  EXPECT_EQ(a.rotation_infonce, 0.0) << "off by default, as in the reference";
+  EXPECT_GT(b.rotation_infonce, 0.0);
+  EXPECT_DOUBLE_EQ(a.infonce, b.infonce);
+  EXPECT_NEAR(b.loss - a.loss, 0.5 * b.rotation_infonce, 1e-4 * b.loss);
+  EXPECT_THROW(rotating.Evaluate(plain_batch), gigapose::Error) << "a batch without the copies is refused";
+}
+
 TEST(Trainer, OneStepChangesTheWeightsAndLowersTheLossOnAFixedBatch) {
   const TrainOptions o = TinyOptions();
   Trainer trainer(o, JoinPaths(testing::CreateTestDir(), "run"));
