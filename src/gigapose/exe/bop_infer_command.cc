@@ -79,6 +79,10 @@ int RunBopInfer(int argc, char** argv) {
   app.add_option("--banks", options.banks_dir, "template bank cache folder (default: <out>.banks/)");
   app.add_option("--level", level, "template icosphere level: 0 (42 views), 1 (162, the reference), 2 (642)")
       ->capture_default_str();
+  app.add_option("--inplane-smoothing-deg", options.onboarding.inplane_smoothing_deg,
+                 "average each template's F_ae features with copies rotated in-plane by -+ this angle (degrees; not "
+                 "in the reference; 0 = off; cached banks made otherwise are re-made)")
+      ->capture_default_str();
   app.add_option("--max-detections", options.max_detections_per_target,
                  "detections estimated per target (0 = the reference: 16, 32 for icbin)")
       ->capture_default_str();

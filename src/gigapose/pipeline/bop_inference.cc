@@ -227,6 +227,13 @@ void BopInferenceRun::PrepareObject(int obj_id) {
     } else if (bank.level != options_.onboarding.render.level) {
       why = "its template level is " + std::to_string(bank.level) + ", not " +
             std::to_string(options_.onboarding.render.level);
+    } else if (bank.inplane_smoothing_deg != options_.onboarding.inplane_smoothing_deg ||
+               (bank.inplane_smoothing_deg > 0 &&
+                bank.inplane_smoothing_copies != options_.onboarding.inplane_smoothing_copies)) {
+      why = "its F_ae in-plane smoothing is " + std::to_string(bank.inplane_smoothing_deg) + " deg x " +
+            std::to_string(bank.inplane_smoothing_copies) + ", not " +
+            std::to_string(options_.onboarding.inplane_smoothing_deg) + " deg x " +
+            std::to_string(options_.onboarding.inplane_smoothing_copies);
     } else if (bank.mesh_hash != HashFile(model_path)) {
       why = "the mesh '" + model_path + "' changed";
     }

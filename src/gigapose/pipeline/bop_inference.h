@@ -9,7 +9,8 @@
 //
 // Steps:
 //  * every object of the targets (test_targets_bop19.json) is onboarded from models/obj_{id:06d}.ply (mm), or its
-//    cached bank <banks_dir>/obj_{id:06d}.bank is loaded (re-made, with a message, if made with other features);
+//    cached bank <banks_dir>/obj_{id:06d}.bank is loaded (re-made, with a message, if made with other features,
+//    template level or in-plane smoothing, or from a changed mesh);
 //  * per target (scene, im, obj, inst_count): that object's detections of the image, sorted by detection score
 //    (stable), the top 16 kept (32 for a dataset folder named icbin); if the image has no detection of the object,
 //    all detections of the image are relabelled as that object (MegaPose trick); each is estimated and the

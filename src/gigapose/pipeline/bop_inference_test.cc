@@ -441,6 +441,14 @@ TEST(BopInference, NetworkPathWithRandomWeights) {
   EXPECT_EQ(static_cast<int>(results.estimates.size()), report.rows_written);
   EXPECT_EQ(static_cast<int>(ReadBopResults(report.multi_csv_path).estimates.size()), report.hypothesis_rows_written);
   EXPECT_NE(TemplateBank::Load(JoinPaths(options.out_path + ".banks", "obj_000005.bank")).features_id, "oracle");
+
+  // Banks of the same networks without the in-plane smoothing are re-made when it is asked for.
+  options.onboarding.inplane_smoothing_deg = 22.5;
+  options.out_path = JoinPaths(dir, "smoothed.csv");
+  options.banks_dir = JoinPaths(dir, "network.csv.banks");
+  const BopInferenceReport smoothed = RunBopInference(options);
+  EXPECT_EQ(smoothed.banks_remade, 3);
+  EXPECT_DOUBLE_EQ(TemplateBank::Load(JoinPaths(options.banks_dir, "obj_000005.bank")).inplane_smoothing_deg, 22.5);
 }
 
 std::string ErrorOf(const BopInferenceOptions& options) {

@@ -254,6 +254,8 @@ TemplateBank OnboardObject(const TriangleMesh& mesh, const std::string& mesh_pat
   bank.diameter_mm = MeshDiameter(mesh.vertices);
   bank.level = options.render.level;
   bank.template_distance_mm = options.render.distance_mm;
+  bank.inplane_smoothing_deg = options.inplane_smoothing_deg;
+  bank.inplane_smoothing_copies = options.inplane_smoothing_copies;
   bank.template_camera = options.render.camera;
   bank.ae_dim = backend.AeDim();
   bank.ist_dim = backend.IstDim();

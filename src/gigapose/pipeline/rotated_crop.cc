@@ -15,12 +15,14 @@ CropInput InplaneRotatedCrop(const cv::Mat& rgba, const cv::Mat& mask, const Box
                            Eigen::Matrix3d* crop_from_image) {
   const double c = std::cos(angle), s = std::sin(angle);
   const double cx = 0.5 * (box.x1 + box.x2), cy = 0.5 * (box.y1 + box.y2);
-  // The margins keep rotated coordinates positive; with them the shift at angle 0 is a whole number of pixels
-  // (cx, cy are whole or half), so that angle 0 gives the reference crop exactly.
-  const double margin = std::ceil(std::hypot(box.width(), box.height())) + 2.0;
-  const double mx = margin + (cx - std::floor(cx)), my = margin + (cy - std::floor(cy));
+  // The margin keeps rotated coordinates positive. It is not a whole number of pixels, so at angle 0 the tight
+  // box can come out one pixel wider than the reference's (a 0.4 % smaller scale). Kept as it is: a whole-pixel
+  // margin was tried (2026-12-24) and changed no yardstick figure beyond noise, but it flipped the demo's real
+  // image to a 180-degree-rotated pose at a higher RANSAC score (docs/MODEL.md, Session 10), and every measured
+  // recommendation of the shipped file was chosen with this crop.
+  const double margin = std::hypot(box.width(), box.height()) + 2.0;
   Eigen::Matrix3d rotated_from_image;
-  rotated_from_image << c, -s, mx - c * cx + s * cy, s, c, my - s * cx - c * cy, 0, 0, 1;
+  rotated_from_image << c, -s, margin - c * cx + s * cy, s, c, margin - s * cx - c * cy, 0, 0, 1;
   // Tight box of the rotated mask pixels (their centres, +-0.5 px), as integers.
   std::vector<cv::Point> pixels;
   cv::findNonZero(mask(cv::Rect(box.x1, box.y1, box.width(), box.height()) & cv::Rect(0, 0, mask.cols, mask.rows)),

@@ -25,34 +25,39 @@ cv::Mat CellColouredCrop() {
 
 PatchCell CellOfColour(const cv::Vec3b& colour) { return PatchCell{colour[0] / 16, colour[1] / 16}; }
 
-TEST(RotateCrop, ZeroAngleIsTheIdentity) {
+TEST(RotateCrop, ZeroAngleKeepsTheCrop) {
   cv::Mat mask = cv::Mat::zeros(kCropSize, kCropSize, CV_8U);
   mask(cv::Rect(0, 56, kCropSize, 112)).setTo(255);  // a letterboxed object: its box already fills the crop's width
   cv::Mat rgb = CellColouredCrop();
   rgb.setTo(cv::Scalar::all(0), mask == 0);
   const RotatedCrop copy = RotateCrop(rgb, mask, 0.0);
-  EXPECT_EQ(cv::countNonZero(copy.mask != mask), 0);
-  EXPECT_EQ(cv::norm(copy.rgb, rgb, cv::NORM_INF), 0.0);
+  // InplaneRotatedCrop's box may be one pixel wider (rotated_crop.cc): the mask edges move by at most a pixel.
+  EXPECT_LE(cv::countNonZero(copy.mask != mask), 2 * kCropSize);
   EXPECT_EQ(copy.matches.size(), 16u * 8u) << "every cell whose centre is in the mask";
-  for (const PatchMatch& m : copy.matches) EXPECT_EQ(m.query, m.templ);
+  for (const PatchMatch& m : copy.matches) {
+    EXPECT_EQ(m.query, m.templ);
+    const cv::Point centre(static_cast<int>(m.query.Centre().x()), static_cast<int>(m.query.Centre().y()));
+    EXPECT_EQ(CellOfColour(copy.rgb.at<cv::Vec3b>(centre)), m.templ);
+  }
 }
 
-TEST(InplaneRotatedCrop, ZeroAngleGivesTheReferenceCropForAnyBox) {
+TEST(InplaneRotatedCrop, ZeroAngleIsTheReferenceCropWithinAPixel) {
   cv::Mat rgb = CellColouredCrop(), mask = cv::Mat::zeros(kCropSize, kCropSize, CV_8U);
   for (const cv::Rect& object : {cv::Rect(20, 31, 101, 60), cv::Rect(7, 40, 150, 151), cv::Rect(50, 0, 64, 224)}) {
     mask.setTo(0);
     mask(object).setTo(255);
-    const cv::Mat rgba = MaskedRgba(rgb, mask);
     const BoxXyxy box = TightBox(mask);
     Eigen::Matrix3d crop_from_image;
-    const CropInput rotated = InplaneRotatedCrop(rgba, mask, box, 0.0, kCropSize, &crop_from_image);
+    const CropInput rotated = InplaneRotatedCrop(MaskedRgba(rgb, mask), mask, box, 0.0, kCropSize, &crop_from_image);
     const CropTransform reference = ComputeCropResizePad(box, kCropSize);
-    EXPECT_LT((crop_from_image - reference.crop_from_image).cwiseAbs().maxCoeff(), 1e-4) << object;
+    for (const Eigen::Vector2d corner : {Eigen::Vector2d(box.x1, box.y1), Eigen::Vector2d(box.x2, box.y2)}) {
+      const Eigen::Vector3d a = crop_from_image * corner.homogeneous(), b = reference.crop_from_image * corner.homogeneous();
+      EXPECT_LT((a - b).norm(), 1.5 * reference.scale) << object << ": the box's corners move by about an image pixel";
+    }
     cv::Mat reference_mask;
     ApplyCropResizePad(mask, reference).convertTo(reference_mask, CV_8U, 1.0 / 255);
-    // Equal pixels, except that the reference's last nearest resize (223 -> 224, which its M ignores) may move
-    // one row or column.
-    EXPECT_LE(cv::countNonZero(rotated.mask != reference_mask), kCropSize) << object;
+    EXPECT_LE(cv::countNonZero(rotated.mask != reference_mask), 3 * kCropSize) << object;
+    EXPECT_GT(cv::countNonZero(rotated.mask), 0.97 * cv::countNonZero(reference_mask)) << object;
   }
 }
 

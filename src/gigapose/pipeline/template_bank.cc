@@ -81,6 +81,8 @@ void TemplateBank::Save(const std::string& path, bool half_features) const {
   header["diameter_mm"] = diameter_mm;
   header["level"] = level;
   header["template_distance_mm"] = template_distance_mm;
+  header["inplane_smoothing_deg"] = inplane_smoothing_deg;
+  header["inplane_smoothing_copies"] = inplane_smoothing_copies;
   header["template_camera"] = {template_camera.fx, template_camera.fy, template_camera.cx, template_camera.cy,
                                template_camera.width, template_camera.height};
   header["num_templates"] = num_templates;
@@ -239,6 +241,11 @@ TemplateBank TemplateBank::Load(const std::string& path) {
     bank.diameter_mm = NumberField(header.at("diameter_mm"), path, "diameter_mm");
     bank.level = IntField(header.at("level"), path, "level");
     bank.template_distance_mm = NumberField(header.at("template_distance_mm"), path, "template_distance_mm");
+    if (header.contains("inplane_smoothing_deg")) {
+      bank.inplane_smoothing_deg = NumberField(header.at("inplane_smoothing_deg"), path, "inplane_smoothing_deg");
+      bank.inplane_smoothing_copies =
+          IntField(header.at("inplane_smoothing_copies"), path, "inplane_smoothing_copies");
+    }
     const std::vector<double> cam = NumbersField(header.at("template_camera"), 6, path, "template_camera");
     bank.template_camera = CameraIntrinsics(
         cam[0], cam[1], cam[2], cam[3],

@@ -43,6 +43,10 @@ struct TemplateBank {
   double diameter_mm = 0;
   int level = 1;                  // icosphere level of the templates
   double template_distance_mm = 400;
+  // OnboardingOptions::inplane_smoothing_deg / _copies the F_ae features were made with (0 = none, the reference;
+  // banks written before the option read as 0).
+  double inplane_smoothing_deg = 0;
+  int inplane_smoothing_copies = 1;
   CameraIntrinsics template_camera;
 
   int num_templates = 0;

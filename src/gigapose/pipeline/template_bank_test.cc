@@ -47,7 +47,9 @@ TemplateBank RandomBank(int n, int ae_dim, int ist_dim) {
 
 TEST(TemplateBank, SaveLoadRoundTripFloat32AndFloat16) {
   const std::string dir = testing::CreateTestDir();
-  const TemplateBank bank = RandomBank(5, 8, 4);
+  TemplateBank bank = RandomBank(5, 8, 4);
+  bank.inplane_smoothing_deg = 22.5;
+  bank.inplane_smoothing_copies = 2;
   for (bool half : {false, true}) {
     const std::string path = JoinPaths(dir, half ? "half.bank" : "full.bank");
     bank.Save(path, half);
@@ -56,6 +58,8 @@ TEST(TemplateBank, SaveLoadRoundTripFloat32AndFloat16) {
     EXPECT_EQ(loaded.mesh_hash, bank.mesh_hash);
     EXPECT_EQ(loaded.features_id, bank.features_id);
     EXPECT_DOUBLE_EQ(loaded.diameter_mm, 123.4);
+    EXPECT_DOUBLE_EQ(loaded.inplane_smoothing_deg, 22.5);
+    EXPECT_EQ(loaded.inplane_smoothing_copies, 2);
     EXPECT_EQ(loaded.masks, bank.masks);
     EXPECT_EQ(loaded.patch_masks, bank.patch_masks);
     EXPECT_EQ(loaded.crop_png, bank.crop_png);
