@@ -202,7 +202,8 @@ TEST(Onboarding, InplaneSmoothingAveragesTheRotatedCopiesCellByCell) {
     const double norm = std::sqrt(f[cell] * f[cell] + f[kPatchCount + cell] * f[kPatchCount + cell] +
                                   f[2 * kPatchCount + cell] * f[2 * kPatchCount + cell]);
     EXPECT_NEAR(norm, 1.0, 1e-5) << "L2-normalised";
-    const double x = 0.5 * f[cell] / f[2 * kPatchCount + cell] * 224, y = 0.5 * f[kPatchCount + cell] / f[2 * kPatchCount + cell] * 224;
+    const double b = f[2 * kPatchCount + cell];  // the third component, 0.5 before the normalisation
+    const double x = 0.5 * f[cell] / b * 224, y = 0.5 * f[kPatchCount + cell] / b * 224;
     const Eigen::Vector2d corner = PatchCell::FromIndex(cell).Corner();
     if (x >= corner.x() - 2 && x <= corner.x() + 16 && y >= corner.y() - 2 && y <= corner.y() + 16) ++inside;
     if (std::abs(x - c.x()) > 0.5 || std::abs(y - c.y()) > 0.5) ++moved;  // the copies' pixels are off-centre

@@ -51,7 +51,8 @@ TEST(InplaneRotatedCrop, ZeroAngleIsTheReferenceCropWithinAPixel) {
     const CropInput rotated = InplaneRotatedCrop(MaskedRgba(rgb, mask), mask, box, 0.0, kCropSize, &crop_from_image);
     const CropTransform reference = ComputeCropResizePad(box, kCropSize);
     for (const Eigen::Vector2d corner : {Eigen::Vector2d(box.x1, box.y1), Eigen::Vector2d(box.x2, box.y2)}) {
-      const Eigen::Vector3d a = crop_from_image * corner.homogeneous(), b = reference.crop_from_image * corner.homogeneous();
+      const Eigen::Vector3d a = crop_from_image * corner.homogeneous();
+      const Eigen::Vector3d b = reference.crop_from_image * corner.homogeneous();
       EXPECT_LT((a - b).norm(), 1.5 * reference.scale) << object << ": the box's corners move by about an image pixel";
     }
     cv::Mat reference_mask;

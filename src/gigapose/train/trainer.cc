@@ -340,9 +340,9 @@ StepStats Trainer::Forward(const TrainingBatch& batch, bool backward) {
         const torch::Tensor f_r = ae_->AeFeatures(batch.rotated_images);
         const torch::Tensor rotated_valid = (batch.rotated_points >= 0).all(-1);
         if (rotated_valid.any().item<bool>()) {
-          const torch::Tensor rotation = InfoNceLoss(GatherPatchFeatures(f_t, batch.rotated_source_points, rotated_valid),
-                                                     GatherPatchFeatures(f_r, batch.rotated_points, rotated_valid),
-                                                     options_.loss.tau);
+          const torch::Tensor rotation =
+              InfoNceLoss(GatherPatchFeatures(f_t, batch.rotated_source_points, rotated_valid),
+                          GatherPatchFeatures(f_r, batch.rotated_points, rotated_valid), options_.loss.tau);
           stats.rotation_infonce = rotation.item<double>();
           total = total + options_.loss.rotation_weight * rotation;
         }
