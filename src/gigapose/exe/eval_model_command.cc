@@ -36,8 +36,9 @@ void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options) {
                   "in-plane rotated query crops (1 = the reference; 0 = the weight file's recommendation)")
       ->capture_default_str();
   app->add_option("--canonical-inplane", options->canonical_inplane,
-                  "a second pass on the query cropped rotated back by the in-plane angles of the N best hypotheses (not "
-                  "in the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight file's recommendation")
+                  "a second pass on the query cropped rotated back by the first N distinct in-plane angles of the "
+                  "hypotheses, best first (not in the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight "
+                  "file's recommendation")
       ->capture_default_str();
   app->add_option("--coarse-improvements", options->coarse_improvements,
                   "--refine-translation and --correct-off-axis together (not in the reference): 1 = on, 0 = off, -1 = "

@@ -44,8 +44,9 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
   r->Add("query_rotations", &o->query_rotations,
          "in-plane rotated query crops (1 = the reference, 0 = the weight file's recommendation)");
   r->Add("canonical_inplane", &o->canonical_inplane,
-         "a second pass on the query cropped rotated back by the in-plane angles of the N best hypotheses (not in "
-         "the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight file's recommendation");
+         "a second pass on the query cropped rotated back by the first N distinct in-plane angles of the "
+         "hypotheses, best first (not in the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight file's "
+         "recommendation");
   r->Add("coarse_improvements", &o->coarse_improvements,
          "ransac.refine_translation + recovery.correct_off_axis together (not in the reference): 1 = on, 0 = off, "
          "-1 = the weight file's recommendation");

@@ -1,6 +1,18 @@
 #include "gigapose/pipeline/feature_backend.h"
 
+#include "gigapose/util/check.h"
+
 namespace gigapose {
+
+CropInput CropInputFromRgba(const cv::Mat& rgba) {
+  GP_CHECK(rgba.type() == CV_32FC4) << "CropInputFromRgba: expects CV_32FC4, got type " << rgba.type();
+  CropInput input;
+  cv::Mat channels[4];
+  cv::split(rgba, channels);
+  cv::merge(channels, 3, input.rgb);
+  channels[3].convertTo(input.mask, CV_8U);
+  return input;
+}
 
 bool PatchSurfacePoint(const cv::Mat& mask, const cv::Mat* xyz, int row, int col, Eigen::Vector2d* pixel,
                        Eigen::Vector3d* point) {

@@ -38,6 +38,10 @@ struct CropInput {
   std::optional<Rigid3d> cam_from_obj;
 };
 
+// A 4-channel crop (CV_32FC4: masked RGB in [0, 1], mask 0/1) as a backend's input: rgb = its first 3 channels,
+// mask = the 4th as CV_8U; nothing else is set.
+CropInput CropInputFromRgba(const cv::Mat& rgba);
+
 // Where patch (row, col) of a 224x224 crop looks: the centre pixel (14 col + 7, 14 row + 7) if `mask` (CV_8U) is
 // set there, else the mean of the patch's mask pixels (the oracle's F_ae rule; PoseRefiner locates rendered and
 // query patches with it), with the object point there when `xyz` (CV_32FC3) is given. False when the patch has

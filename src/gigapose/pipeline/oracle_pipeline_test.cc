@@ -363,8 +363,8 @@ class CountingOracle : public OracleBackend {
   int ae_crops = 0, ist_crops = 0;
 };
 
-// The canonical second pass (canonical_inplane = N) adds one crop per distinct in-plane angle of the N best
-// hypotheses and encodes only those: F_ae runs once per crop in all, F_ist at most once per crop.
+// The canonical second pass (canonical_inplane = N) adds one crop for each of the first N distinct in-plane angles
+// of the hypotheses and encodes only those: F_ae runs once per crop in all, F_ist at most once per crop.
 TEST(PoseEstimator, CanonicalPassEncodesOnlyTheCropsItAdds) {
   const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
   auto backend = std::make_shared<CountingOracle>(MeshDiameter(mesh.vertices));

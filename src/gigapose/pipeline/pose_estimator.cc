@@ -215,11 +215,7 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
   // masked image is kept for the rotated crops).
   query.masked_rgba = MaskedRgba(rgb, mask);
   const CropTransform transform = ComputeCropResizePad(box, kCropSize);
-  CropInput crop;
-  cv::Mat channels[4];
-  cv::split(ApplyCropResizePad(query.masked_rgba, transform), channels);
-  cv::merge(channels, 3, crop.rgb);
-  channels[3].convertTo(crop.mask, CV_8U);
+  CropInput crop = CropInputFromRgba(ApplyCropResizePad(query.masked_rgba, transform));
   const Eigen::Matrix3d detection_crop_from_image = transform.crop_from_image;
   crop.crop_from_image = detection_crop_from_image;
   crop.reference_crop = transform;

@@ -62,12 +62,13 @@ struct PoseEstimatorOptions {
   // F_ae that is not invariant to it (docs/MODEL.md), for N x the F_ae and retrieval cost.
   int query_rotations = 0;
   // Improvement over the reference (off = the reference): a second pass that undoes the query's in-plane
-  // rotation. After the first pass over the query crops, the query is cropped once more per hypothesis of the
-  // N best (N = this value; hypotheses whose angles lie within 10 degrees of one already taken are skipped),
-  // rotated back by its in-plane angle (its RANSAC similarity's rotation) so that it looks like its template, and
-  // retrieval, F_ist and RANSAC run again over all the crops, each template keeping its best score. The first
-  // pass's crops and the heads' predictions of its candidates are not recomputed. -1 = what the weight file
-  // recommends (else off), 0 = off (the reference), N in [1, similarity.k] = on. Not with the PnP method.
+  // rotation. After the first pass over the query crops, the query is cropped once more for each of the first N
+  // distinct in-plane angles of the hypotheses, best first (N = this value; an angle within 10 degrees of one
+  // already taken is skipped and the next hypothesis's is tried), rotated back by that angle (the hypothesis's
+  // RANSAC similarity's rotation) so that it looks like its template, and retrieval, F_ist and RANSAC run again
+  // over all the crops, each template keeping its best score. The first pass's crops and the heads' predictions
+  // of its candidates are not recomputed. -1 = what the weight file recommends (else off), 0 = off (the
+  // reference), N in [1, similarity.k] = on. Not with the PnP method.
   int canonical_inplane = -1;
   // The coarse pose's improvements over the reference, together: coarse.ransac.refine_translation and
   // coarse.recovery.correct_off_axis (each also on when set there). -1 = what the weight file recommends (else

@@ -52,12 +52,7 @@ CropInput InplaneRotatedCrop(const cv::Mat& rgba, const cv::Mat& mask, const Box
   cv::Mat crop;
   cv::warpAffine(rgba, crop, warp, cv::Size(size, size), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
                  cv::BORDER_CONSTANT, cv::Scalar::all(0));
-  CropInput input;
-  cv::Mat channels[4];
-  cv::split(crop, channels);
-  cv::merge(channels, 3, input.rgb);
-  channels[3].convertTo(input.mask, CV_8U);
-  return input;
+  return CropInputFromRgba(crop);
 }
 
 std::vector<PatchMatch> RotatedCopyMatches(const cv::Mat& copy_mask, const Eigen::Matrix3d& original_from_copy,

@@ -64,10 +64,31 @@ torch::Tensor ImagesToTensor(const std::vector<TrainingPair>& pairs, bool query)
   return CropsToTensor(crops);
 }
 
+// The reference's layout of a batch's patch pairs: grid^2 slots per pair (slot = the query patch's index), the
+// (x, y) cells of each side, (-1, -1) where there is no match. templ_points, query_points: B x 256 x 2 int64.
+void PointLayout(const std::vector<const std::vector<PatchMatch>*>& matches, torch::Tensor* templ_points,
+                 torch::Tensor* query_points) {
+  const int64_t b = static_cast<int64_t>(matches.size());
+  *templ_points = torch::full({b, kPatchCount, 2}, -1, torch::kInt64);
+  *query_points = torch::full({b, kPatchCount, 2}, -1, torch::kInt64);
+  auto tp = templ_points->accessor<int64_t, 3>();
+  auto qp = query_points->accessor<int64_t, 3>();
+  for (int64_t i = 0; i < b; ++i) {
+    for (const PatchMatch& m : *matches[i]) {
+      const int64_t k = m.query.index();
+      GP_CHECK(k >= 0 && k < kPatchCount) << "CollateBatch: query patch (" << m.query.x << ", " << m.query.y
+                                          << ") off the grid";
+      tp[i][k][0] = m.templ.x;
+      tp[i][k][1] = m.templ.y;
+      qp[i][k][0] = m.query.x;
+      qp[i][k][1] = m.query.y;
+    }
+  }
+}
+
 // The rotated template copies of a batch (TrainingBatch::rotated_*): the angle is drawn from the pair's seed, so a
 // pair read back from the cache gets the same copy.
 void AddRotatedTemplates(const std::vector<TrainingPair>& pairs, TrainingBatch* batch) {
-  const int64_t b = static_cast<int64_t>(pairs.size());
   std::vector<RotatedCrop> copies;
   for (const TrainingPair& pair : pairs) {
     std::mt19937_64 rng(pair.seed ^ 0x9e3779b97f4a7c15ULL);
@@ -75,21 +96,13 @@ void AddRotatedTemplates(const std::vector<TrainingPair>& pairs, TrainingBatch* 
     copies.push_back(RotateCrop(pair.template_rgb, pair.template_mask, angle));
   }
   std::vector<const cv::Mat*> crops;
-  for (const RotatedCrop& copy : copies) crops.push_back(&copy.rgb);
-  batch->rotated_images = CropsToTensor(crops);
-  batch->rotated_points = torch::full({b, kPatchCount, 2}, -1, torch::kInt64);
-  batch->rotated_source_points = torch::full({b, kPatchCount, 2}, -1, torch::kInt64);
-  auto rp = batch->rotated_points.accessor<int64_t, 3>();
-  auto sp = batch->rotated_source_points.accessor<int64_t, 3>();
-  for (int64_t i = 0; i < b; ++i) {
-    for (const PatchMatch& m : copies[i].matches) {
-      const int64_t k = m.query.index();
-      rp[i][k][0] = m.query.x;
-      rp[i][k][1] = m.query.y;
-      sp[i][k][0] = m.templ.x;
-      sp[i][k][1] = m.templ.y;
-    }
+  std::vector<const std::vector<PatchMatch>*> matches;
+  for (const RotatedCrop& copy : copies) {
+    crops.push_back(&copy.rgb);
+    matches.push_back(&copy.matches);
   }
+  batch->rotated_images = CropsToTensor(crops);
+  PointLayout(matches, &batch->rotated_source_points, &batch->rotated_points);
 }
 
 // The features of the valid slots of a (B x 256 x 2) point layout: B x D x g x g features -> N x D.
@@ -116,23 +129,12 @@ TrainingBatch CollateBatch(const std::vector<TrainingPair>& pairs, bool rotated_
   TrainingBatch batch;
   batch.template_images = ImagesToTensor(pairs, false);
   batch.query_images = ImagesToTensor(pairs, true);
-  // The reference's layout: grid^2 slots per pair (slot = query patch index), (-1, -1) where there is no match.
-  const int64_t n = kPatchCount;
-  batch.template_points = torch::full({b, n, 2}, -1, torch::kInt64);
-  batch.query_points = torch::full({b, n, 2}, -1, torch::kInt64);
+  std::vector<const std::vector<PatchMatch>*> matches;
+  for (const TrainingPair& pair : pairs) matches.push_back(&pair.correspondences.matches);
+  PointLayout(matches, &batch.template_points, &batch.query_points);
   batch.gt_scale = torch::empty({b}, torch::kFloat32);
   batch.gt_inplane = torch::empty({b}, torch::kFloat32);
-  auto tp = batch.template_points.accessor<int64_t, 3>();
-  auto qp = batch.query_points.accessor<int64_t, 3>();
   for (int64_t i = 0; i < b; ++i) {
-    for (const PatchMatch& m : pairs[i].correspondences.matches) {
-      const int64_t k = m.query.index();
-      GP_CHECK(k >= 0 && k < n) << "CollateBatch: query patch (" << m.query.x << ", " << m.query.y << ") off the grid";
-      tp[i][k][0] = m.templ.x;
-      tp[i][k][1] = m.templ.y;
-      qp[i][k][0] = m.query.x;
-      qp[i][k][1] = m.query.y;
-    }
     batch.gt_scale[i] = static_cast<float>(pairs[i].relative_scale);
     batch.gt_inplane[i] = static_cast<float>(pairs[i].inplane_angle);
   }
