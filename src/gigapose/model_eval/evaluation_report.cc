@@ -3,6 +3,8 @@
 #include <cmath>
 #include <iomanip>
 #include <limits>
+#include <map>
+#include <random>
 #include <sstream>
 
 #include "gigapose/eval/pose_error.h"
@@ -210,6 +212,73 @@ std::vector<FactorBin> SweepBins(const std::vector<EvaluatedQuery>& rows, const 
   return bins;
 }
 
+namespace {
+
+// Max - min over the angles of the share of views that succeed at each angle, in percentage points;
+// outcomes[v][a] = view v succeeded at angle a.
+double RangePoints(const std::vector<std::vector<char>>& outcomes) {
+  const size_t num_angles = outcomes.front().size();
+  double lo = 1e9, hi = -1e9;
+  for (size_t a = 0; a < num_angles; ++a) {
+    int hits = 0;
+    for (const std::vector<char>& view : outcomes) hits += view[a];
+    const double share = 100.0 * hits / outcomes.size();
+    lo = std::min(lo, share), hi = std::max(hi, share);
+  }
+  return hi - lo;
+}
+
+// The q-quantile (0..1) of `values` by the nearest rank.
+double Quantile(std::vector<double> values, double q) {
+  std::sort(values.begin(), values.end());
+  const size_t k = std::min(values.size() - 1, static_cast<size_t>(std::floor(q * (values.size() - 1) + 0.5)));
+  return values[k];
+}
+
+}  // namespace
+
+SweepFlatness MeasureSweepFlatness(const std::vector<EvaluatedQuery>& rows, const std::vector<double>& angles_deg,
+                                   int resamples, uint64_t seed) {
+  GP_CHECK(resamples > 0) << "resamples must be > 0, got " << resamples;
+  // view (object, query) -> success per angle (-1 = not rendered at that angle).
+  std::map<std::pair<std::string, int>, std::vector<int>> by_view;
+  for (const EvaluatedQuery& r : rows) {
+    if (r.distribution != "sweep") continue;
+    for (size_t a = 0; a < angles_deg.size(); ++a) {
+      if (std::abs(r.sweep_angle_deg - angles_deg[a]) > 1e-9) continue;
+      std::vector<int>& view = by_view[{r.object, r.query}];
+      view.resize(angles_deg.size(), -1);
+      view[a] = r.top1_view_err < kViewThresholdDeg;
+    }
+  }
+  std::vector<std::vector<char>> outcomes;
+  for (const auto& [key, view] : by_view) {
+    if (std::count(view.begin(), view.end(), -1) == 0) outcomes.emplace_back(view.begin(), view.end());
+  }
+  SweepFlatness f;
+  f.views = static_cast<int>(outcomes.size());
+  if (outcomes.empty() || angles_deg.empty()) return f;
+  f.range_points = RangePoints(outcomes);
+  std::mt19937_64 rng(seed);
+  std::vector<double> flat, boot;
+  std::vector<std::vector<char>> draw(outcomes.size());
+  for (int k = 0; k < resamples; ++k) {
+    for (size_t v = 0; v < outcomes.size(); ++v) {
+      draw[v] = outcomes[v];
+      std::shuffle(draw[v].begin(), draw[v].end(), rng);
+    }
+    flat.push_back(RangePoints(draw));
+    std::uniform_int_distribution<size_t> pick(0, outcomes.size() - 1);
+    for (size_t v = 0; v < outcomes.size(); ++v) draw[v] = outcomes[pick(rng)];
+    boot.push_back(RangePoints(draw));
+  }
+  f.flat_median_points = Quantile(flat, 0.5);
+  f.flat_p95_points = Quantile(flat, 0.95);
+  f.ci_lo_points = Quantile(boot, 0.05);
+  f.ci_hi_points = Quantile(boot, 0.95);
+  return f;
+}
+
 nlohmann::json ModelEvaluationReport::ToJson() const {
   nlohmann::json j;
   for (const auto& [set, conditions] : sets) {
@@ -217,7 +286,14 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
   }
   for (const auto& [set, bins] : inplane_sweep) {
     for (const FactorBin& b : bins) j["inplane_sweep"][set].push_back(BinJson(b));
-    j["inplane_sweep_range_points"][set] = inplane_sweep_range_points.at(set);
+    const SweepFlatness& f = inplane_sweep_flatness.at(set);
+    j["inplane_sweep_range_points"][set] = f.range_points;
+    j["inplane_sweep_flatness"][set] = {{"views", f.views},
+                                        {"range_points", f.range_points},
+                                        {"flat_median_points", f.flat_median_points},
+                                        {"flat_p95_points", f.flat_p95_points},
+                                        {"ci_lo_points", f.ci_lo_points},
+                                        {"ci_hi_points", f.ci_hi_points}};
   }
   for (const auto& [set, bins] : factors) {
     for (const FactorBin& b : bins) j["factors"][set].push_back(BinJson(b));
@@ -277,13 +353,16 @@ std::string ModelEvaluationReport::Markdown() const {
     s << "\nIn-plane sweep (the same views rotated about the ray; GT masks; top-1 < 20° in %, AR_MSPD):\n\n| set |";
     const std::vector<FactorBin>& first = inplane_sweep.begin()->second;
     for (const FactorBin& b : first) s << " " << b.label << "° |";
-    s << " range (points) |\n|---|";
-    for (size_t k = 0; k <= first.size(); ++k) s << "---|";
+    s << " range (points) | range, 90 % interval | a flat curve's range, median / 95 % | views |\n|---|";
+    for (size_t k = 0; k < first.size() + 4; ++k) s << "---|";
     s << "\n";
     for (const auto& [set, bins] : inplane_sweep) {
       s << "| " << set << " |";
       for (const FactorBin& b : bins) s << " " << Fixed(100 * b.top1_accuracy, 0) << " / " << Fixed(b.ar_mspd, 2) << " |";
-      s << " " << Fixed(inplane_sweep_range_points.at(set), 1) << " |\n";
+      const SweepFlatness& f = inplane_sweep_flatness.at(set);
+      s << " " << Fixed(f.range_points, 1) << " | " << Fixed(f.ci_lo_points, 1) << "-" << Fixed(f.ci_hi_points, 1)
+        << " | " << Fixed(f.flat_median_points, 1) << " / " << Fixed(f.flat_p95_points, 1) << " | " << f.views
+        << " |\n";
     }
   }
   if (!factors.empty()) {

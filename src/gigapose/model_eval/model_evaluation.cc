@@ -324,7 +324,7 @@ nlohmann::json WeightsInfo(const std::string& path) {
 }
 
 // One object set's rows aggregated into the report: metrics per distribution and mask condition, factor bins and
-// the in-plane sweep (with its range in accuracy points).
+// the in-plane sweep (with its range in accuracy points and that range's noise).
 void AggregateSet(const std::string& name, const std::vector<EvaluatedQuery>& rows,
                   const ModelEvaluationOptions& options, ModelEvaluationReport* report) {
   std::vector<ConditionMetrics>& metrics = report->sets[name];
@@ -341,11 +341,8 @@ void AggregateSet(const std::string& name, const std::vector<EvaluatedQuery>& ro
   }
   report->factors[name] = FactorBins(rows);
   if (options.sweep_scenes_per_object > 0) {
-    const std::vector<FactorBin> sweep = SweepBins(rows, options.sweep_angles_deg);
-    double lo = 1, hi = 0;
-    for (const FactorBin& b : sweep) lo = std::min(lo, b.top1_accuracy), hi = std::max(hi, b.top1_accuracy);
-    report->inplane_sweep[name] = sweep;
-    report->inplane_sweep_range_points[name] = 100 * (hi - lo);
+    report->inplane_sweep[name] = SweepBins(rows, options.sweep_angles_deg);
+    report->inplane_sweep_flatness[name] = MeasureSweepFlatness(rows, options.sweep_angles_deg);
   }
 }
 

@@ -134,6 +134,26 @@ struct FactorBin {
   double top1_accuracy = 0, top5_accuracy = 0, ar_mssd = 0, ar_mspd = 0;
 };
 
+// How flat a set's in-plane sweep is, with the noise of its sample. The sweep renders the same views at every
+// angle, so a view's outcomes over the angles are paired; a view is a (object, query) pair of "sweep" rows.
+//   range_points: max - min top-1 accuracy (< 20 deg) over the angles, in percentage points;
+//   flat_median_points / flat_p95_points: the median and 95th percentile of the range that a curve without any
+//     angle effect shows with these views (each view's outcomes permuted over the angles). A range above
+//     flat_p95_points says the angle matters (p < 0.05); "flat within X points" can only be told from noise when
+//     flat_median_points is well under X;
+//   ci_lo_points / ci_hi_points: 5th and 95th percentiles of the range over the views resampled with replacement.
+struct SweepFlatness {
+  int views = 0;                // views rendered at every angle (the others are left out)
+  double range_points = 0;
+  double flat_median_points = 0, flat_p95_points = 0;
+  double ci_lo_points = 0, ci_hi_points = 0;
+};
+
+// The flatness of the sweep rows of one set at `angles_deg`, from `resamples` permutations and bootstrap draws of
+// a generator seeded with `seed` (deterministic). Views missing an angle are left out; no complete view = zeros.
+SweepFlatness MeasureSweepFlatness(const std::vector<EvaluatedQuery>& rows, const std::vector<double>& angles_deg,
+                                   int resamples = 2000, uint64_t seed = 1);
+
 struct RealImageResult {
   std::string name;
   bool success = false;
@@ -154,8 +174,8 @@ struct ModelEvaluationReport {
   std::vector<EvaluatedQuery> queries;                        // every row (queries.csv)
   // object set -> the in-plane sweep (one bin per sweep angle) and the factor bins.
   std::map<std::string, std::vector<FactorBin>> inplane_sweep, factors;
-  // object set -> max - min top-1 accuracy over the sweep angles (percentage points): flat = invariant.
-  std::map<std::string, double> inplane_sweep_range_points;
+  // object set -> the sweep's range over the angles with its noise (flat = invariant).
+  std::map<std::string, SweepFlatness> inplane_sweep_flatness;
   int query_rotations = 1;                                    // what the estimator used
   int canonical_crops = 0;                                    // the same (0 = no canonical second pass)
   bool refine_translation = false, correct_off_axis = false;  // the coarse improvements used

@@ -1,6 +1,7 @@
 #include "gigapose/model_eval/model_evaluation.h"
 
 #include <cmath>
+#include <functional>
 
 #include <Eigen/Geometry>
 
@@ -99,12 +100,17 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
     ASSERT_EQ(report.inplane_sweep.at(set).size(), 2u) << set;
     EXPECT_EQ(report.inplane_sweep.at(set)[1].num_queries, 1);
     EXPECT_FALSE(report.factors.at(set).empty());
+    EXPECT_EQ(report.inplane_sweep_flatness.at(set).views, 1) << set;
   }
   // 2 sets x (2 distributions x 2 conditions + 2 sweep angles).
   EXPECT_EQ(report.queries.size(), 12u);
   for (const EvaluatedQuery& q : report.queries) {
-    if (q.distribution == "sweep") EXPECT_NEAR(q.inplane_deg, q.sweep_angle_deg, 3.0) << "the sweep sets the angle";
-    if (q.distribution == "upright") EXPECT_LT(q.inplane_deg, 180.0);
+    if (q.distribution == "sweep") {
+      EXPECT_NEAR(q.inplane_deg, q.sweep_angle_deg, 3.0) << "the sweep sets the angle";
+    }
+    if (q.distribution == "upright") {
+      EXPECT_LT(q.inplane_deg, 180.0);
+    }
     EXPECT_GE(q.off_axis_deg, 0);
     EXPECT_GT(q.size_px, 0);
   }
@@ -118,10 +124,73 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
   const nlohmann::json json = ReadJsonFile(JoinPaths(options.out_dir, "report.json"));
   EXPECT_EQ(json["sets"]["ycbv"].size(), 4u);
   EXPECT_EQ(json["canonical_crops"], 1);
+  EXPECT_EQ(json["inplane_sweep_flatness"]["ycbv"]["views"], 1);
   EXPECT_EQ(json["correct_off_axis"], true);
   EXPECT_EQ(ReadTextFile(JoinPaths(options.out_dir, "report.md")).rfind(
                 "Estimator: 2 query crop(s), 1 canonical crop(s), correct_off_axis.", 0),
             0u);
+}
+
+// Sweep rows of `views` views of one object at `angles`: view v succeeds at angle a when success(v, a).
+std::vector<EvaluatedQuery> SweepRows(int views, const std::vector<double>& angles,
+                                      const std::function<bool(int, size_t)>& success) {
+  std::vector<EvaluatedQuery> rows;
+  for (int v = 0; v < views; ++v) {
+    for (size_t a = 0; a < angles.size(); ++a) {
+      EvaluatedQuery r;
+      r.set = "s", r.object = "obj", r.distribution = "sweep", r.query = v, r.sweep_angle_deg = angles[a];
+      r.top1_view_err = success(v, a) ? 5.0 : 90.0;
+      rows.push_back(r);
+    }
+  }
+  return rows;
+}
+
+// Views that succeed at every angle or at none are flat whatever the noise: range 0, and so are the flat
+// curve's range and the interval.
+TEST(MeasureSweepFlatness, ViewsAlikeAtEveryAngleAreFlat) {
+  const std::vector<double> angles = {0, 45, 90};
+  const SweepFlatness f = MeasureSweepFlatness(SweepRows(20, angles, [](int v, size_t) { return v % 3 == 0; }), angles);
+  EXPECT_EQ(f.views, 20);
+  EXPECT_EQ(f.range_points, 0);
+  EXPECT_EQ(f.flat_median_points, 0);
+  EXPECT_EQ(f.flat_p95_points, 0);
+  EXPECT_EQ(f.ci_lo_points, 0);
+  EXPECT_EQ(f.ci_hi_points, 0);
+}
+
+// Every view right at 0 deg and wrong at 90 deg: a 100-point range, far above what the same views show with
+// their outcomes permuted over the angles (each view then has one success at a random angle: the range is
+// 2 |X - 25| / 50 points with X ~ Binomial(50, 1/2), median about 8, 95th percentile about 28).
+TEST(MeasureSweepFlatness, AnAngleEffectStandsAboveTheFlatCurvesRange) {
+  const std::vector<double> angles = {0, 90};
+  const std::vector<EvaluatedQuery> rows = SweepRows(50, angles, [](int, size_t a) { return a == 0; });
+  const SweepFlatness f = MeasureSweepFlatness(rows, angles);
+  EXPECT_EQ(f.range_points, 100);
+  EXPECT_EQ(f.ci_lo_points, 100);  // every resampled view has the same pattern
+  EXPECT_EQ(f.ci_hi_points, 100);
+  EXPECT_GT(f.flat_median_points, 0);
+  EXPECT_LT(f.flat_median_points, 20);
+  EXPECT_GT(f.flat_p95_points, f.flat_median_points);
+  EXPECT_LT(f.flat_p95_points, 45);
+  // Deterministic for one seed.
+  const SweepFlatness g = MeasureSweepFlatness(rows, angles);
+  EXPECT_EQ(g.flat_median_points, f.flat_median_points);
+  EXPECT_EQ(g.flat_p95_points, f.flat_p95_points);
+}
+
+// A view missing an angle is left out, and rows of the other distributions are not sweep views.
+TEST(MeasureSweepFlatness, CountsOnlyViewsRenderedAtEveryAngle) {
+  const std::vector<double> angles = {0, 90};
+  std::vector<EvaluatedQuery> rows = SweepRows(4, angles, [](int, size_t a) { return a == 0; });
+  rows.pop_back();  // view 3 at 90 deg
+  EvaluatedQuery uniform = rows.front();
+  uniform.distribution = "uniform", uniform.query = 7;
+  rows.push_back(uniform);
+  const SweepFlatness f = MeasureSweepFlatness(rows, angles);
+  EXPECT_EQ(f.views, 3);
+  EXPECT_EQ(f.range_points, 100);
+  EXPECT_EQ(MeasureSweepFlatness({}, angles).views, 0);
 }
 
 // A BOP models folder brings its symmetries (from models_eval when models/ lists none): LM-O object 10 (egg box)

@@ -25,13 +25,55 @@ void NetworkOptions::Check() const {
   GP_CHECK(!(bf16 && force_fp32)) << "network options bf16 and force_fp32 are both set";
 }
 
+namespace {
+
+// The inference settings a weight file recommends in its provenance (measured with it), else these defaults.
+struct InferenceRecommendations {
+  int query_rotations = 1;           // provenance "query_rotations"
+  int canonical_inplane = 0;         // provenance "canonical_inplane" (true = 1 crop, false = 0 = off)
+  bool coarse_improvements = false;  // provenance "coarse_improvements"
+};
+
+// The recommendations of `weights`; a key the file lacks keeps its default. Throws naming the file and the value
+// on a value out of range.
+InferenceRecommendations ReadRecommendations(const WeightFile& weights, const std::string& weights_path) {
+  InferenceRecommendations recommended;
+  if (!weights.provenance.is_object()) return recommended;
+  // The value of `key` checked by `valid` (which `expected` describes); null when the file has none.
+  const auto read = [&](const char* key, bool (*valid)(const nlohmann::json&), const char* expected) {
+    const nlohmann::json* value = weights.provenance.contains(key) ? &weights.provenance.at(key) : nullptr;
+    GP_CHECK(value == nullptr || valid(*value)) << "weight file '" << weights_path << "': provenance " << key
+                                                << " must be " << expected << ", got " << value->dump();
+    return value;
+  };
+  if (const nlohmann::json* r = read(
+          "query_rotations",
+          [](const nlohmann::json& v) { return v.is_number_integer() && v.get<int>() >= 1 && v.get<int>() <= 64; },
+          "an integer in [1, 64]")) {
+    recommended.query_rotations = r->get<int>();
+  }
+  if (const nlohmann::json* r = read(
+          "canonical_inplane",
+          [](const nlohmann::json& v) {
+            return v.is_boolean() || (v.is_number_integer() && v.get<int>() >= 0 && v.get<int>() <= 16);
+          },
+          "true, false or a number of canonical crops in [0, 16]")) {
+    recommended.canonical_inplane = r->is_boolean() ? (r->get<bool>() ? 1 : 0) : r->get<int>();
+  }
+  if (const nlohmann::json* r = read(
+          "coarse_improvements", [](const nlohmann::json& v) { return v.is_boolean(); }, "true or false")) {
+    recommended.coarse_improvements = r->get<bool>();
+  }
+  return recommended;
+}
+
+}  // namespace
+
 struct GigaPoseNetworks::Impl {
   NetworkArchitecture architecture;
   NetworkOptions options;
   std::string hash;
-  int query_rotations = 1;  // provenance "query_rotations" (the file's measured recommendation), else 1
-  int canonical_inplane = 0;  // provenance "canonical_inplane" (the same; true = 1 crop), else 0 = off
-  bool coarse_improvements = false;  // provenance "coarse_improvements" (the same), else off
+  InferenceRecommendations recommended;  // the file's measured recommendations (provenance)
   torch::Device device = torch::kCPU;
   torch::ScalarType dtype = torch::kFloat32;
   std::shared_ptr<AeNetworkImpl> ae;  // DINOv2 ViT or ResNet (ae_network.h)
@@ -143,27 +185,7 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::Load(const std::string& weig
     impl->options.bf16 = true;  // the file's measured recommendation
   }
   impl->hash = weights.hash;
-  if (weights.provenance.is_object() && weights.provenance.contains("query_rotations")) {
-    const nlohmann::json& r = weights.provenance["query_rotations"];
-    GP_CHECK(r.is_number_integer() && r.get<int>() >= 1 && r.get<int>() <= 64)
-        << "weight file '" << weights_path << "': provenance query_rotations must be an integer in [1, 64], got "
-        << r.dump();
-    impl->query_rotations = r.get<int>();
-  }
-  if (weights.provenance.is_object() && weights.provenance.contains("canonical_inplane")) {
-    const nlohmann::json& r = weights.provenance["canonical_inplane"];
-    GP_CHECK(r.is_boolean() || (r.is_number_integer() && r.get<int>() >= 0 && r.get<int>() <= 16))
-        << "weight file '" << weights_path
-        << "': provenance canonical_inplane must be true, false or a number of canonical crops in [0, 16], got "
-        << r.dump();
-    impl->canonical_inplane = r.is_boolean() ? (r.get<bool>() ? 1 : 0) : r.get<int>();
-  }
-  if (weights.provenance.is_object() && weights.provenance.contains("coarse_improvements")) {
-    const nlohmann::json& r = weights.provenance["coarse_improvements"];
-    GP_CHECK(r.is_boolean()) << "weight file '" << weights_path
-                             << "': provenance coarse_improvements must be true or false, got " << r.dump();
-    impl->coarse_improvements = r.get<bool>();
-  }
+  impl->recommended = ReadRecommendations(weights, weights_path);
   impl->Build();
   std::set<std::string> consumed;
   if (impl->ae) LoadModuleTensors(*impl->ae, weights.tensors, "ae.", weights_path, &consumed);
@@ -282,9 +304,9 @@ std::string GigaPoseNetworks::Save(const std::string& path, const nlohmann::json
 const NetworkArchitecture& GigaPoseNetworks::architecture() const { return impl_->architecture; }
 const NetworkOptions& GigaPoseNetworks::options() const { return impl_->options; }
 const std::string& GigaPoseNetworks::weights_hash() const { return impl_->hash; }
-int GigaPoseNetworks::recommended_query_rotations() const { return impl_->query_rotations; }
-int GigaPoseNetworks::recommended_canonical_inplane() const { return impl_->canonical_inplane; }
-bool GigaPoseNetworks::recommended_coarse_improvements() const { return impl_->coarse_improvements; }
+int GigaPoseNetworks::recommended_query_rotations() const { return impl_->recommended.query_rotations; }
+int GigaPoseNetworks::recommended_canonical_inplane() const { return impl_->recommended.canonical_inplane; }
+bool GigaPoseNetworks::recommended_coarse_improvements() const { return impl_->recommended.coarse_improvements; }
 
 std::string GigaPoseNetworks::Description() const {
   std::ostringstream s;

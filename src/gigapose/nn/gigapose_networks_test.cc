@@ -445,6 +445,16 @@ TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes)
     EXPECT_NE(std::string(e.what()).find("coarse_improvements must be true or false, got 1"), std::string::npos)
         << e.what();
   }
+  const std::string bad_rotations = dir + "/bad_rotations.gpw";
+  nets->Save(bad_rotations, nlohmann::json{{"source", "test"}, {"query_rotations", 0}});
+  try {
+    GigaPoseNetworks::Load(bad_rotations, NetworkOptions{});
+    ADD_FAILURE() << "query_rotations 0 was accepted";
+  } catch (const gigapose::Error& e) {
+    EXPECT_NE(std::string(e.what()).find(bad_rotations), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("query_rotations must be an integer in [1, 64], got 0"), std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace
