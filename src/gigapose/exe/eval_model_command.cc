@@ -30,17 +30,18 @@ void AddSymmetryOptions(CLI::App* app, ModelEvaluationOptions* options, bool* no
       ->capture_default_str();
 }
 
-// The inference settings of the estimator under evaluation (-1 / 0 = the weight file's recommendation).
+// The inference settings of the estimator under evaluation (-1 / 0 = the weight file's recommendation). Each also
+// takes the spelling of estimate and bop-infer (--query_rotations, the registry key).
 void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options) {
-  app->add_option("--query-rotations", options->query_rotations,
+  app->add_option("--query-rotations,--query_rotations", options->query_rotations,
                   "in-plane rotated query crops (1 = the reference; 0 = the weight file's recommendation)")
       ->capture_default_str();
-  app->add_option("--canonical-inplane", options->canonical_inplane,
+  app->add_option("--canonical-inplane,--canonical_inplane", options->canonical_inplane,
                   "a second pass on the query cropped rotated back by the first N distinct in-plane angles of the "
                   "hypotheses, best first (not in the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight "
                   "file's recommendation")
       ->capture_default_str();
-  app->add_option("--coarse-improvements", options->coarse_improvements,
+  app->add_option("--coarse-improvements,--coarse_improvements", options->coarse_improvements,
                   "--refine-translation and --correct-off-axis together (not in the reference): 1 = on, 0 = off, -1 = "
                   "the weight file's recommendation")
       ->capture_default_str();

@@ -41,6 +41,24 @@ std::string CameraError(const std::string& spec) {
   return "";
 }
 
+// eval-model takes its estimator flags in its own spelling and in estimate's (the registry key), so a setting can
+// be pasted from one command to the other: both parse and reach the missing weight file (exit 1), where an unknown
+// flag is a parse error (CLI11's 109).
+TEST(Cli, EvalModelTakesTheEstimatorFlagsInBothSpellings) {
+  for (const char* spelling : {"dashed", "registry"}) {
+    const bool dashed = std::string(spelling) == "dashed";
+    EXPECT_EQ(RunCli({"gigapose", "eval-model", "--weights", "/nonexistent/w.gpw", "--out", "/nonexistent/out",
+                      dashed ? "--query-rotations" : "--query_rotations", "4",
+                      dashed ? "--canonical-inplane" : "--canonical_inplane", "1",
+                      dashed ? "--coarse-improvements" : "--coarse_improvements", "1"}),
+              1)
+        << spelling;
+  }
+  EXPECT_EQ(RunCli({"gigapose", "eval-model", "--weights", "/nonexistent/w.gpw", "--out", "/nonexistent/out",
+                    "--no_such_flag", "1"}),
+            109);
+}
+
 TEST(ParseCamera, ReadsTheFourForms) {
   const std::string dir = gigapose::testing::CreateTestDir();
   EXPECT_DOUBLE_EQ(ParseCamera("572.4,573.5,325.2,242.0").fy, 573.5);
