@@ -86,7 +86,7 @@ void WritePlots(const ModelEvaluationReport& report, const std::string& dir) {
   }
   LinePlotOptions a;
   a.title = "retrieval vs the query's in-plane angle (same views rotated)";
-  a.x_label = "in-plane angle about the ray, relative to the nearest template (deg)";
+  a.x_label = "in-plane angle about the ray to the nearest template (deg)";
   a.y_label = "top-1 accuracy (%)";
   a.y_min = 0;
   a.y_max = 100;

@@ -142,7 +142,11 @@ cv::Mat DrawLinePlot(const std::vector<PlotSeries>& series, const LinePlotOption
   }
 
   PutText(image, options.title, {left, 20}, 0.55, text, 1);
-  PutText(image, options.x_label, {area.x + area.width / 2 - 20, options.height - 8}, 0.45, text);
+  // The x label centred under the plot area, moved left (to the image's edge at most) when it would overflow.
+  int label_baseline = 0;
+  const int label_width = cv::getTextSize(options.x_label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &label_baseline).width;
+  const int label_x = std::min(area.x + (area.width - label_width) / 2, options.width - label_width - 4);
+  PutText(image, options.x_label, {std::max(2, label_x), options.height - 8}, 0.45, text);
   if (!options.y_label.empty()) {
     // Vertical label: draw horizontally on a strip and rotate.
     cv::Mat strip(18, area.height, CV_8UC3, cv::Scalar(255, 255, 255));

@@ -1,8 +1,10 @@
 #include "gigapose/visualization/line_plot.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include "gigapose/util/check.h"
 
@@ -53,6 +55,27 @@ TEST(LinePlot, TickLabelsLieRightOfTheYLabel) {
     EXPECT_EQ(dark_under_strip, 0) << "log_y " << log_y;
     EXPECT_GT(dark_right_of_strip, 20) << "log_y " << log_y;
   }
+}
+
+// A long x label is moved left so that it ends inside the image: its ink spans its whole width (the label was
+// placed 20 px left of the centre whatever its length, and a long one ran off the right edge).
+TEST(LinePlot, LongXLabelStaysInsideTheImage) {
+  PlotSeries s{"s", {0, 1}, {0, 1}};
+  LinePlotOptions options;
+  options.x_label = "in-plane angle about the ray, relative to the nearest template, in degrees (deg)";
+  const cv::Mat image = DrawLinePlot({s}, options);
+  int baseline = 0;
+  const int width = cv::getTextSize(options.x_label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &baseline).width;
+  int lo = image.cols, hi = -1;
+  for (int y = options.height - 20; y < options.height - 2; ++y) {
+    for (int x = 0; x < image.cols; ++x) {
+      const cv::Vec3b& p = image.at<cv::Vec3b>(y, x);
+      if (p[0] < 128 && p[1] < 128 && p[2] < 128) lo = std::min(lo, x), hi = std::max(hi, x);
+    }
+  }
+  ASSERT_GE(hi, 0) << "no label drawn";
+  EXPECT_LT(hi, image.cols - 1);
+  EXPECT_NEAR(hi - lo + 1, width, 4);
 }
 
 TEST(LinePlot, SkipsNonFiniteAndNonPositiveLogValuesAndRejectsBadInput) {
