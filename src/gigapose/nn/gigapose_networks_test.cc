@@ -426,35 +426,25 @@ TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes)
   const std::string two = dir + "/two_canonical.gpw";
   nets->Save(two, nlohmann::json{{"source", "test"}, {"canonical_inplane", 2}});
   EXPECT_EQ(GigaPoseNetworks::Load(two, NetworkOptions{})->recommended_canonical_inplane(), 2);
-  const std::string bad = dir + "/bad_canonical.gpw";
-  nets->Save(bad, nlohmann::json{{"source", "test"}, {"canonical_inplane", "yes"}});
-  try {
-    GigaPoseNetworks::Load(bad, NetworkOptions{});
-    ADD_FAILURE() << "a canonical_inplane that is neither a boolean nor a count was accepted";
-  } catch (const gigapose::Error& e) {
-    EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("\"yes\""), std::string::npos) << e.what();
-  }
-  const std::string bad_coarse = dir + "/bad_coarse.gpw";
-  nets->Save(bad_coarse, nlohmann::json{{"source", "test"}, {"coarse_improvements", 1}});
-  try {
-    GigaPoseNetworks::Load(bad_coarse, NetworkOptions{});
-    ADD_FAILURE() << "a non-boolean coarse_improvements was accepted";
-  } catch (const gigapose::Error& e) {
-    EXPECT_NE(std::string(e.what()).find(bad_coarse), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("coarse_improvements must be true or false, got 1"), std::string::npos)
-        << e.what();
-  }
-  const std::string bad_rotations = dir + "/bad_rotations.gpw";
-  nets->Save(bad_rotations, nlohmann::json{{"source", "test"}, {"query_rotations", 0}});
-  try {
-    GigaPoseNetworks::Load(bad_rotations, NetworkOptions{});
-    ADD_FAILURE() << "query_rotations 0 was accepted";
-  } catch (const gigapose::Error& e) {
-    EXPECT_NE(std::string(e.what()).find(bad_rotations), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("query_rotations must be an integer in [1, 64], got 0"), std::string::npos)
-        << e.what();
-  }
+  // Each bad value is refused with a message that names the file and contains `fragment`.
+  const auto expect_refused = [&](const std::string& name, const nlohmann::json& provenance,
+                                  const std::string& fragment) {
+    const std::string path = dir + "/" + name + ".gpw";
+    nets->Save(path, provenance);
+    try {
+      GigaPoseNetworks::Load(path, NetworkOptions{});
+      ADD_FAILURE() << name << " was accepted";
+    } catch (const gigapose::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  expect_refused("bad_canonical", {{"source", "test"}, {"canonical_inplane", "yes"}},
+                 "canonical_inplane must be true, false or a number of canonical crops in [0, 16], got \"yes\"");
+  expect_refused("bad_coarse", {{"source", "test"}, {"coarse_improvements", 1}},
+                 "coarse_improvements must be true or false, got 1");
+  expect_refused("bad_rotations", {{"source", "test"}, {"query_rotations", 0}},
+                 "query_rotations must be an integer in [1, 64], got 0");
 }
 
 }  // namespace

@@ -41,6 +41,15 @@ void PutText(cv::Mat& image, const std::string& text, cv::Point origin, double s
   cv::putText(image, text, origin, cv::FONT_HERSHEY_SIMPLEX, scale, color, thickness, cv::LINE_AA);
 }
 
+// `label` centred under the plot `area` on the image's last text line, moved left (to the image's edge at most)
+// when it would run off the right edge.
+void PutXLabel(cv::Mat& image, const std::string& label, const cv::Rect& area, const cv::Scalar& color) {
+  int baseline = 0;
+  const int width = cv::getTextSize(label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &baseline).width;
+  const int x = std::min(area.x + (area.width - width) / 2, image.cols - width - 4);
+  PutText(image, label, {std::max(2, x), image.rows - 8}, 0.45, color);
+}
+
 }  // namespace
 
 void LinePlotOptions::Check() const {
@@ -142,11 +151,7 @@ cv::Mat DrawLinePlot(const std::vector<PlotSeries>& series, const LinePlotOption
   }
 
   PutText(image, options.title, {left, 20}, 0.55, text, 1);
-  // The x label centred under the plot area, moved left (to the image's edge at most) when it would overflow.
-  int label_baseline = 0;
-  const int label_width = cv::getTextSize(options.x_label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &label_baseline).width;
-  const int label_x = std::min(area.x + (area.width - label_width) / 2, options.width - label_width - 4);
-  PutText(image, options.x_label, {std::max(2, label_x), options.height - 8}, 0.45, text);
+  PutXLabel(image, options.x_label, area, text);
   if (!options.y_label.empty()) {
     // Vertical label: draw horizontally on a strip and rotate.
     cv::Mat strip(18, area.height, CV_8UC3, cv::Scalar(255, 255, 255));
