@@ -105,7 +105,7 @@ int RunBopInfer(int argc, char** argv) {
   OptionRegistry registry;
   RegisterOptions(&options.estimator, &registry);
   RegisterOptions(&options.refine, &registry);
-  AddRegistryFlags(&app, &registry, {"similarity.", "ransac.", "recovery.", "query_rotations", "canonical_inplane", "coarse_improvements", "refine."});
+  AddRegistryFlags(&app, &registry, {"similarity.", "ransac.", "recovery.", "query_rotations", "canonical_inplane", "coarse_improvements", "angle_search", "refine."});
   CLI11_PARSE(app, argc, argv);
   if (!shard.empty()) {
     GP_CHECK(std::sscanf(shard.c_str(), "%d/%d", &options.shard_index, &options.shard_count) == 2)

@@ -375,6 +375,9 @@ PoseEstimatorOptions EstimatorOptions(const ModelEvaluationOptions& options) {
   estimator.onboarding.show_progress = false;  // one bar for the whole evaluation
   estimator.query_rotations = options.query_rotations;
   estimator.canonical_inplane = options.canonical_inplane;
+  estimator.angle_search = options.angle_search;
+  estimator.angle_search_crops = options.angle_search_crops;
+  estimator.angle_search_grid = options.angle_search_grid;
   estimator.coarse = options.coarse;
   estimator.coarse_improvements = options.coarse_improvements;
   return estimator;

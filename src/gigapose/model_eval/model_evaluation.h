@@ -64,6 +64,9 @@ struct ModelEvaluationOptions {
   int canonical_inplane = -1;                         // PoseEstimatorOptions::canonical_inplane (-1 = the file's)
   CoarsePoseOptions coarse;                           // PoseEstimatorOptions::coarse (the reference's by default)
   int coarse_improvements = -1;                       // PoseEstimatorOptions::coarse_improvements (-1 = the file's)
+  int angle_search = 0;                               // PoseEstimatorOptions::angle_search (0 = off)
+  int angle_search_crops = 1;                         // PoseEstimatorOptions::angle_search_crops
+  int angle_search_grid = 12;                         // PoseEstimatorOptions::angle_search_grid
   // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
   bool detect_symmetries = true;
   SymmetryDetectionOptions symmetry_detection;

@@ -14,9 +14,18 @@ ResNetAeImpl::ResNetAeImpl(const AeNetArchitecture& arch) : arch_(arch) {
   backbone_ = register_module("backbone", IstBackbone(arch_.BackboneArchitecture()));
 }
 
-torch::Tensor ResNetAeImpl::AeFeatures(const torch::Tensor& images) {
+torch::Tensor AeNetworkImpl::AeFeaturesOnGrid(const torch::Tensor&, int grid) {
+  GP_CHECK(false) << "this F_ae has no features on a " << grid << " x " << grid << " grid (only the resnet F_ae)";
+  return {};
+}
+
+torch::Tensor ResNetAeImpl::AeFeatures(const torch::Tensor& images) { return AeFeaturesOnGrid(images, 0); }
+
+// grid 0 = the architecture's input size (16 x 16 for 256).
+torch::Tensor ResNetAeImpl::AeFeaturesOnGrid(const torch::Tensor& images, int grid) {
   GP_CHECK(images.dim() == 4 && images.size(1) == 3) << "F_ae input must be B x 3 x H x W, got " << images.sizes();
-  const torch::Tensor features = backbone_->forward(images).to(torch::kFloat32);
+  GP_CHECK(grid >= 0 && grid <= 32) << "F_ae grid must be in [1, 32], got " << grid;
+  const torch::Tensor features = backbone_->Forward(images, false, 16 * grid).features.to(torch::kFloat32);
   return F::normalize(features, F::NormalizeFuncOptions().dim(1)).contiguous();
 }
 

@@ -24,6 +24,9 @@ namespace gigapose {
 class AeNetworkImpl : public torch::nn::Module {
  public:
   virtual torch::Tensor AeFeatures(const torch::Tensor& images) = 0;
+  // The features on a grid x grid cell grid instead of 16 x 16 (the input resized to 16 x grid pixels first):
+  // cheaper by about (grid / 16)^2. Only the ResNet F_ae has it; the others throw.
+  virtual torch::Tensor AeFeaturesOnGrid(const torch::Tensor& images, int grid);
   // Initialisation of a network trained from scratch, from the global torch seed.
   virtual void InitRandom() = 0;
   // Drops values cached from the parameters (call after changing them).
@@ -39,6 +42,7 @@ class ResNetAeImpl : public AeNetworkImpl {
  public:
   explicit ResNetAeImpl(const AeNetArchitecture& arch);
   torch::Tensor AeFeatures(const torch::Tensor& images) override;
+  torch::Tensor AeFeaturesOnGrid(const torch::Tensor& images, int grid) override;
   void InitRandom() override;  // convolutions Kaiming-normal (fan-in, ReLU), BatchNorm 1 / 0 (as IstNet)
   const AeNetArchitecture& arch() const { return arch_; }
 

@@ -76,5 +76,27 @@ TEST(ResNetAe, WeightFileRoundTripThroughGigaPoseNetworks) {
   EXPECT_NE(loaded->Description().find("F_ae ResNet"), std::string::npos) << loaded->Description();
 }
 
+// The features on a coarser grid (PoseEstimatorOptions::angle_search): the input resized to 16 x grid pixels,
+// grid x grid unit-norm cells; grid 16 is exactly AeFeatures (input_size 256); a ViT F_ae refuses.
+TEST(ResNetAe, FeaturesOnACoarserGridResizeTheInput) {
+  torch::manual_seed(0);
+  auto net = MakeAeNetwork(SmallResNet());
+  net->InitRandom();
+  net->eval();
+  const torch::Tensor images = torch::randn({2, 3, 224, 224});
+  const torch::Tensor coarse = net->AeFeaturesOnGrid(images, 12);
+  ASSERT_EQ(coarse.sizes(), (std::vector<int64_t>{2, 24, 12, 12}));
+  EXPECT_TRUE(torch::allclose(coarse.norm(2, 1), torch::ones({2, 12, 12}), 1e-5, 1e-5));
+  EXPECT_TRUE(torch::equal(net->AeFeaturesOnGrid(images, 16), net->AeFeatures(images)));
+  // The same as the full network on the input resized to 192 px first (bilinear, align_corners as the backbone).
+  namespace F = torch::nn::functional;
+  const torch::Tensor resized = F::interpolate(
+      images, F::InterpolateFuncOptions().size(std::vector<int64_t>{192, 192}).mode(torch::kBilinear).align_corners(true));
+  EXPECT_TRUE(torch::allclose(coarse, net->AeFeaturesOnGrid(resized, 12), 1e-5, 1e-5));
+  AeNetArchitecture vit = AeNetArchitecture::Preset("vit_tiny");
+  auto transformer = MakeAeNetwork(vit);
+  EXPECT_THROW(transformer->AeFeaturesOnGrid(images, 12), gigapose::Error);
+}
+
 }  // namespace
 }  // namespace gigapose

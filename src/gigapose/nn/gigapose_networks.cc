@@ -114,11 +114,12 @@ struct GigaPoseNetworks::Impl {
   }
 
   template <typename Fn>
-  Features Run(const float* chw, int n, int channels, int preferred_batch, const char* what, Fn&& net) {
+  Features Run(const float* chw, int n, int channels, int preferred_batch, const char* what, Fn&& net,
+               int grid = kPatchGrid) {
     GP_CHECK(n >= 0) << what << ": negative image count " << n;
     GP_CHECK(n == 0 || chw != nullptr) << what << ": null input for " << n << " images";
     Features out;
-    out.n = n, out.c = channels, out.h = kPatchGrid, out.w = kPatchGrid;
+    out.n = n, out.c = channels, out.h = grid, out.w = grid;
     out.data.resize(static_cast<size_t>(n) * out.map_size());
     std::lock_guard<std::mutex> lock(mutex);
     c10::InferenceMode guard;
@@ -127,9 +128,9 @@ struct GigaPoseNetworks::Impl {
     for (int start = 0; start < n; start += batch) {
       const int count = std::min(batch, n - start);
       const torch::Tensor f = net(Input(chw + start * image_floats, count)).to(torch::kCPU, torch::kFloat32).contiguous();
-      GP_CHECK(f.dim() == 4 && f.size(1) == channels && f.size(2) == kPatchGrid && f.size(3) == kPatchGrid)
+      GP_CHECK(f.dim() == 4 && f.size(1) == channels && f.size(2) == grid && f.size(3) == grid)
           << what << ": the network produced " << f.sizes() << ", expected " << count << " x " << channels << " x "
-          << kPatchGrid << " x " << kPatchGrid;
+          << grid << " x " << grid;
       std::copy_n(f.data_ptr<float>(), f.numel(), out.data.data() + start * out.map_size());
     }
     return out;
@@ -223,6 +224,13 @@ Features GigaPoseNetworks::AeFeatures(const float* chw, int n) const {
   AeNetworkImpl& ae = *impl_->ae;
   return impl_->Run(chw, n, impl_->architecture.ae.embed_dim, ae.PreferredBatchSize(), "F_ae",
                     [&](const torch::Tensor& x) { return ae.AeFeatures(x); });
+}
+
+Features GigaPoseNetworks::AeFeaturesOnGrid(const float* chw, int n, int grid) const {
+  GP_CHECK(impl_->ae) << "these weights have no F_ae network";
+  AeNetworkImpl& ae = *impl_->ae;
+  return impl_->Run(chw, n, impl_->architecture.ae.embed_dim, ae.PreferredBatchSize(), "F_ae",
+                    [&](const torch::Tensor& x) { return ae.AeFeaturesOnGrid(x, grid); }, grid);
 }
 
 Features GigaPoseNetworks::AeFeatures(const std::vector<cv::Mat>& images) const {

@@ -80,6 +80,8 @@ class GigaPoseNetworks {
   // F_ae features of n crops: n x D x 16 x 16, unit L2 norm per patch.
   Features AeFeatures(const float* chw, int n) const;
   Features AeFeatures(const std::vector<cv::Mat>& images) const;
+  // F_ae of n crops on a grid x grid cell grid (AeNetworkImpl::AeFeaturesOnGrid): n x D x grid x grid.
+  Features AeFeaturesOnGrid(const float* chw, int n, int grid) const;
   // F_ist features of n crops: n x descriptor x 16 x 16.
   Features IstFeatures(const float* chw, int n) const;
   Features IstFeatures(const std::vector<cv::Mat>& images) const;

@@ -51,13 +51,14 @@ IstBackboneImpl::IstBackboneImpl(const IstNetArchitecture& arch) : arch_(arch) {
   outconv_ = register_module("layer4_outconv", Conv(arch_.block_dims[3], arch_.descriptor_size, 1, 1, 0));
 }
 
-IstBackboneOutputs IstBackboneImpl::Forward(const torch::Tensor& images, bool intermediates) {
+IstBackboneOutputs IstBackboneImpl::Forward(const torch::Tensor& images, bool intermediates, int input_size) {
   GP_CHECK(images.dim() == 4 && images.size(1) == arch_.input_dim)
       << "ISTNet input must be B x " << arch_.input_dim << " x H x W, got " << images.sizes();
   IstBackboneOutputs out;
   // The reference's "dirty fix for (224, 224) input": bilinear resize to input_size, align_corners True.
+  const int64_t size = input_size > 0 ? input_size : arch_.input_size;
   const torch::Tensor x = F::interpolate(images, F::InterpolateFuncOptions()
-                                                     .size(std::vector<int64_t>{arch_.input_size, arch_.input_size})
+                                                     .size(std::vector<int64_t>{size, size})
                                                      .mode(torch::kBilinear)
                                                      .align_corners(true));
   torch::Tensor y = torch::relu(bn1_(conv1_(x)));

@@ -41,8 +41,9 @@ class IstBackboneImpl : public torch::nn::Module {
   explicit IstBackboneImpl(const IstNetArchitecture& arch);
   // images B x 3 x H x W -> B x descriptor x 16 x 16 (for input_size 256), unnormalised.
   torch::Tensor forward(const torch::Tensor& images) { return Forward(images, false).features; }
-  // With intermediates = true, also returns input_resized and the stage outputs.
-  IstBackboneOutputs Forward(const torch::Tensor& images, bool intermediates);
+  // With intermediates = true, also returns input_resized and the stage outputs. input_size > 0 resizes the
+  // input to that size instead of the architecture's (features of S / 16 x S / 16).
+  IstBackboneOutputs Forward(const torch::Tensor& images, bool intermediates, int input_size = 0);
 
  private:
   IstNetArchitecture arch_;

@@ -14,6 +14,12 @@ CropInput CropInputFromRgba(const cv::Mat& rgba) {
   return input;
 }
 
+std::vector<float> FeatureBackend::AeFeaturesOnGrid(const std::vector<CropInput>&, int grid) {
+  GP_CHECK(false) << "the feature backend '" << Id() << "' has no F_ae on a " << grid << " x " << grid
+                  << " grid (angle_search needs the network backend with a resnet F_ae)";
+  return {};
+}
+
 bool PatchSurfacePoint(const cv::Mat& mask, const cv::Mat* xyz, int row, int col, Eigen::Vector2d* pixel,
                        Eigen::Vector3d* point) {
   const int cy = kPatchSize * row + kPatchSize / 2, cx = kPatchSize * col + kPatchSize / 2;

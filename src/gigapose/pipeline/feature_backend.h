@@ -79,6 +79,9 @@ class FeatureBackend {
 
   // F_ae: [N, AeDim, 16, 16], L2-normalised over channels.
   virtual std::vector<float> AeFeatures(const std::vector<CropInput>& crops) = 0;
+  // F_ae on a coarser grid: [N, AeDim, grid, grid] (PoseEstimatorOptions::angle_search). Backends without it
+  // throw (the default).
+  virtual std::vector<float> AeFeaturesOnGrid(const std::vector<CropInput>& crops, int grid);
   // F_ist: [N, IstDim, 16, 16].
   virtual std::vector<float> IstFeatures(const std::vector<CropInput>& crops) = 0;
   // The heads for every match (sets scale, cos, sin), from the query's and the template's F_ist maps

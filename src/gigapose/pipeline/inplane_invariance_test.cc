@@ -61,13 +61,15 @@ const Shipped& ShippedExample() {
   return *shipped;
 }
 
-// query_rotations / canonical_inplane as in PoseEstimatorOptions (0 / -1 = the weight file's recommendation).
-Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane) {
+// query_rotations / canonical_inplane / angle_search as in PoseEstimatorOptions (0 / -1 = the weight file's
+// recommendation; angle_search 0 = off).
+Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane, int angle_search = 0) {
   const Shipped& shipped = ShippedExample();
   PoseEstimatorOptions options;
   options.weights = shipped.weights;
   options.query_rotations = query_rotations;
   options.canonical_inplane = canonical_inplane;
+  options.angle_search = angle_search;
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(options);
   const TemplateBank& bank = shipped.bank;
   const TemplateSet& templates = shipped.templates;
@@ -148,6 +150,14 @@ TEST(InplaneInvariance, BadInplaneOptionsAreRefusedNamingTheValue) {
   EXPECT_THROW(options.Check(), gigapose::Error);
   options.canonical_inplane = 5;
   EXPECT_NO_THROW(options.Check());
+}
+
+// The coarse angle search (16 angles on 12 x 12 cells) + the canonical crop: held to the same bar as the
+// shipped recommendation.
+TEST(InplaneInvariance, AngleSearchRetrievesItsOwnTemplatesAtAnyAngle) {
+  const Hits searched = RetrieveRotatedTemplates(1, 1, 16);
+  ASSERT_GT(searched.total, 300);
+  ExpectRetrievedAtEveryAngle(searched, 0.9, 0.8);
 }
 
 // 8 rotated query crops without the canonical pass (version 2's first recommendation): >= 85 %, >= 70 % per angle.

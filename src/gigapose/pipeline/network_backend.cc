@@ -30,6 +30,13 @@ std::vector<float> NetworkBackend::AeFeatures(const std::vector<CropInput>& crop
   return networks_->AeFeatures(chw.data(), static_cast<int>(crops.size())).data;
 }
 
+std::vector<float> NetworkBackend::AeFeaturesOnGrid(const std::vector<CropInput>& crops, int grid) {
+  GP_CHECK(networks_->has_ae()) << "the weight file has no F_ae network";
+  if (crops.empty()) return {};
+  const std::vector<float> chw = NormalizedChw(crops);
+  return networks_->AeFeaturesOnGrid(chw.data(), static_cast<int>(crops.size()), grid).data;
+}
+
 std::vector<float> NetworkBackend::IstFeatures(const std::vector<CropInput>& crops) {
   GP_CHECK(networks_->has_ist()) << "the weight file has no F_ist network";
   if (crops.empty()) return {};

@@ -27,6 +27,7 @@ class NetworkBackend : public FeatureBackend {
   bool NeedsObjectCoordinates() const override { return false; }  // the networks see RGB only
 
   std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override;
+  std::vector<float> AeFeaturesOnGrid(const std::vector<CropInput>& crops, int grid) override;
   std::vector<float> IstFeatures(const std::vector<CropInput>& crops) override;
   void Regress(const float* query_ist, const float* template_ist, std::vector<PatchMatch>* matches,
                const RegressionContext& context) override;

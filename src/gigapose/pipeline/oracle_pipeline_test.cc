@@ -348,6 +348,42 @@ TEST(PoseEstimator, RefusesABankMadeWithOtherFeatures) {
   }
 }
 
+// The angle search needs F_ae on a coarser grid, which only the network backend has: the oracle refuses, naming
+// itself and the option; bad angle-search options are refused naming the value.
+TEST(PoseEstimator, AngleSearchRefusesABackendWithoutGridFeaturesAndBadOptions) {
+  const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
+  auto backend = std::make_shared<OracleBackend>(MeshDiameter(mesh.vertices));
+  PoseEstimatorOptions options = QuickOnboardingOptions();
+  options.onboarding.keep_crop_png = true;
+  options.angle_search = 16;
+  auto estimator = PoseEstimator::Create(options, backend);
+  const TemplateBank bank = estimator->Onboard(mesh);
+  Detection detection;
+  detection.box_xywh = cv::Rect2d(200, 150, 120, 100);
+  try {
+    estimator->Estimate(cv::Mat(480, 640, CV_8UC3, cv::Scalar::all(90)), detection, CameraIntrinsics(600, 600, 320, 240),
+                        bank);
+    FAIL() << "the oracle ran an angle search";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'oracle'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("angle_search"), std::string::npos) << e.what();
+  }
+  for (const auto& [field, value] : std::vector<std::pair<std::string, int>>{
+           {"angle_search", 1}, {"angle_search", 65}, {"angle_search_crops", 0}, {"angle_search_grid", 3}}) {
+    PoseEstimatorOptions bad;
+    if (field == "angle_search") bad.angle_search = value;
+    if (field == "angle_search_crops") bad.angle_search_crops = value;
+    if (field == "angle_search_grid") bad.angle_search_grid = value;
+    try {
+      bad.Check();
+      ADD_FAILURE() << field << " " << value << " was accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(field + " must be"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("got " + std::to_string(value)), std::string::npos) << e.what();
+    }
+  }
+}
+
 // The oracle, counting the crops each network is asked to encode.
 class CountingOracle : public OracleBackend {
  public:

@@ -6,6 +6,7 @@
 #include <map>
 #include <numeric>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/geometry/sim2.h"
@@ -77,6 +78,12 @@ void PoseEstimatorOptions::Check() const {
       << similarity.k << "), got " << canonical_inplane;
   GP_CHECK(coarse_improvements >= -1 && coarse_improvements <= 1)
       << "coarse_improvements must be -1 (the weight file's), 0 (off) or 1 (on), got " << coarse_improvements;
+  GP_CHECK(angle_search == 0 || (angle_search >= 2 && angle_search <= 64))
+      << "angle_search must be 0 (off) or a number of angles in [2, 64], got " << angle_search;
+  GP_CHECK(angle_search_crops >= 1 && angle_search_crops <= 8)
+      << "angle_search_crops must be in [1, 8], got " << angle_search_crops;
+  GP_CHECK(angle_search_grid >= 4 && angle_search_grid <= 16)
+      << "angle_search_grid must be in [4, 16], got " << angle_search_grid;
   GP_CHECK(query_rotations <= 1 || coarse.method != CoarsePoseMethod::kPnp)
       << "query_rotations > 1 is not supported with the PnP correspondence method";
 }
@@ -224,8 +231,15 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
   query.crop_from_image.push_back(detection_crop_from_image);
   query.detection_crop_from_crop.push_back(Eigen::Matrix3d::Identity());
   query.patch_masks.push_back(PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), crop.mask.rows, crop.mask.cols, kPatchGrid));
-  const int n = query_rotations();
-  for (int k = 1; k < n; ++k) AddRotatedCrop(2.0 * M_PI * k / n, &query);
+  if (options_.angle_search > 0) {
+    for (double angle : SearchInplaneAngles(query, bank)) {
+      if (std::abs(std::remainder(angle, 2.0 * M_PI)) > 1e-9) AddRotatedCrop(angle, &query);
+    }
+  } else {
+    const int n = query_rotations();
+    for (int k = 1; k < n; ++k) AddRotatedCrop(2.0 * M_PI * k / n, &query);
+  }
+  const int n = static_cast<int>(query.crops.size());
   report->query_box = box;
   report->query_crop_from_image = detection_crop_from_image;
   crop.rgb.convertTo(report->query_crop_rgb, CV_8UC3, 255.0);
@@ -247,6 +261,90 @@ void PoseEstimator::AddRotatedCrop(double angle, Query* query) {
   query->crop_from_image.push_back(crop_from_image);
   query->detection_crop_from_crop.push_back(query->crop_from_image[0] * crop_from_image.inverse());
   query->patch_masks.push_back(PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), crop.mask.rows, crop.mask.cols, kPatchGrid));
+}
+
+namespace {
+
+// The similarity options of the angle search on a grid x grid cell grid: the cycle radius scaled to it, top-1.
+LocalSimilarityOptions CoarseGridSimilarity(LocalSimilarityOptions options, int grid) {
+  options.image_size = options.patch_size * grid;
+  options.patch_threshold = std::max(1, static_cast<int>(std::lround(options.patch_threshold * grid / 16.0)));
+  options.k = 1;
+  return options;
+}
+
+}  // namespace
+
+const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank) {
+  const uint64_t fingerprint = BankFingerprint(bank);
+  auto it = angle_search_indices_.find(bank.ae_features.data());
+  if (it != angle_search_indices_.end() && it->second.fingerprint == fingerprint) return *it->second.index;
+  GP_CHECK(static_cast<int>(bank.crop_png.size()) == bank.num_templates)
+      << "angle_search needs the template crops of the bank of '" << bank.object_name
+      << "' (onboard with keep_crop_png)";
+  const int grid = options_.angle_search_grid;
+  std::vector<CropInput> crops(bank.num_templates);
+  std::vector<uint8_t> masks;
+  for (int n = 0; n < bank.num_templates; ++n) {
+    const cv::Mat bgr = cv::imdecode(bank.crop_png[n], cv::IMREAD_COLOR);
+    GP_CHECK(bgr.rows == kCropSize && bgr.cols == kCropSize) << "template crop " << n << " of '" << bank.object_name
+                                                              << "' is not " << kCropSize << " px";
+    cv::Mat rgb8;
+    cv::cvtColor(bgr, rgb8, cv::COLOR_BGR2RGB);
+    rgb8.convertTo(crops[n].rgb, CV_32FC3, 1.0 / 255.0);
+    crops[n].mask = cv::Mat(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(n))).clone();
+    crops[n].rgb.setTo(cv::Scalar::all(0), crops[n].mask == 0);  // as onboarding's network input
+    const std::vector<uint8_t> cells = PatchMaskFromImageMask(crops[n].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
+    masks.insert(masks.end(), cells.begin(), cells.end());
+  }
+  const std::vector<float> features = backend_->AeFeaturesOnGrid(crops, grid);
+  FeatureMapsView view;
+  view.data = features.data();
+  view.num_maps = bank.num_templates;
+  view.channels = bank.ae_dim;
+  view.grid = grid;
+  CachedIndex& cached = angle_search_indices_[bank.ae_features.data()];
+  cached.fingerprint = fingerprint;
+  cached.index = std::make_unique<TemplateIndex>(view, masks, CoarseGridSimilarity(options_.similarity, grid));
+  return *cached.index;
+}
+
+std::vector<double> PoseEstimator::SearchInplaneAngles(const Query& query, const TemplateBank& bank) {
+  const TemplateIndex& index = AngleSearchIndexFor(bank);
+  const int n = options_.angle_search, grid = options_.angle_search_grid;
+  std::vector<CropInput> crops(n);
+  std::vector<std::vector<uint8_t>> masks(n);
+  for (int k = 0; k < n; ++k) {
+    Eigen::Matrix3d unused;
+    crops[k] = k == 0 ? query.crops[0]
+                      : InplaneRotatedCrop(query.masked_rgba, query.image_mask, query.box, 2.0 * M_PI * k / n,
+                                           kCropSize, &unused);
+    masks[k] = PatchMaskFromImageMask(crops[k].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
+  }
+  const std::vector<float> features = backend_->AeFeaturesOnGrid(crops, grid);
+  FeatureMapsView view;
+  view.data = features.data();
+  view.num_maps = n;
+  view.channels = bank.ae_dim;
+  view.grid = grid;
+  const std::vector<LocalSimilarityReport> searches = index.SearchBatch(view, masks);
+  std::vector<int> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  const auto score = [&](int k) { return searches[k].candidates.empty() ? 0.f : searches[k].candidates[0].score; };
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return score(a) > score(b); });
+  std::vector<int> taken;
+  for (int k : order) {
+    if (static_cast<int>(taken.size()) == options_.angle_search_crops) break;
+    // Neighbours of a taken angle (one step either side) are the same peak.
+    const bool near = std::any_of(taken.begin(), taken.end(), [&](int t) {
+      const int d = std::abs(k - t) % n;
+      return std::min(d, n - d) <= 1;
+    });
+    if (!near) taken.push_back(k);
+  }
+  std::vector<double> angles;
+  for (int k : taken) angles.push_back(2.0 * M_PI * k / n);
+  return angles;
 }
 
 // F_ae of every query crop, the patch-level search (reference §6) of each, merged: each template keeps its

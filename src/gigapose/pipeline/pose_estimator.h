@@ -74,6 +74,16 @@ struct PoseEstimatorOptions {
   // coarse.recovery.correct_off_axis (each also on when set there). -1 = what the weight file recommends (else
   // off), 0 = off (coarse as given; the reference by default), 1 = on.
   int coarse_improvements = -1;
+  // Improvement over the reference (0 = off): a coarse in-plane angle search that replaces query_rotations' ring
+  // of crops. The query is cropped at N in-plane angles (k * 360 / N), F_ae runs on each at a reduced
+  // resolution (angle_search_grid x angle_search_grid cells instead of 16 x 16: the input resized to 16 x grid
+  // pixels, so a crop costs about (grid / 16)^2 of a full one), and each is matched against the templates at that
+  // resolution (built once per bank from its template crops). The first pass then runs on crop 0 and the crops
+  // at the angle_search_crops angles whose best template scored highest (neighbouring angles are one peak).
+  // Needs a resnet F_ae and the bank's template crops (OnboardingOptions::keep_crop_png).
+  int angle_search = 0;
+  int angle_search_crops = 1;
+  int angle_search_grid = 12;
   void Check() const;
 };
 
@@ -160,6 +170,11 @@ class PoseEstimator {
   struct Retrieval;
   PoseEstimator(const PoseEstimatorOptions& options, std::shared_ptr<FeatureBackend> backend);
   const TemplateIndex& IndexFor(const TemplateBank& bank);
+  // The angle search's index of a bank's templates (F_ae on angle_search_grid cells), built once per bank.
+  const TemplateIndex& AngleSearchIndexFor(const TemplateBank& bank);
+  // angle_search: the in-plane angles (rad) of the angle_search_crops query crops whose best templates score
+  // highest, best first.
+  std::vector<double> SearchInplaneAngles(const Query& query, const TemplateBank& bank);
   Query PrepareQuery(const cv::Mat& rgb, const Detection& detection, const TemplateBank& bank, EstimateReport* report);
   // Appends the query cropped rotated in-plane by `angle` (rad, about the detection box centre).
   static void AddRotatedCrop(double angle, Query* query);
@@ -183,6 +198,7 @@ class PoseEstimator {
     std::unique_ptr<TemplateIndex> index;
   };
   std::map<const float*, CachedIndex> indices_;
+  std::map<const float*, CachedIndex> angle_search_indices_;  // the same for AngleSearchIndexFor
 };
 
 }  // namespace gigapose
