@@ -10,7 +10,10 @@ A weight file's provenance may recommend how the commands run it (GigaPoseNetwor
                                        --canonical_inplane 0 turns it off);
   "coarse_improvements": true | false  ransac.refine_translation + recovery.correct_off_axis
                                        (PoseEstimatorOptions::coarse_improvements = -1 follows it;
-                                       --coarse_improvements 0 turns them off).
+                                       --coarse_improvements 0 turns them off);
+  "angle_search": N                    the coarse in-plane angle search over N angles, which replaces the
+                                       query_rotations ring (PoseEstimatorOptions::angle_search = -1 follows it;
+                                       --angle_search 0 turns it off).
 Set them only after measuring (docs/MODEL.md says which measurement stands behind the shipped file's values);
 converted official checkpoints carry none and run as the reference does. The tensors are copied unchanged.
 
@@ -50,6 +53,7 @@ def main(argv=None):
                              "(1..16, 0 = off), or none to remove the recommendation")
     parser.add_argument("--coarse-improvements", choices=["on", "off", "none"],
                         help="recommend the coarse improvements (on / off), or remove the recommendation (none)")
+    parser.add_argument("--angle-search", type=int, help="2..64 angles, or 0 to remove the recommendation")
     parser.add_argument("--note", help="where the measurement behind the recommendations is written down")
     parser.add_argument("--show", action="store_true", help="print the file's provenance and exit")
     args = parser.parse_args(argv)
@@ -86,6 +90,13 @@ def main(argv=None):
         provenance.pop("coarse_improvements", None)
     elif args.coarse_improvements:
         provenance["coarse_improvements"] = args.coarse_improvements == "on"
+    if args.angle_search is not None:
+        if args.angle_search != 0 and not 2 <= args.angle_search <= 64:
+            parser.error("--angle-search must be 0 or in [2, 64], got %d" % args.angle_search)
+        if args.angle_search == 0:
+            provenance.pop("angle_search", None)
+        else:
+            provenance["angle_search"] = args.angle_search
     if args.note:
         provenance["recommendations_measured_in"] = args.note
     data["meta"] = json.dumps(meta)

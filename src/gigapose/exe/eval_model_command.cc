@@ -47,7 +47,7 @@ void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options) {
       ->capture_default_str();
   app->add_option("--angle-search,--angle_search", options->angle_search,
                   "a coarse in-plane angle search over N reduced-resolution crops that replaces the ring of query "
-                  "crops (not in the reference; 0 = off)")
+                  "crops (not in the reference; 0 = off, -1 = the weight file's recommendation)")
       ->capture_default_str();
   app->add_option("--angle-search-crops,--angle_search_crops", options->angle_search_crops,
                   "with --angle-search: the best angles cropped at full resolution")

@@ -313,6 +313,8 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
                 {"ist_ms", speed.ist_ms},                 {"ransac_ms", speed.ransac_ms}};
   j["query_rotations"] = query_rotations;
   j["canonical_crops"] = canonical_crops;
+  j["angle_search"] = angle_search;
+  j["angle_search_grid"] = angle_search_grid;
   j["refine_translation"] = refine_translation;
   j["correct_off_axis"] = correct_off_axis;
   for (const auto& [set, list] : object_symmetries) j["object_symmetries"][set] = list;
@@ -322,7 +324,14 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
 
 std::string ModelEvaluationReport::Markdown() const {
   std::ostringstream s;
-  s << "Estimator: " << query_rotations << " query crop(s), " << canonical_crops << " canonical crop(s)"
+  s << "Estimator: ";
+  if (angle_search > 0) {
+    s << "an angle search over " << angle_search << " angles (" << angle_search_grid << " x " << angle_search_grid
+      << " cells), then crop 0 and the best angle's crop, ";
+  } else {
+    s << query_rotations << " query crop(s), ";
+  }
+  s << canonical_crops << " canonical crop(s)"
     << (refine_translation ? ", refine_translation" : "") << (correct_off_axis ? ", correct_off_axis" : "")
     << ".\n\n";
   s << "| set | rotations | mask | mean IoU | queries | top-1 < 20° | top-5 < 20° | median view err (°) | median "

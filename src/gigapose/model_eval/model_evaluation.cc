@@ -392,6 +392,8 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(EstimatorOptions(options));
   report.query_rotations = estimator->query_rotations();
   report.canonical_crops = estimator->canonical_crops();
+  report.angle_search = estimator->angle_search();
+  report.angle_search_grid = options.angle_search_grid;
   report.refine_translation = estimator->coarse_options().ransac.refine_translation;
   report.correct_off_axis = estimator->coarse_options().recovery.correct_off_axis;
   const std::vector<Rigid3d> templates = TemplatePoses(options.onboarding.render.level, 400.0);

@@ -64,7 +64,7 @@ struct ModelEvaluationOptions {
   int canonical_inplane = -1;                         // PoseEstimatorOptions::canonical_inplane (-1 = the file's)
   CoarsePoseOptions coarse;                           // PoseEstimatorOptions::coarse (the reference's by default)
   int coarse_improvements = -1;                       // PoseEstimatorOptions::coarse_improvements (-1 = the file's)
-  int angle_search = 0;                               // PoseEstimatorOptions::angle_search (0 = off)
+  int angle_search = -1;                              // PoseEstimatorOptions::angle_search (-1 = the file's)
   int angle_search_crops = 1;                         // PoseEstimatorOptions::angle_search_crops
   int angle_search_grid = 12;                         // PoseEstimatorOptions::angle_search_grid
   // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
@@ -181,6 +181,7 @@ struct ModelEvaluationReport {
   std::map<std::string, SweepFlatness> inplane_sweep_flatness;
   int query_rotations = 1;                                    // what the estimator used
   int canonical_crops = 0;                                    // the same (0 = no canonical second pass)
+  int angle_search = 0, angle_search_grid = 0;                // the same (0 = no angle search)
   bool refine_translation = false, correct_off_axis = false;  // the coarse improvements used
   // object set -> per object: {"name", "symmetry_source", "discrete", "continuous"} (evaluation_objects.h).
   std::map<std::string, nlohmann::json> object_symmetries;

@@ -32,6 +32,7 @@ struct InferenceRecommendations {
   int query_rotations = 1;           // provenance "query_rotations"
   int canonical_inplane = 0;         // provenance "canonical_inplane" (true = 1 crop, false = 0 = off)
   bool coarse_improvements = false;  // provenance "coarse_improvements"
+  int angle_search = 0;              // provenance "angle_search" (0 = off)
 };
 
 // The recommendations of `weights`; a key the file lacks keeps its default. Throws naming the file and the value
@@ -63,6 +64,14 @@ InferenceRecommendations ReadRecommendations(const WeightFile& weights, const st
   if (const nlohmann::json* r = read(
           "coarse_improvements", [](const nlohmann::json& v) { return v.is_boolean(); }, "true or false")) {
     recommended.coarse_improvements = r->get<bool>();
+  }
+  if (const nlohmann::json* r = read(
+          "angle_search",
+          [](const nlohmann::json& v) {
+            return v.is_number_integer() && (v.get<int>() == 0 || (v.get<int>() >= 2 && v.get<int>() <= 64));
+          },
+          "0 or an integer in [2, 64]")) {
+    recommended.angle_search = r->get<int>();
   }
   return recommended;
 }
@@ -315,6 +324,7 @@ const std::string& GigaPoseNetworks::weights_hash() const { return impl_->hash; 
 int GigaPoseNetworks::recommended_query_rotations() const { return impl_->recommended.query_rotations; }
 int GigaPoseNetworks::recommended_canonical_inplane() const { return impl_->recommended.canonical_inplane; }
 bool GigaPoseNetworks::recommended_coarse_improvements() const { return impl_->recommended.coarse_improvements; }
+int GigaPoseNetworks::recommended_angle_search() const { return impl_->recommended.angle_search; }
 
 std::string GigaPoseNetworks::Description() const {
   std::ostringstream s;

@@ -112,6 +112,9 @@ class GigaPoseNetworks {
   // Whether the file recommends PoseEstimatorOptions::coarse_improvements (provenance "coarse_improvements");
   // false without.
   bool recommended_coarse_improvements() const;
+  // The angle search the file recommends (PoseEstimatorOptions::angle_search; provenance "angle_search": the
+  // number of angles); 0 (off) without.
+  int recommended_angle_search() const;
   // One line, e.g. "F_ae DINOv2 ViT D=1024 depth=24 heads=16 patch=14 (304.4M params); F_ist ... ; cpu fp32".
   std::string Description() const;
 

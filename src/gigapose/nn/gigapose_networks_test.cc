@@ -402,7 +402,8 @@ TEST(GigaPoseNetworks, LoadFollowsTheFilesPrecisionRecommendationUnlessForcedToF
   EXPECT_THROW(forced.Check(), gigapose::Error);
 }
 
-// The recommendations a weight file may record (query_rotations, canonical_inplane, coarse_improvements): read when
+// The recommendations a weight file may record (query_rotations, canonical_inplane, coarse_improvements,
+// angle_search): read when
 // present, the reference's behaviour (1 crop, no second pass, no improvement) when absent, and a bad value refused
 // naming the file and it.
 TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes) {
@@ -414,15 +415,17 @@ TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes)
   const std::string plain = dir + "/plain.gpw", recommended = dir + "/inplane.gpw";
   nets->Save(plain, nlohmann::json{{"source", "test"}});
   nets->Save(recommended, nlohmann::json{{"source", "test"}, {"query_rotations", 4}, {"canonical_inplane", true},
-                                         {"coarse_improvements", true}});
+                                         {"coarse_improvements", true}, {"angle_search", 16}});
   const auto without = GigaPoseNetworks::Load(plain, NetworkOptions{});
   EXPECT_EQ(without->recommended_query_rotations(), 1);
   EXPECT_EQ(without->recommended_canonical_inplane(), 0);
   EXPECT_FALSE(without->recommended_coarse_improvements());
+  EXPECT_EQ(without->recommended_angle_search(), 0);
   const auto with = GigaPoseNetworks::Load(recommended, NetworkOptions{});
   EXPECT_EQ(with->recommended_query_rotations(), 4);
   EXPECT_EQ(with->recommended_canonical_inplane(), 1);  // true = one canonical crop
   EXPECT_TRUE(with->recommended_coarse_improvements());
+  EXPECT_EQ(with->recommended_angle_search(), 16);
   const std::string two = dir + "/two_canonical.gpw";
   nets->Save(two, nlohmann::json{{"source", "test"}, {"canonical_inplane", 2}});
   EXPECT_EQ(GigaPoseNetworks::Load(two, NetworkOptions{})->recommended_canonical_inplane(), 2);
@@ -445,6 +448,8 @@ TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes)
                  "coarse_improvements must be true or false, got 1");
   expect_refused("bad_rotations", {{"source", "test"}, {"query_rotations", 0}},
                  "query_rotations must be an integer in [1, 64], got 0");
+  expect_refused("bad_angle_search", {{"source", "test"}, {"angle_search", 1}},
+                 "angle_search must be 0 or an integer in [2, 64], got 1");
 }
 
 }  // namespace

@@ -52,7 +52,7 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
          "-1 = the weight file's recommendation");
   r->Add("angle_search", &o->angle_search,
          "a coarse in-plane angle search over N reduced-resolution query crops that replaces query_rotations' ring "
-         "(not in the reference; 0 = off)");
+         "(not in the reference; 0 = off, -1 = the weight file's recommendation)");
   r->Add("angle_search_crops", &o->angle_search_crops, "with angle_search: the best angles cropped at full resolution");
   r->Add("angle_search_grid", &o->angle_search_grid,
          "with angle_search: F_ae cells per side of the search (16 = full resolution)");

@@ -73,6 +73,8 @@ class FeatureBackend {
   virtual int RecommendedCanonicalInplane() const { return 0; }
   // Whether the coarse improvements (PoseEstimatorOptions::coarse_improvements = -1) are recommended.
   virtual bool RecommendedCoarseImprovements() const { return false; }
+  // Angles of the coarse in-plane angle search (PoseEstimatorOptions::angle_search = -1); 0 = off.
+  virtual int RecommendedAngleSearch() const { return 0; }
   // Whether AeFeatures / IstFeatures read CropInput.xyz of rendered crops (the oracle does). When false,
   // onboarding computes object coordinates only at the 16 x 16 patch points the bank keeps.
   virtual bool NeedsObjectCoordinates() const { return true; }

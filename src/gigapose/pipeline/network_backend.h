@@ -24,6 +24,7 @@ class NetworkBackend : public FeatureBackend {
   int RecommendedQueryRotations() const override { return networks_->recommended_query_rotations(); }
   int RecommendedCanonicalInplane() const override { return networks_->recommended_canonical_inplane(); }
   bool RecommendedCoarseImprovements() const override { return networks_->recommended_coarse_improvements(); }
+  int RecommendedAngleSearch() const override { return networks_->recommended_angle_search(); }
   bool NeedsObjectCoordinates() const override { return false; }  // the networks see RGB only
 
   std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override;

@@ -78,8 +78,9 @@ void PoseEstimatorOptions::Check() const {
       << similarity.k << "), got " << canonical_inplane;
   GP_CHECK(coarse_improvements >= -1 && coarse_improvements <= 1)
       << "coarse_improvements must be -1 (the weight file's), 0 (off) or 1 (on), got " << coarse_improvements;
-  GP_CHECK(angle_search == 0 || (angle_search >= 2 && angle_search <= 64))
-      << "angle_search must be 0 (off) or a number of angles in [2, 64], got " << angle_search;
+  GP_CHECK(angle_search == -1 || angle_search == 0 || (angle_search >= 2 && angle_search <= 64))
+      << "angle_search must be -1 (the weight file's), 0 (off) or a number of angles in [2, 64], got "
+      << angle_search;
   GP_CHECK(angle_search_crops >= 1 && angle_search_crops <= 8)
       << "angle_search_crops must be in [1, 8], got " << angle_search_crops;
   GP_CHECK(angle_search_grid >= 4 && angle_search_grid <= 16)
@@ -124,6 +125,12 @@ int PoseEstimator::canonical_crops() const {
   if (options_.canonical_inplane >= 0) return options_.canonical_inplane;
   return std::clamp(backend_->RecommendedCanonicalInplane(), 0, options_.similarity.k);
 }
+int PoseEstimator::angle_search() const {
+  if (options_.coarse.method == CoarsePoseMethod::kPnp) return 0;
+  if (options_.angle_search >= 0) return options_.angle_search;
+  return backend_->RecommendedAngleSearch();
+}
+
 TemplateBank PoseEstimator::Onboard(const TriangleMesh& mesh, const std::string& mesh_path,
                                     OnboardingReport* report) {
   return OnboardObject(mesh, mesh_path, *backend_, options_.onboarding, report);
@@ -231,7 +238,7 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
   query.crop_from_image.push_back(detection_crop_from_image);
   query.detection_crop_from_crop.push_back(Eigen::Matrix3d::Identity());
   query.patch_masks.push_back(PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), crop.mask.rows, crop.mask.cols, kPatchGrid));
-  if (options_.angle_search > 0) {
+  if (angle_search() > 0) {
     for (double angle : SearchInplaneAngles(query, bank)) {
       if (std::abs(std::remainder(angle, 2.0 * M_PI)) > 1e-9) AddRotatedCrop(angle, &query);
     }
@@ -311,7 +318,7 @@ const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank
 
 std::vector<double> PoseEstimator::SearchInplaneAngles(const Query& query, const TemplateBank& bank) {
   const TemplateIndex& index = AngleSearchIndexFor(bank);
-  const int n = options_.angle_search, grid = options_.angle_search_grid;
+  const int n = angle_search(), grid = options_.angle_search_grid;
   std::vector<CropInput> crops(n);
   std::vector<std::vector<uint8_t>> masks(n);
   for (int k = 0; k < n; ++k) {

@@ -80,8 +80,9 @@ struct PoseEstimatorOptions {
   // pixels, so a crop costs about (grid / 16)^2 of a full one), and each is matched against the templates at that
   // resolution (built once per bank from its template crops). The first pass then runs on crop 0 and the crops
   // at the angle_search_crops angles whose best template scored highest (neighbouring angles are one peak).
-  // Needs a resnet F_ae and the bank's template crops (OnboardingOptions::keep_crop_png).
-  int angle_search = 0;
+  // Needs a resnet F_ae and the bank's template crops (OnboardingOptions::keep_crop_png). -1 = what the weight
+  // file recommends (else off), 0 = off (the reference), N in [2, 64] = on. Not with the PnP method.
+  int angle_search = -1;
   int angle_search_crops = 1;
   int angle_search_grid = 12;
   void Check() const;
@@ -162,6 +163,9 @@ class PoseEstimator {
   // The canonical crops of Estimate's second pass, 0 = no second pass (options.canonical_inplane, or the
   // backend's recommendation).
   int canonical_crops() const;
+  // The angles of the coarse in-plane angle search, 0 = none (options.angle_search, or the backend's
+  // recommendation).
+  int angle_search() const;
   // The coarse pose options Estimate uses: options.coarse with coarse_improvements applied.
   CoarsePoseOptions coarse_options() const;
 
