@@ -403,9 +403,8 @@ TEST(GigaPoseNetworks, LoadFollowsTheFilesPrecisionRecommendationUnlessForcedToF
 }
 
 // The recommendations a weight file may record (query_rotations, canonical_inplane, coarse_improvements,
-// angle_search): read when
-// present, the reference's behaviour (1 crop, no second pass, no improvement) when absent, and a bad value refused
-// naming the file and it.
+// angle_search): read when present, the reference's behaviour (1 crop, no second pass, no improvement, no angle
+// search) when absent, and a bad value refused naming the file and it.
 TEST(GigaPoseNetworks, LoadReadsTheFilesInplaneRecommendationsAndRefusesBadOnes) {
   NetworkArchitecture a;
   a.ae = AeNetArchitecture::Preset("vit_tiny");
