@@ -125,6 +125,7 @@ int PoseEstimator::canonical_crops() const {
   if (options_.canonical_inplane >= 0) return options_.canonical_inplane;
   return std::clamp(backend_->RecommendedCanonicalInplane(), 0, options_.similarity.k);
 }
+
 int PoseEstimator::angle_search() const {
   if (options_.coarse.method == CoarsePoseMethod::kPnp) return 0;
   if (options_.angle_search >= 0) return options_.angle_search;

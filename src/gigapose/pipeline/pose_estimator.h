@@ -158,7 +158,8 @@ class PoseEstimator {
 
   FeatureBackend& backend() { return *backend_; }
   const PoseEstimatorOptions& options() const { return options_; }
-  // The number of query crops Estimate uses (options.query_rotations, or the backend's recommendation).
+  // The number of query crops Estimate uses (options.query_rotations, or the backend's recommendation) when
+  // angle_search() is 0; the angle search replaces them.
   int query_rotations() const;
   // The canonical crops of Estimate's second pass, 0 = no second pass (options.canonical_inplane, or the
   // backend's recommendation).
