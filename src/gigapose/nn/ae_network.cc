@@ -24,7 +24,7 @@ torch::Tensor ResNetAeImpl::AeFeatures(const torch::Tensor& images) { return AeF
 // grid 0 = the architecture's input size (16 x 16 for 256).
 torch::Tensor ResNetAeImpl::AeFeaturesOnGrid(const torch::Tensor& images, int grid) {
   GP_CHECK(images.dim() == 4 && images.size(1) == 3) << "F_ae input must be B x 3 x H x W, got " << images.sizes();
-  GP_CHECK(grid >= 0 && grid <= 32) << "F_ae grid must be in [1, 32], got " << grid;
+  GP_CHECK(grid >= 0 && grid <= 32) << "F_ae grid must be in [0, 32] (0 = the architecture's input size), got " << grid;
   const torch::Tensor features = backbone_->Forward(images, false, 16 * grid).features.to(torch::kFloat32);
   return F::normalize(features, F::NormalizeFuncOptions().dim(1)).contiguous();
 }

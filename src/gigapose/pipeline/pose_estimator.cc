@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <map>
 #include <numeric>
 
@@ -165,24 +166,36 @@ uint64_t BankFingerprint(const TemplateBank& bank) {
   return h;
 }
 
+// A view of `num_maps` contiguous feature maps [channels][grid][grid].
+FeatureMapsView MapsView(const float* data, int num_maps, int channels, int grid) {
+  FeatureMapsView view;
+  view.data = data;
+  view.num_maps = num_maps;
+  view.channels = channels;
+  view.grid = grid;
+  return view;
+}
+
 }  // namespace
 
-const TemplateIndex& PoseEstimator::IndexFor(const TemplateBank& bank) {
+const TemplateIndex& PoseEstimator::CachedIndexFor(std::map<const float*, CachedIndex>* cache, const TemplateBank& bank,
+                                                   const std::function<std::unique_ptr<TemplateIndex>()>& build) {
   const uint64_t fingerprint = BankFingerprint(bank);
-  auto it = indices_.find(bank.ae_features.data());
-  if (it != indices_.end() && it->second.fingerprint == fingerprint &&
+  auto it = cache->find(bank.ae_features.data());
+  if (it != cache->end() && it->second.fingerprint == fingerprint &&
       it->second.index->num_templates() == bank.num_templates && it->second.index->channels() == bank.ae_dim) {
     return *it->second.index;
   }
-  FeatureMapsView view;
-  view.data = bank.ae_features.data();
-  view.num_maps = bank.num_templates;
-  view.channels = bank.ae_dim;
-  view.grid = kPatchGrid;
-  auto index = std::make_unique<TemplateIndex>(view, bank.patch_masks, options_.similarity);
-  const TemplateIndex& ref = *index;
-  indices_[bank.ae_features.data()] = CachedIndex{fingerprint, std::move(index)};
-  return ref;
+  CachedIndex& cached = (*cache)[bank.ae_features.data()];
+  cached = CachedIndex{fingerprint, build()};
+  return *cached.index;
+}
+
+const TemplateIndex& PoseEstimator::IndexFor(const TemplateBank& bank) {
+  return CachedIndexFor(&indices_, bank, [&] {
+    return std::make_unique<TemplateIndex>(MapsView(bank.ae_features.data(), bank.num_templates, bank.ae_dim, kPatchGrid),
+                                           bank.patch_masks, options_.similarity);
+  });
 }
 
 // Input checks, the detection's mask and box, and the query crops (reference §3.2 for crop 0).
@@ -284,37 +297,24 @@ LocalSimilarityOptions CoarseGridSimilarity(LocalSimilarityOptions options, int 
 }  // namespace
 
 const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank) {
-  const uint64_t fingerprint = BankFingerprint(bank);
-  auto it = angle_search_indices_.find(bank.ae_features.data());
-  if (it != angle_search_indices_.end() && it->second.fingerprint == fingerprint) return *it->second.index;
-  GP_CHECK(static_cast<int>(bank.crop_png.size()) == bank.num_templates)
-      << "angle_search needs the template crops of the bank of '" << bank.object_name
-      << "' (onboard with keep_crop_png)";
-  const int grid = options_.angle_search_grid;
-  std::vector<CropInput> crops(bank.num_templates);
-  std::vector<uint8_t> masks;
-  for (int n = 0; n < bank.num_templates; ++n) {
-    const cv::Mat bgr = cv::imdecode(bank.crop_png[n], cv::IMREAD_COLOR);
-    GP_CHECK(bgr.rows == kCropSize && bgr.cols == kCropSize) << "template crop " << n << " of '" << bank.object_name
-                                                              << "' is not " << kCropSize << " px";
-    cv::Mat rgb8;
-    cv::cvtColor(bgr, rgb8, cv::COLOR_BGR2RGB);
-    rgb8.convertTo(crops[n].rgb, CV_32FC3, 1.0 / 255.0);
-    crops[n].mask = cv::Mat(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(n))).clone();
-    crops[n].rgb.setTo(cv::Scalar::all(0), crops[n].mask == 0);  // as onboarding's network input
-    const std::vector<uint8_t> cells = PatchMaskFromImageMask(crops[n].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
-    masks.insert(masks.end(), cells.begin(), cells.end());
-  }
-  const std::vector<float> features = backend_->AeFeaturesOnGrid(crops, grid);
-  FeatureMapsView view;
-  view.data = features.data();
-  view.num_maps = bank.num_templates;
-  view.channels = bank.ae_dim;
-  view.grid = grid;
-  CachedIndex& cached = angle_search_indices_[bank.ae_features.data()];
-  cached.fingerprint = fingerprint;
-  cached.index = std::make_unique<TemplateIndex>(view, masks, CoarseGridSimilarity(options_.similarity, grid));
-  return *cached.index;
+  return CachedIndexFor(&angle_search_indices_, bank, [&] {
+    const int grid = options_.angle_search_grid;
+    std::vector<CropInput> crops(bank.num_templates);
+    std::vector<uint8_t> masks;
+    for (int n = 0; n < bank.num_templates; ++n) {
+      const cv::Mat rgb8 = bank.CropRgb(n);
+      GP_CHECK(!rgb8.empty()) << "angle_search needs the template crops of the bank of '" << bank.object_name
+                              << "' (onboard with keep_crop_png)";
+      rgb8.convertTo(crops[n].rgb, CV_32FC3, 1.0 / 255.0);
+      crops[n].mask = cv::Mat(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(n))).clone();
+      crops[n].rgb.setTo(cv::Scalar::all(0), crops[n].mask == 0);  // as onboarding's network input
+      const std::vector<uint8_t> cells = PatchMaskFromImageMask(crops[n].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
+      masks.insert(masks.end(), cells.begin(), cells.end());
+    }
+    const std::vector<float> features = backend_->AeFeaturesOnGrid(crops, grid);
+    return std::make_unique<TemplateIndex>(MapsView(features.data(), bank.num_templates, bank.ae_dim, grid), masks,
+                                           CoarseGridSimilarity(options_.similarity, grid));
+  });
 }
 
 std::vector<double> PoseEstimator::SearchInplaneAngles(const Query& query, const TemplateBank& bank) {
@@ -330,12 +330,8 @@ std::vector<double> PoseEstimator::SearchInplaneAngles(const Query& query, const
     masks[k] = PatchMaskFromImageMask(crops[k].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
   }
   const std::vector<float> features = backend_->AeFeaturesOnGrid(crops, grid);
-  FeatureMapsView view;
-  view.data = features.data();
-  view.num_maps = n;
-  view.channels = bank.ae_dim;
-  view.grid = grid;
-  const std::vector<LocalSimilarityReport> searches = index.SearchBatch(view, masks);
+  const std::vector<LocalSimilarityReport> searches =
+      index.SearchBatch(MapsView(features.data(), n, bank.ae_dim, grid), masks);
   std::vector<int> order(n);
   std::iota(order.begin(), order.end(), 0);
   const auto score = [&](int k) { return searches[k].candidates.empty() ? 0.f : searches[k].candidates[0].score; };
@@ -345,7 +341,7 @@ std::vector<double> PoseEstimator::SearchInplaneAngles(const Query& query, const
     if (static_cast<int>(taken.size()) == options_.angle_search_crops) break;
     // Neighbours of a taken angle (one step either side) are the same peak.
     const bool near = std::any_of(taken.begin(), taken.end(), [&](int t) {
-      const int d = std::abs(k - t) % n;
+      const int d = std::abs(k - t);
       return std::min(d, n - d) <= 1;
     });
     if (!near) taken.push_back(k);
@@ -369,11 +365,8 @@ PoseEstimator::Retrieval PoseEstimator::Retrieve(Query* query, const TemplateBan
     query->ae.insert(query->ae.end(), ae.begin(), ae.end());
     report->timings.ae_ms += timer.ElapsedMs();
     timer.Restart();
-    FeatureMapsView view;
-    view.data = query->ae.data() + done * ae_stride;
-    view.num_maps = static_cast<int>(added.size());
-    view.channels = bank.ae_dim;
-    view.grid = kPatchGrid;
+    const FeatureMapsView view =
+        MapsView(query->ae.data() + done * ae_stride, static_cast<int>(added.size()), bank.ae_dim, kPatchGrid);
     const std::vector<std::vector<uint8_t>> masks(query->patch_masks.begin() + done, query->patch_masks.end());
     for (LocalSimilarityReport& search : IndexFor(bank).SearchBatch(view, masks)) {
       query->searches.push_back(std::move(search));

@@ -25,6 +25,7 @@
 // re-ranked by inliers / 256, pose = (in-plane rotation from M) o (template rotation), translation from
 // A = M_Q^-1 M M_T and the depth ratio. Poses are cam_from_obj in mm (BOP cam_R_m2c / cam_t_m2c).
 
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -174,6 +175,10 @@ class PoseEstimator {
   struct Query;
   struct Retrieval;
   PoseEstimator(const PoseEstimatorOptions& options, std::shared_ptr<FeatureBackend> backend);
+  struct CachedIndex;
+  // The index in `cache` for `bank`, made by `build` when missing or stale (see indices_).
+  static const TemplateIndex& CachedIndexFor(std::map<const float*, CachedIndex>* cache, const TemplateBank& bank,
+                                             const std::function<std::unique_ptr<TemplateIndex>()>& build);
   const TemplateIndex& IndexFor(const TemplateBank& bank);
   // The angle search's index of a bank's templates (F_ae on angle_search_grid cells), built once per bank.
   const TemplateIndex& AngleSearchIndexFor(const TemplateBank& bank);

@@ -5,6 +5,9 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/half.h"
@@ -39,6 +42,18 @@ struct BlobWriter {
 };
 
 }  // namespace
+
+cv::Mat TemplateBank::CropRgb(int n) const {
+  GP_CHECK(n >= 0 && n < num_templates) << "template " << n << " of '" << object_name << "' is out of range [0, "
+                                        << num_templates << ")";
+  if (crop_png.empty() || crop_png[n].empty()) return cv::Mat();
+  const cv::Mat bgr = cv::imdecode(crop_png[n], cv::IMREAD_COLOR);
+  GP_CHECK(bgr.rows == kCropSize && bgr.cols == kCropSize)
+      << "template crop " << n << " of '" << object_name << "' does not decode to " << kCropSize << " x " << kCropSize;
+  cv::Mat rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return rgb;
+}
 
 void TemplateBank::Check() const {
   const size_t n = static_cast<size_t>(num_templates);

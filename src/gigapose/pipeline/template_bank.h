@@ -23,6 +23,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <opencv2/core.hpp>
 
 #include "gigapose/geometry/camera.h"
 #include "gigapose/geometry/patch_grid.h"
@@ -68,6 +69,8 @@ struct TemplateBank {
   const float* AeFeatures(int n) const { return ae_features.data() + static_cast<size_t>(n) * ae_dim * 256; }
   const float* IstFeatures(int n) const { return ist_features.data() + static_cast<size_t>(n) * ist_dim * 256; }
   const uint8_t* Mask(int n) const { return masks.data() + static_cast<size_t>(n) * kCropSize * kCropSize; }
+  // Template n's stored crop decoded: 224 x 224 CV_8UC3 RGB; empty when the bank keeps no crops.
+  cv::Mat CropRgb(int n) const;
   const uint8_t* PatchMask(int n) const { return patch_masks.data() + static_cast<size_t>(n) * 256; }
 
   // Writes atomically. `half_features` stores F_ae/F_ist as float16 (half the size; ~1e-3 relative error).

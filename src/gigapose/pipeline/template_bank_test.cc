@@ -6,6 +6,7 @@
 #include <random>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "gigapose/geometry/template_poses.h"
 #include "gigapose/pipeline/template_bank.h"
@@ -78,6 +79,24 @@ TEST(TemplateBank, SaveLoadRoundTripFloat32AndFloat16) {
       }
     }
   }
+}
+
+// CropRgb decodes a stored crop (PNG of BGR, as onboarding writes it) to RGB; a bank without crops gives an empty
+// image, and an index out of range is refused.
+TEST(TemplateBank, CropRgbDecodesTheStoredCropToRgb) {
+  TemplateBank bank;
+  bank.object_name = "crop_test";
+  bank.num_templates = 1;
+  EXPECT_TRUE(bank.CropRgb(0).empty());
+  cv::Mat bgr(224, 224, CV_8UC3, cv::Scalar(0, 0, 0));
+  bgr.at<cv::Vec3b>(10, 20) = cv::Vec3b(0, 0, 255);  // red in BGR
+  bank.crop_png.resize(1);
+  cv::imencode(".png", bgr, bank.crop_png[0]);
+  const cv::Mat rgb = bank.CropRgb(0);
+  ASSERT_EQ(rgb.type(), CV_8UC3);
+  ASSERT_EQ(rgb.rows, 224);
+  EXPECT_EQ(rgb.at<cv::Vec3b>(10, 20), cv::Vec3b(255, 0, 0));
+  EXPECT_THROW(bank.CropRgb(1), gigapose::Error);
 }
 
 TEST(TemplateBank, RejectsBadFiles) {

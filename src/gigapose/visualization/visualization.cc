@@ -35,14 +35,8 @@ cv::Mat FitHeight(const cv::Mat& image, int height) {
 }
 
 cv::Mat TemplateCropRgb(const TemplateBank& bank, int n) {
-  if (!bank.crop_png.empty() && !bank.crop_png[n].empty()) {
-    cv::Mat bgr = cv::imdecode(bank.crop_png[n], cv::IMREAD_COLOR);
-    if (!bgr.empty()) {
-      cv::Mat rgb;
-      cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-      return rgb;
-    }
-  }
+  const cv::Mat crop = bank.CropRgb(n);
+  if (!crop.empty()) return crop;
   cv::Mat mask(224, 224, CV_8U, const_cast<uint8_t*>(bank.Mask(n)));
   cv::Mat rgb;
   cv::cvtColor(mask * 255, rgb, cv::COLOR_GRAY2RGB);
