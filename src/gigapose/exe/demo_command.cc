@@ -141,9 +141,13 @@ TemplateBank OnboardExample(PoseEstimator& estimator, const ExampleImage& exampl
                             double* seconds) {
   OnboardingReport onboarding;
   TemplateBank bank = estimator.Onboard(example.mesh, example.mesh_path, &onboarding);
-  std::printf("onboarding %s: %d templates in %.2f s (render + crop %.2f s, F_ae %.2f s, F_ist %.2f s)\n",
+  char index[64] = "";
+  if (onboarding.search_index_seconds > 0) {
+    std::snprintf(index, sizeof(index), ", angle-search index %.2f s", onboarding.search_index_seconds);
+  }
+  std::printf("onboarding %s: %d templates in %.2f s (render + crop %.2f s, F_ae %.2f s, F_ist %.2f s%s)\n",
               example.mesh_path.c_str(), bank.num_templates, onboarding.total_seconds,
-              onboarding.render_seconds + onboarding.crop_seconds, onboarding.ae_seconds, onboarding.ist_seconds);
+              onboarding.render_seconds + onboarding.crop_seconds, onboarding.ae_seconds, onboarding.ist_seconds, index);
   WriteTemplateContactSheet(JoinPaths(out, "templates.png"), bank);
   *seconds = onboarding.total_seconds;
   return bank;

@@ -46,14 +46,19 @@ void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options) {
                   "the weight file's recommendation")
       ->capture_default_str();
   app->add_option("--angle-search,--angle_search", options->angle_search,
-                  "a coarse in-plane angle search over N reduced-resolution crops that replaces the ring of query "
-                  "crops (not in the reference; 0 = off, -1 = the weight file's recommendation)")
+                  "a coarse in-plane angle search among the templates rotated by N angles, at a reduced resolution, "
+                  "that replaces the ring of query crops (not in the reference; 0 = off, -1 = the weight file's "
+                  "recommendation)")
       ->capture_default_str();
   app->add_option("--angle-search-crops,--angle_search_crops", options->angle_search_crops,
                   "with --angle-search: the best angles cropped at full resolution")
       ->capture_default_str();
   app->add_option("--angle-search-grid,--angle_search_grid", options->angle_search_grid,
                   "with --angle-search: the F_ae cells per side of the search (16 = full resolution)")
+      ->capture_default_str();
+  app->add_option("--angle-search-views,--angle_search_views", options->angle_search_views,
+                  "with --angle-search: the templates rotated for the search, farthest apart in viewing direction (0 = "
+                  "all)")
       ->capture_default_str();
   app->add_option("--inplane-smoothing-deg", options->onboarding.inplane_smoothing_deg,
                   "average each template's F_ae features with copies rotated in-plane by -+ this angle (degrees; not "

@@ -53,7 +53,8 @@ int RunOnboard(int argc, char** argv) {
   const TriangleMesh mesh = LoadMesh(mesh_path, load);
   auto estimator = PoseEstimator::Create(options);
   OnboardingReport report;
-  TemplateBank bank = estimator->Onboard(mesh, mesh_path, &report);
+  // Not estimator->Onboard: the angle search's index is not stored in the bank file (a detection builds it).
+  TemplateBank bank = OnboardObject(mesh, mesh_path, estimator->backend(), estimator->options().onboarding, &report);
   bank.mesh_units = units;
   bank.Save(out_path, /*half_features=*/!fp32);
   std::printf("{\"bank\": \"%s\", \"templates\": %d, \"diameter_mm\": %.3f, \"features\": \"%s\", "

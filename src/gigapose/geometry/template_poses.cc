@@ -5,6 +5,7 @@
 #include <cmath>
 #include <map>
 #include <tuple>
+#include <vector>
 
 #include "gigapose/geometry/rotation.h"
 #include "gigapose/util/check.h"
@@ -135,6 +136,25 @@ int NearestTemplateIndex(const std::vector<Rigid3d>& templates, const Eigen::Mat
     }
   }
   return best;
+}
+
+std::vector<int> FarthestViews(const std::vector<Rigid3d>& poses, int count) {
+  const int n = static_cast<int>(poses.size());
+  std::vector<int> picked;
+  if (count <= 0 || count >= n) {
+    for (int i = 0; i < n; ++i) picked.push_back(i);
+    return picked;
+  }
+  std::vector<Eigen::Vector3d> directions(n);
+  for (int i = 0; i < n; ++i) directions[i] = -poses[i].rotation.row(2).transpose().normalized();
+  // nearest[i]: the cosine between view i and its nearest picked view.
+  std::vector<double> nearest(n, -2.0);
+  for (int next = 0; static_cast<int>(picked.size()) < count;) {
+    picked.push_back(next);
+    for (int i = 0; i < n; ++i) nearest[i] = std::max(nearest[i], directions[i].dot(directions[next]));
+    next = static_cast<int>(std::min_element(nearest.begin(), nearest.end()) - nearest.begin());
+  }
+  return picked;
 }
 
 double ViewingAngleDeg(const Eigen::Matrix3d& rotation_a, const Eigen::Matrix3d& rotation_b) {

@@ -38,6 +38,11 @@ int NumTemplateViews(int level);
 // compares -R[2,:] of cam_from_obj rotations, i.e. the camera direction in object coordinates).
 int NearestTemplateIndex(const std::vector<Rigid3d>& templates, const Eigen::Matrix3d& query_rotation);
 
+// `count` of the views of `poses` (cam_from_obj), spread over the sphere: greedy farthest-point sampling of their
+// viewing directions (as NearestTemplateIndex's), starting at view 0, ties to the lower index; in the order
+// picked. All of them, in order, when count is 0 or at least poses.size().
+std::vector<int> FarthestViews(const std::vector<Rigid3d>& poses, int count);
+
 // Angle (degrees, [0, 180]) between the viewing directions of two cam_from_obj rotations (the same -R[2,:] as
 // NearestTemplateIndex): the direction of the optical axis in object coordinates.
 double ViewingAngleDeg(const Eigen::Matrix3d& rotation_a, const Eigen::Matrix3d& rotation_b);

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include <nlohmann/json.hpp>
 
 #include "gigapose/geometry/rotation.h"
@@ -67,6 +69,29 @@ TEST(TemplatePoses, MatchOfficialLevel1Poses) {
 TEST(TemplatePoses, NearestTemplateOfATemplateIsItself) {
   const std::vector<Rigid3d> poses = TemplatePoses(1);
   for (int i : {0, 17, 80, 161}) EXPECT_EQ(NearestTemplateIndex(poses, poses[i].rotation), i);
+}
+
+// 42 of the 162 level-1 views, farthest first: distinct, every view of the sphere within 25 degrees of one of
+// them (the level-0 icosphere, 42 views, covers it within about 20), and no two of them closer than 15 degrees.
+TEST(TemplatePoses, FarthestViewsSpreadOverTheSphere) {
+  const std::vector<Rigid3d> poses = TemplatePoses(1);
+  const std::vector<int> picked = FarthestViews(poses, 42);
+  ASSERT_EQ(picked.size(), 42u);
+  EXPECT_EQ(picked[0], 0);
+  EXPECT_EQ(std::set<int>(picked.begin(), picked.end()).size(), 42u);
+  for (const Rigid3d& pose : poses) {
+    double nearest = 180;
+    for (int i : picked) nearest = std::min(nearest, ViewingAngleDeg(pose.rotation, poses[i].rotation));
+    EXPECT_LT(nearest, 25.0);
+  }
+  for (size_t a = 0; a < picked.size(); ++a) {
+    for (size_t b = a + 1; b < picked.size(); ++b) {
+      EXPECT_GT(ViewingAngleDeg(poses[picked[a]].rotation, poses[picked[b]].rotation), 15.0) << a << " " << b;
+    }
+  }
+  EXPECT_EQ(FarthestViews(poses, 0).size(), 162u);
+  EXPECT_EQ(FarthestViews(poses, 500).size(), 162u);
+  EXPECT_EQ(FarthestViews(poses, 500)[161], 161);
 }
 
 TEST(TemplatePoses, Level0And2AreSubsetsAndSupersets) {

@@ -308,6 +308,7 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
   j["speed"] = {{"num_objects", speed.num_objects},       {"num_detections", speed.num_detections},
                 {"onboarding_s", speed.onboarding_s},     {"onboarding_render_s", speed.onboarding_render_s},
                 {"onboarding_ae_s", speed.onboarding_ae_s}, {"onboarding_ist_s", speed.onboarding_ist_s},
+                {"onboarding_search_index_s", speed.onboarding_search_index_s},
                 {"estimate_ms", speed.estimate_ms},       {"preprocess_ms", speed.preprocess_ms},
                 {"ae_ms", speed.ae_ms},                   {"retrieval_ms", speed.retrieval_ms},
                 {"ist_ms", speed.ist_ms},                 {"ransac_ms", speed.ransac_ms}};
@@ -315,6 +316,7 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
   j["canonical_crops"] = canonical_crops;
   j["angle_search"] = angle_search;
   j["angle_search_grid"] = angle_search_grid;
+  j["angle_search_views"] = angle_search_views;
   j["refine_translation"] = refine_translation;
   j["correct_off_axis"] = correct_off_axis;
   for (const auto& [set, list] : object_symmetries) j["object_symmetries"][set] = list;
@@ -326,7 +328,8 @@ std::string ModelEvaluationReport::Markdown() const {
   std::ostringstream s;
   s << "Estimator: ";
   if (angle_search > 0) {
-    s << "an angle search over " << angle_search << " angles (" << angle_search_grid << " x " << angle_search_grid
+    s << "an angle search among " << (angle_search_views > 0 ? std::to_string(angle_search_views) : "all")
+      << " templates rotated by " << angle_search << " angles (" << angle_search_grid << " x " << angle_search_grid
       << " cells), then crop 0 and the best angle's crop, ";
   } else {
     s << query_rotations << " query crop(s), ";
@@ -396,7 +399,9 @@ std::string ModelEvaluationReport::Markdown() const {
   }
   s << "\n| speed (median) | value |\n|---|---|\n"
     << "| onboarding per object (s) | " << Fixed(speed.onboarding_s, 2) << " (render " << Fixed(speed.onboarding_render_s, 2)
-    << ", F_ae " << Fixed(speed.onboarding_ae_s, 2) << ", F_ist " << Fixed(speed.onboarding_ist_s, 2) << "; "
+    << ", F_ae " << Fixed(speed.onboarding_ae_s, 2) << ", F_ist " << Fixed(speed.onboarding_ist_s, 2)
+    << (speed.onboarding_search_index_s > 0 ? ", angle-search index " + Fixed(speed.onboarding_search_index_s, 2) : "")
+    << "; "
     << speed.num_objects << " objects) |\n"
     << "| coarse pose per detection (ms) | " << Fixed(speed.estimate_ms, 1) << " (preprocess "
     << Fixed(speed.preprocess_ms, 1) << ", F_ae " << Fixed(speed.ae_ms, 1) << ", retrieval " << Fixed(speed.retrieval_ms, 1)

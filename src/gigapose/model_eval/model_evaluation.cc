@@ -378,6 +378,7 @@ PoseEstimatorOptions EstimatorOptions(const ModelEvaluationOptions& options) {
   estimator.angle_search = options.angle_search;
   estimator.angle_search_crops = options.angle_search_crops;
   estimator.angle_search_grid = options.angle_search_grid;
+  estimator.angle_search_views = options.angle_search_views;
   estimator.coarse = options.coarse;
   estimator.coarse_improvements = options.coarse_improvements;
   return estimator;
@@ -394,11 +395,12 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   report.canonical_crops = estimator->canonical_crops();
   report.angle_search = estimator->angle_search();
   report.angle_search_grid = options.angle_search_grid;
+  report.angle_search_views = options.angle_search_views;
   report.refine_translation = estimator->coarse_options().ransac.refine_translation;
   report.correct_off_axis = estimator->coarse_options().recovery.correct_off_axis;
   const std::vector<Rigid3d> templates = TemplatePoses(options.onboarding.render.level, 400.0);
 
-  std::vector<double> onboard_total, onboard_render, onboard_ae, onboard_ist;
+  std::vector<double> onboard_total, onboard_render, onboard_ae, onboard_ist, onboard_index;
   std::vector<EstimateTimings> speed_samples;
   for (size_t set_index = 0; set_index < options.object_sets.size(); ++set_index) {
     const ObjectSetSpec spec = ParseObjectSetSpec(options.object_sets[set_index], options.models_root);
@@ -421,6 +423,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
       onboard_render.push_back(onboarding.render_seconds + onboarding.crop_seconds);
       onboard_ae.push_back(onboarding.ae_seconds);
       onboard_ist.push_back(onboarding.ist_seconds);
+      onboard_index.push_back(onboarding.search_index_seconds);
       EvaluatedQuery base;
       base.set = spec.name;
       base.object = object.name;
@@ -467,6 +470,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   speed.onboarding_render_s = Median(onboard_render);
   speed.onboarding_ae_s = Median(onboard_ae);
   speed.onboarding_ist_s = Median(onboard_ist);
+  speed.onboarding_search_index_s = Median(onboard_index);
   speed.num_detections = static_cast<int>(speed_samples.size());
   auto median_of = [&](double EstimateTimings::*field) {
     std::vector<double> v;

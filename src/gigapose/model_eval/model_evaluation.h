@@ -67,6 +67,7 @@ struct ModelEvaluationOptions {
   int angle_search = -1;                              // PoseEstimatorOptions::angle_search (-1 = the file's)
   int angle_search_crops = 1;                         // PoseEstimatorOptions::angle_search_crops
   int angle_search_grid = 12;                         // PoseEstimatorOptions::angle_search_grid
+  int angle_search_views = 42;                        // PoseEstimatorOptions::angle_search_views
   // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
   bool detect_symmetries = true;
   SymmetryDetectionOptions symmetry_detection;
@@ -168,6 +169,7 @@ struct RealImageResult {
 struct SpeedResult {
   int num_objects = 0, num_detections = 0;
   double onboarding_s = 0, onboarding_render_s = 0, onboarding_ae_s = 0, onboarding_ist_s = 0;  // medians
+  double onboarding_search_index_s = 0;  // median; the angle search's index (0 when it is off), in onboarding_s
   double estimate_ms = 0, preprocess_ms = 0, ae_ms = 0, retrieval_ms = 0, ist_ms = 0, ransac_ms = 0;  // medians
 };
 
@@ -182,6 +184,7 @@ struct ModelEvaluationReport {
   int query_rotations = 1;                                    // what the estimator used
   int canonical_crops = 0;                                    // the same (0 = no canonical second pass)
   int angle_search = 0, angle_search_grid = 0;                // the same (0 = no angle search)
+  int angle_search_views = 0;                                 // the same (0 = every template)
   bool refine_translation = false, correct_off_axis = false;  // the coarse improvements used
   // object set -> per object: {"name", "symmetry_source", "discrete", "continuous"} (evaluation_objects.h).
   std::map<std::string, nlohmann::json> object_symmetries;

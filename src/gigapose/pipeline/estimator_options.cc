@@ -51,11 +51,13 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
          "ransac.refine_translation + recovery.correct_off_axis together (not in the reference): 1 = on, 0 = off, "
          "-1 = the weight file's recommendation");
   r->Add("angle_search", &o->angle_search,
-         "a coarse in-plane angle search over N reduced-resolution query crops that replaces query_rotations' ring "
-         "(not in the reference; 0 = off, -1 = the weight file's recommendation)");
+         "a coarse in-plane angle search among the templates rotated by N angles, at a reduced resolution, that "
+         "replaces query_rotations' ring (not in the reference; 0 = off, -1 = the weight file's recommendation)");
   r->Add("angle_search_crops", &o->angle_search_crops, "with angle_search: the best angles cropped at full resolution");
   r->Add("angle_search_grid", &o->angle_search_grid,
          "with angle_search: F_ae cells per side of the search (16 = full resolution)");
+  r->Add("angle_search_views", &o->angle_search_views,
+         "with angle_search: the templates rotated for the search, farthest apart in viewing direction (0 = all)");
   r->Add("min_correspondences", &o->min_correspondences, "fewer correspondences for the best candidate = failure");
   r->Add("onboarding.level", &o->onboarding.render.level, "template icosphere level (1 = 162 views, the reference)");
   r->Add("onboarding.batch_size", &o->onboarding.batch_size, "template crops per network call");

@@ -41,6 +41,7 @@ struct OnboardingReport {
   double crop_seconds = 0;
   double ae_seconds = 0;
   double ist_seconds = 0;
+  double search_index_seconds = 0;  // PoseEstimator::Onboard: the angle search's index (0 when it is off)
   double total_seconds = 0;
 };
 

@@ -5,7 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <functional>
 #include <random>
+#include <set>
 
 #include "gigapose/eval/pose_error.h"
 #include "gigapose/geometry/rotation.h"
@@ -348,32 +351,45 @@ TEST(PoseEstimator, RefusesABankMadeWithOtherFeatures) {
   }
 }
 
-// The angle search needs F_ae on a coarser grid, which only the network backend has: the oracle refuses, naming
-// itself and the option; bad angle-search options are refused naming the value.
+// The angle search needs F_ae on a coarser grid, which only the network backend has: the oracle refuses, at
+// onboarding and at a detection, naming itself and the option; bad angle-search options are refused naming the
+// value.
 TEST(PoseEstimator, AngleSearchRefusesABackendWithoutGridFeaturesAndBadOptions) {
   const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
   auto backend = std::make_shared<OracleBackend>(MeshDiameter(mesh.vertices));
   PoseEstimatorOptions options = QuickOnboardingOptions();
   options.onboarding.keep_crop_png = true;
   options.angle_search = 16;
-  auto estimator = PoseEstimator::Create(options, backend);
-  const TemplateBank bank = estimator->Onboard(mesh);
+  const auto expect_refused = [](const std::function<void()>& run, const std::string& what) {
+    try {
+      run();
+      ADD_FAILURE() << "the oracle ran an angle search: " << what;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("'oracle'"), std::string::npos) << what << ": " << e.what();
+      EXPECT_NE(std::string(e.what()).find("angle_search"), std::string::npos) << what << ": " << e.what();
+    }
+  };
+  // Onboarding builds the search index, so it refuses; so does a detection on a bank made without the search.
+  expect_refused([&] { PoseEstimator::Create(options, backend)->Onboard(mesh); }, "onboarding");
+  PoseEstimatorOptions without = options;
+  without.angle_search = 0;
+  const TemplateBank bank = PoseEstimator::Create(without, backend)->Onboard(mesh);
   Detection detection;
   detection.box_xywh = cv::Rect2d(200, 150, 120, 100);
-  try {
-    estimator->Estimate(cv::Mat(480, 640, CV_8UC3, cv::Scalar::all(90)), detection, CameraIntrinsics(600, 600, 320, 240),
-                        bank);
-    FAIL() << "the oracle ran an angle search";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("'oracle'"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("angle_search"), std::string::npos) << e.what();
-  }
-  for (const auto& [field, value] : std::vector<std::pair<std::string, int>>{
-           {"angle_search", 1}, {"angle_search", 65}, {"angle_search_crops", 0}, {"angle_search_grid", 3}}) {
+  expect_refused([&] {
+    PoseEstimator::Create(options, backend)->Estimate(cv::Mat(480, 640, CV_8UC3, cv::Scalar::all(90)), detection,
+                                                      CameraIntrinsics(600, 600, 320, 240), bank);
+  }, "a detection");
+  for (const auto& [field, value] : std::vector<std::pair<std::string, int>>{{"angle_search", 1},
+                                                                             {"angle_search", 65},
+                                                                             {"angle_search_crops", 0},
+                                                                             {"angle_search_grid", 3},
+                                                                             {"angle_search_views", -1}}) {
     PoseEstimatorOptions bad;
     if (field == "angle_search") bad.angle_search = value;
     if (field == "angle_search_crops") bad.angle_search_crops = value;
     if (field == "angle_search_grid") bad.angle_search_grid = value;
+    if (field == "angle_search_views") bad.angle_search_views = value;
     try {
       bad.Check();
       ADD_FAILURE() << field << " " << value << " was accepted";
@@ -426,6 +442,69 @@ TEST(PoseEstimator, CanonicalPassEncodesOnlyTheCropsItAdds) {
     EXPECT_EQ(backend->ae_crops, report.query_rotations) << "scene " << i;
     EXPECT_LE(backend->ist_crops, report.query_rotations) << "scene " << i;
   }
+}
+
+// CountingOracle with F_ae on a coarser grid (constant unit features: every template scores alike, so the search
+// picks angle 0), counting its crops and the grids asked for.
+class GridCountingOracle : public CountingOracle {
+ public:
+  using CountingOracle::CountingOracle;
+  std::vector<float> AeFeaturesOnGrid(const std::vector<CropInput>& crops, int grid) override {
+    grid_crops += static_cast<int>(crops.size());
+    grids.insert(grid);
+    return std::vector<float>(crops.size() * AeDim() * grid * grid, 1.f / std::sqrt(static_cast<float>(AeDim())));
+  }
+  int grid_crops = 0;
+  std::set<int> grids;
+};
+
+// The angle search's index (angle_search_views templates x angle_search angles) is built at onboarding and timed
+// there, kept for the bank (Prepare builds nothing more), built once for a copy (another bank), and a detection
+// encodes one crop on the coarse grid, then crop 0 and the canonical crop at full resolution (the search's angle
+// is 0, crop 0 itself). At most 8 banks' indices are kept.
+TEST(PoseEstimator, AngleSearchIndexIsBuiltAtOnboardingAndADetectionSearchesOneCrop) {
+  const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
+  auto backend = std::make_shared<GridCountingOracle>(MeshDiameter(mesh.vertices));
+  PoseEstimatorOptions options = QuickOnboardingOptions();
+  options.angle_search = 8;
+  options.angle_search_views = 10;
+  options.angle_search_grid = 10;
+  options.canonical_inplane = 1;
+  auto estimator = PoseEstimator::Create(options, backend);
+  OnboardingReport onboarding;
+  const TemplateBank bank = estimator->Onboard(mesh, "", &onboarding);
+  EXPECT_EQ(backend->grid_crops, 10 * 8);
+  EXPECT_EQ(backend->grids, std::set<int>{10});
+  EXPECT_GT(onboarding.search_index_seconds, 0);
+  EXPECT_GE(onboarding.total_seconds, onboarding.search_index_seconds + onboarding.ae_seconds);
+  estimator->Prepare(bank);
+  EXPECT_EQ(backend->grid_crops, 10 * 8);
+  const TemplateBank copy = bank;
+  estimator->Prepare(copy);
+  estimator->Prepare(copy);
+  EXPECT_EQ(backend->grid_crops, 2 * 10 * 8);
+  auto renderer = Renderer::Create(RendererOptions());
+  renderer->AddMesh(0, mesh);
+  std::mt19937 rng(7);
+  const SyntheticScene scene =
+      RenderSyntheticScene(*renderer, 0, MeshDiameter(mesh.vertices), SyntheticSceneOptions(), rng);
+  Detection detection;
+  detection.mask = scene.mask;
+  backend->SetQuery(scene.xyz, scene.cam_from_obj);
+  backend->grid_crops = backend->ae_crops = 0;
+  const EstimateReport report = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
+  EXPECT_EQ(backend->grid_crops, 1);
+  EXPECT_EQ(report.query_rotations, 2);
+  EXPECT_EQ(backend->ae_crops, 2);
+  // The cache keeps the 8 banks used last: after 9 more, the first of them is built again, the last is not.
+  const std::vector<TemplateBank> more(9, bank);
+  backend->grid_crops = 0;
+  for (const TemplateBank& b : more) estimator->Prepare(b);
+  EXPECT_EQ(backend->grid_crops, 9 * 10 * 8);
+  estimator->Prepare(more.back());
+  EXPECT_EQ(backend->grid_crops, 9 * 10 * 8);
+  estimator->Prepare(more.front());
+  EXPECT_EQ(backend->grid_crops, 10 * 10 * 8);
 }
 
 // The oracle, recommending what a weight file may (the canonical pass, the coarse improvements).

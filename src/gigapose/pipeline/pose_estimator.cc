@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/geometry/sim2.h"
+#include "gigapose/geometry/template_poses.h"
 #include "gigapose/nn/preprocess.h"
 #include "gigapose/pipeline/network_backend.h"
 #include "gigapose/pipeline/rotated_crop.h"
@@ -86,6 +87,8 @@ void PoseEstimatorOptions::Check() const {
       << "angle_search_crops must be in [1, 8], got " << angle_search_crops;
   GP_CHECK(angle_search_grid >= 4 && angle_search_grid <= 16)
       << "angle_search_grid must be in [4, 16], got " << angle_search_grid;
+  GP_CHECK(angle_search_views >= 0)
+      << "angle_search_views must be >= 0 (0 = every template), got " << angle_search_views;
   GP_CHECK(query_rotations <= 1 || coarse.method != CoarsePoseMethod::kPnp)
       << "query_rotations > 1 is not supported with the PnP correspondence method";
 }
@@ -135,7 +138,21 @@ int PoseEstimator::angle_search() const {
 
 TemplateBank PoseEstimator::Onboard(const TriangleMesh& mesh, const std::string& mesh_path,
                                     OnboardingReport* report) {
-  return OnboardObject(mesh, mesh_path, *backend_, options_.onboarding, report);
+  OnboardingReport local_report;
+  OnboardingReport& r = report ? *report : local_report;
+  TemplateBank bank = OnboardObject(mesh, mesh_path, *backend_, options_.onboarding, &r);
+  if (angle_search() > 0) {
+    r.search_index_seconds = Prepare(bank);
+    r.total_seconds += r.search_index_seconds;
+  }
+  return bank;
+}
+
+double PoseEstimator::Prepare(const TemplateBank& bank) {
+  Timer timer;
+  IndexFor(bank);
+  if (angle_search() > 0) AngleSearchIndexFor(bank);
+  return timer.ElapsedSeconds();
 }
 
 namespace {
@@ -183,11 +200,17 @@ const TemplateIndex& PoseEstimator::CachedIndexFor(std::map<const float*, Cached
   const uint64_t fingerprint = BankFingerprint(bank);
   auto it = cache->find(bank.ae_features.data());
   if (it != cache->end() && it->second.fingerprint == fingerprint &&
-      it->second.index->num_templates() == bank.num_templates && it->second.index->channels() == bank.ae_dim) {
+      it->second.bank_templates == bank.num_templates && it->second.bank_ae_dim == bank.ae_dim) {
+    it->second.last_use = ++index_uses_;
     return *it->second.index;
   }
+  if (it == cache->end() && static_cast<int>(cache->size()) >= kMaxCachedBanks) {
+    cache->erase(std::min_element(cache->begin(), cache->end(), [](const auto& a, const auto& b) {
+      return a.second.last_use < b.second.last_use;
+    }));
+  }
   CachedIndex& cached = (*cache)[bank.ae_features.data()];
-  cached = CachedIndex{fingerprint, build()};
+  cached = CachedIndex{fingerprint, bank.num_templates, bank.ae_dim, ++index_uses_, build()};
   return *cached.index;
 }
 
@@ -298,21 +321,37 @@ LocalSimilarityOptions CoarseGridSimilarity(LocalSimilarityOptions options, int 
 
 const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank) {
   return CachedIndexFor(&angle_search_indices_, bank, [&] {
-    const int grid = options_.angle_search_grid;
-    std::vector<CropInput> crops(bank.num_templates);
-    std::vector<uint8_t> masks;
-    for (int n = 0; n < bank.num_templates; ++n) {
-      const cv::Mat rgb8 = bank.CropRgb(n);
+    const int grid = options_.angle_search_grid, angles = angle_search();
+    const std::vector<int> views = FarthestViews(bank.poses, options_.angle_search_views);
+    const int num_views = static_cast<int>(views.size());
+    // Entry k * num_views + v: view v rotated by k * 360 / angles degrees (k = 0 is the stored crop itself).
+    std::vector<CropInput> crops(static_cast<size_t>(angles) * num_views);
+    for (int v = 0; v < num_views; ++v) {
+      const cv::Mat rgb8 = bank.CropRgb(views[v]);
       GP_CHECK(!rgb8.empty()) << "angle_search needs the template crops of the bank of '" << bank.object_name
                               << "' (onboard with keep_crop_png)";
-      rgb8.convertTo(crops[n].rgb, CV_32FC3, 1.0 / 255.0);
-      crops[n].mask = cv::Mat(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(n))).clone();
-      crops[n].rgb.setTo(cv::Scalar::all(0), crops[n].mask == 0);  // as onboarding's network input
-      const std::vector<uint8_t> cells = PatchMaskFromImageMask(crops[n].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
+      cv::Mat mask = cv::Mat(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(views[v]))) != 0;
+      cv::Mat masked = cv::Mat::zeros(rgb8.size(), rgb8.type());
+      rgb8.copyTo(masked, mask);  // as onboarding's network input
+      for (int k = 0; k < angles; ++k) {
+        CropInput& crop = crops[static_cast<size_t>(k) * num_views + v];
+        cv::Mat rgb = masked, crop_mask = mask;
+        if (k > 0) {
+          const RotatedCrop rotated = RotateCrop(masked, mask, 2.0 * M_PI * k / angles);
+          rgb = rotated.rgb, crop_mask = rotated.mask;
+        }
+        rgb.convertTo(crop.rgb, CV_32FC3, 1.0 / 255.0);
+        crop.mask = crop_mask / 255;
+      }
+    }
+    std::vector<uint8_t> masks;
+    for (const CropInput& crop : crops) {
+      const std::vector<uint8_t> cells = PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
       masks.insert(masks.end(), cells.begin(), cells.end());
     }
     const std::vector<float> features = backend_->AeFeaturesOnGrid(crops, grid);
-    return std::make_unique<TemplateIndex>(MapsView(features.data(), bank.num_templates, bank.ae_dim, grid), masks,
+    const int entries = static_cast<int>(crops.size());
+    return std::make_unique<TemplateIndex>(MapsView(features.data(), entries, bank.ae_dim, grid), masks,
                                            CoarseGridSimilarity(options_.similarity, grid));
   });
 }
@@ -320,22 +359,20 @@ const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank
 std::vector<double> PoseEstimator::SearchInplaneAngles(const Query& query, const TemplateBank& bank) {
   const TemplateIndex& index = AngleSearchIndexFor(bank);
   const int n = angle_search(), grid = options_.angle_search_grid;
-  std::vector<CropInput> crops(n);
-  std::vector<std::vector<uint8_t>> masks(n);
+  const int num_views = index.num_templates() / n;
+  const std::vector<float> features = backend_->AeFeaturesOnGrid({query.crops[0]}, grid);
+  const std::vector<uint8_t> mask =
+      PatchMaskFromImageMask(query.crops[0].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
+  const LocalSimilarityReport search = index.Search(MapsView(features.data(), 1, bank.ae_dim, grid), mask);
+  // score[k]: the best template rotated by k steps. The query looks like a template rotated by k steps, so the
+  // query rotated by -k steps looks like the template.
+  std::vector<float> score(n, 0.f);
   for (int k = 0; k < n; ++k) {
-    Eigen::Matrix3d unused;
-    crops[k] = k == 0 ? query.crops[0]
-                      : InplaneRotatedCrop(query.masked_rgba, query.image_mask, query.box, 2.0 * M_PI * k / n,
-                                           kCropSize, &unused);
-    masks[k] = PatchMaskFromImageMask(crops[k].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
+    for (int v = 0; v < num_views; ++v) score[k] = std::max(score[k], search.template_scores[k * num_views + v]);
   }
-  const std::vector<float> features = backend_->AeFeaturesOnGrid(crops, grid);
-  const std::vector<LocalSimilarityReport> searches =
-      index.SearchBatch(MapsView(features.data(), n, bank.ae_dim, grid), masks);
   std::vector<int> order(n);
   std::iota(order.begin(), order.end(), 0);
-  const auto score = [&](int k) { return searches[k].candidates.empty() ? 0.f : searches[k].candidates[0].score; };
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return score(a) > score(b); });
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return score[a] > score[b]; });
   std::vector<int> taken;
   for (int k : order) {
     if (static_cast<int>(taken.size()) == options_.angle_search_crops) break;
@@ -347,7 +384,7 @@ std::vector<double> PoseEstimator::SearchInplaneAngles(const Query& query, const
     if (!near) taken.push_back(k);
   }
   std::vector<double> angles;
-  for (int k : taken) angles.push_back(2.0 * M_PI * k / n);
+  for (int k : taken) angles.push_back(2.0 * M_PI * ((n - k) % n) / n);
   return angles;
 }
 

@@ -76,16 +76,19 @@ struct PoseEstimatorOptions {
   // off), 0 = off (coarse as given; the reference by default), 1 = on.
   int coarse_improvements = -1;
   // Improvement over the reference (0 = off): a coarse in-plane angle search that replaces query_rotations' ring
-  // of crops. The query is cropped at N in-plane angles (k * 360 / N), F_ae runs on each at a reduced
-  // resolution (angle_search_grid x angle_search_grid cells instead of 16 x 16: the input resized to 16 x grid
-  // pixels, so a crop costs about (grid / 16)^2 of a full one), and each is matched against the templates at that
-  // resolution (built once per bank from its template crops). The first pass then runs on crop 0 and the crops
-  // at the angle_search_crops angles whose best template scored highest (neighbouring angles are one peak).
-  // Needs a resnet F_ae and the bank's template crops (OnboardingOptions::keep_crop_png). -1 = what the weight
-  // file recommends (else off), 0 = off (the reference), N in [2, 64] = on. Not with the PnP method.
+  // of crops. At onboarding, angle_search_views of the templates (farthest apart in viewing direction; 0 = all)
+  // are each rotated in-plane by N angles (k * 360 / N) and encoded by F_ae at a reduced resolution
+  // (angle_search_grid x angle_search_grid cells instead of 16 x 16: the input resized to 16 x grid pixels, so a
+  // crop costs about (grid / 16)^2 of a full one). A detection then costs one such F_ae pass of its crop and one
+  // search of it among the rotated templates: the angle whose best template scores highest, undone, gives the
+  // query crop that looks like the templates. The first pass then runs on crop 0 and the crops at the
+  // angle_search_crops best angles (neighbouring angles are one peak). Needs a resnet F_ae and the bank's template
+  // crops (OnboardingOptions::keep_crop_png). -1 = what the weight file recommends (else off), 0 = off (the
+  // reference), N in [2, 64] = on. Not with the PnP method.
   int angle_search = -1;
   int angle_search_crops = 1;
   int angle_search_grid = 12;
+  int angle_search_views = 42;
   void Check() const;
 };
 
@@ -147,9 +150,14 @@ class PoseEstimator {
   static std::unique_ptr<PoseEstimator> Create(const PoseEstimatorOptions& options,
                                                std::shared_ptr<FeatureBackend> backend);
 
-  // Renders and encodes the templates of `mesh` (mm). `mesh_path` is recorded and hashed.
+  // Renders and encodes the templates of `mesh` (mm). `mesh_path` is recorded and hashed. With the angle search
+  // on it also builds the bank's search index (Prepare; report->search_index_seconds, included in the total).
   TemplateBank Onboard(const TriangleMesh& mesh, const std::string& mesh_path = "",
                        OnboardingReport* report = nullptr);
+  // Builds the template indices Estimate uses for `bank` now, rather than at its first detection (a bank loaded
+  // from a file); returns the seconds it took (next to none when they were built already). Throws as Estimate would (a bank
+  // without template crops, a backend without the angle search).
+  double Prepare(const TemplateBank& bank);
 
   // Estimates the pose of the bank's object in `rgb` (H x W CV_8UC3, RGB). Throws gigapose::Error on bad input
   // (empty or all-zero mask, box outside the image, mask/image size mismatch, bad camera, a bank made with other
@@ -177,13 +185,14 @@ class PoseEstimator {
   PoseEstimator(const PoseEstimatorOptions& options, std::shared_ptr<FeatureBackend> backend);
   struct CachedIndex;
   // The index in `cache` for `bank`, made by `build` when missing or stale (see indices_).
-  static const TemplateIndex& CachedIndexFor(std::map<const float*, CachedIndex>* cache, const TemplateBank& bank,
-                                             const std::function<std::unique_ptr<TemplateIndex>()>& build);
+  const TemplateIndex& CachedIndexFor(std::map<const float*, CachedIndex>* cache, const TemplateBank& bank,
+                                      const std::function<std::unique_ptr<TemplateIndex>()>& build);
   const TemplateIndex& IndexFor(const TemplateBank& bank);
-  // The angle search's index of a bank's templates (F_ae on angle_search_grid cells), built once per bank.
+  // The angle search's index: the rotated copies of the search views, entry k * views + v = view v rotated by
+  // k * 360 / angle_search() degrees (F_ae on angle_search_grid cells), built once per bank.
   const TemplateIndex& AngleSearchIndexFor(const TemplateBank& bank);
-  // angle_search: the in-plane angles (rad) of the angle_search_crops query crops whose best templates score
-  // highest, best first.
+  // angle_search: the in-plane angles (rad) of the angle_search_crops query crops that best undo the query's
+  // rotation (the angles whose best rotated template scores highest, negated), best first.
   std::vector<double> SearchInplaneAngles(const Query& query, const TemplateBank& bank);
   Query PrepareQuery(const cv::Mat& rgb, const Detection& detection, const TemplateBank& bank, EstimateReport* report);
   // Appends the query cropped rotated in-plane by `angle` (rad, about the detection box centre).
@@ -203,12 +212,17 @@ class PoseEstimator {
   // Search indices of the banks seen so far, keyed by the address of their feature storage. A bank freed and
   // another allocated at the same address (one object after the other in a loop) must not get the old index:
   // each entry also holds a fingerprint of the features it was built from (BankFingerprint), checked on use.
+  // At most kMaxCachedBanks banks are kept per cache (the least recently used goes first).
+  static constexpr int kMaxCachedBanks = 8;
   struct CachedIndex {
     uint64_t fingerprint = 0;
+    int bank_templates = 0, bank_ae_dim = 0;
+    uint64_t last_use = 0;
     std::unique_ptr<TemplateIndex> index;
   };
   std::map<const float*, CachedIndex> indices_;
   std::map<const float*, CachedIndex> angle_search_indices_;  // the same for AngleSearchIndexFor
+  uint64_t index_uses_ = 0;  // CachedIndex::last_use clock
 };
 
 }  // namespace gigapose

@@ -3,8 +3,9 @@
 // In-plane rotated crops of an object, cut the way the reference cuts a query (tight box of the rotated mask,
 // CropResizePad's scale and letterbox, nearest sampling), and the patch cells of such a crop matched to the crop
 // it was rotated from. Used by the rotated query crops (PoseEstimatorOptions::query_rotations, canonical_inplane),
-// the templates' rotated copies (OnboardingOptions::inplane_smoothing_deg) and the rotation-consistency loss's
-// pairs (LossOptions::rotation_weight, train layer). None of these is in the reference.
+// the templates' rotated copies (OnboardingOptions::inplane_smoothing_deg, PoseEstimatorOptions::angle_search) and
+// the rotation-consistency loss's pairs (LossOptions::rotation_weight, train layer). None of these is in the
+// reference.
 //
 // Pixels: x right, y down; a positive angle turns +x towards +y (visually clockwise on screen).
 

@@ -286,6 +286,7 @@ PYBIND11_MODULE(_gigapose, m) {
             d["crop"] = r.crop_seconds;
             d["f_ae"] = r.ae_seconds;
             d["f_ist"] = r.ist_seconds;
+            d["angle_search_index"] = r.search_index_seconds;
             d["total"] = r.total_seconds;
             return std::move(d);
           },
