@@ -461,7 +461,7 @@ class GridCountingOracle : public CountingOracle {
 // The angle search's index (angle_search_views templates x angle_search angles) is built at onboarding and timed
 // there, kept for the bank (Prepare builds nothing more), built once for a copy (another bank), and a detection
 // encodes one crop on the coarse grid, then crop 0 and the canonical crop at full resolution (the search's angle
-// is 0, crop 0 itself). At most 8 banks' indices are kept.
+// is 0, crop 0 itself). At most kMaxCachedBanks banks' indices are kept.
 TEST(PoseEstimator, AngleSearchIndexIsBuiltAtOnboardingAndADetectionSearchesOneCrop) {
   const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
   auto backend = std::make_shared<GridCountingOracle>(MeshDiameter(mesh.vertices));
@@ -496,15 +496,17 @@ TEST(PoseEstimator, AngleSearchIndexIsBuiltAtOnboardingAndADetectionSearchesOneC
   EXPECT_EQ(backend->grid_crops, 1);
   EXPECT_EQ(report.query_rotations, 2);
   EXPECT_EQ(backend->ae_crops, 2);
-  // The cache keeps the 8 banks used last: after 9 more, the first of them is built again, the last is not.
-  const std::vector<TemplateBank> more(9, bank);
+  // The cache keeps the banks used last: after one more than it holds, the first of them is built again, the last
+  // is not.
+  const int n = PoseEstimator::kMaxCachedBanks + 1;
+  const std::vector<TemplateBank> more(n, bank);
   backend->grid_crops = 0;
   for (const TemplateBank& b : more) estimator->Prepare(b);
-  EXPECT_EQ(backend->grid_crops, 9 * 10 * 8);
+  EXPECT_EQ(backend->grid_crops, n * 10 * 8);
   estimator->Prepare(more.back());
-  EXPECT_EQ(backend->grid_crops, 9 * 10 * 8);
+  EXPECT_EQ(backend->grid_crops, n * 10 * 8);
   estimator->Prepare(more.front());
-  EXPECT_EQ(backend->grid_crops, 10 * 10 * 8);
+  EXPECT_EQ(backend->grid_crops, (n + 1) * 10 * 8);
 }
 
 // The oracle, recommending what a weight file may (the canonical pass, the coarse improvements).

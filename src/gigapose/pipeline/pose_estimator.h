@@ -178,6 +178,10 @@ class PoseEstimator {
   int angle_search() const;
   // The coarse pose options Estimate uses: options.coarse with coarse_improvements applied.
   CoarsePoseOptions coarse_options() const;
+  // The search indices of at most this many banks are kept (the least recently used is dropped first): about
+  // 20 MB per bank for the retrieval's and 40 MB for the angle search's (162 templates, D = 192), so that a bop-infer
+  // run over T-LESS's 30 objects keeps all of them and a loop over more objects stays bounded.
+  static constexpr int kMaxCachedBanks = 32;
 
  private:
   struct Query;
@@ -212,8 +216,6 @@ class PoseEstimator {
   // Search indices of the banks seen so far, keyed by the address of their feature storage. A bank freed and
   // another allocated at the same address (one object after the other in a loop) must not get the old index:
   // each entry also holds a fingerprint of the features it was built from (BankFingerprint), checked on use.
-  // At most kMaxCachedBanks banks are kept per cache (the least recently used goes first).
-  static constexpr int kMaxCachedBanks = 8;
   struct CachedIndex {
     uint64_t fingerprint = 0;
     int bank_templates = 0, bank_ae_dim = 0;
