@@ -51,8 +51,9 @@ TEST(DemoCommand, EstimatesTheRealAndTheSyntheticCaseAndWritesThePictures) {
 }
 
 // The shipped default model (docs/MODEL.md): present, within the 30 MB budget, loadable by the production path
-// with the recommendations measured for it (bf16; 4 in-plane rotated query crops, 1 canonical crop and the coarse
-// improvements: docs/MODEL.md "Against issue 12's bar"), and the README's main job runs on it.
+// with the recommendations measured for it (bf16; the angle search over 16 angles, which replaces the 4 in-plane
+// rotated query crops that --angle_search 0 runs, 1 canonical crop and the coarse improvements: docs/MODEL.md
+// "Against issue 12's bar"), and the README's main job runs on it.
 TEST(DemoCommand, RunsOnTheShippedDefaultModel) {
   const std::string weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
   ASSERT_TRUE(FileExists(weights)) << weights;
@@ -63,6 +64,7 @@ TEST(DemoCommand, RunsOnTheShippedDefaultModel) {
   EXPECT_EQ(networks->recommended_query_rotations(), 4);
   EXPECT_EQ(networks->recommended_canonical_inplane(), 1);
   EXPECT_TRUE(networks->recommended_coarse_improvements());
+  EXPECT_EQ(networks->recommended_angle_search(), 16);
   const std::string out = JoinPaths(testing::CreateTestDir(), "demo");
   ASSERT_EQ(RunCli({"gigapose", "demo", "--weights", weights, "--example",
                     JoinPaths(testing::SourceDir(), "examples/lmo_obj5"), "--out", out, "--level", "0"}),

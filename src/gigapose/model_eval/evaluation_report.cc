@@ -414,14 +414,14 @@ std::string ModelEvaluationReport::QueriesCsv() const {
   std::ostringstream csv;
   csv << "set,object,distribution,query,sweep_angle_deg,condition,degradation,mask_iou,visible_fraction,success,"
          "top1_view_err_deg,best5_view_err_deg,final_view_err_deg,inplane_err_deg,scale_err,mssd_rel,mspd_px,"
-         "inplane_deg,off_axis_deg,size_px,num_occluders,flat_light,query_rotation_deg,total_ms\n";
+         "inplane_deg,off_axis_deg,size_px,num_occluders,flat_light,query_rotation_deg,angle_search_deg,total_ms\n";
   for (const EvaluatedQuery& r : queries) {
     csv << r.set << "," << r.object << "," << r.distribution << "," << r.query << "," << r.sweep_angle_deg << ","
         << r.condition << "," << r.degradation << "," << r.iou << "," << r.visible_fraction << "," << r.success << ","
         << r.top1_view_err << "," << r.best5_view_err << "," << r.final_view_err << "," << r.inplane_err << ","
         << r.scale_err << "," << r.mssd_rel << "," << r.mspd_px << "," << r.inplane_deg << "," << r.off_axis_deg
         << "," << r.size_px << "," << r.num_occluders << "," << r.flat_light << "," << r.query_rotation_deg << ","
-        << r.timings.total_ms << "\n";
+        << r.angle_search_deg << "," << r.timings.total_ms << "\n";
   }
   return csv.str();
 }

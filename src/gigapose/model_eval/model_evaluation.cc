@@ -82,6 +82,7 @@ EvaluatedQuery Score(const EstimateReport& report, const TemplateBank& bank, con
   r.mssd_rel = r.mspd_px = kInf;
   r.success = report.success && !report.hypotheses.empty();
   r.timings = report.timings;
+  if (!report.angle_search_deg.empty()) r.angle_search_deg = report.angle_search_deg[0];
   const std::vector<Rigid3d> gt_poses = SymmetricPoses(scene.cam_from_obj, object.symmetries);
   for (const PoseHypothesis& h : report.hypotheses) {
     if (h.template_id < 0) continue;

@@ -32,6 +32,7 @@
 // with stages) and coarse-pose milliseconds per detection (median over the first `speed_detections` GT-mask
 // detections, per stage).
 
+#include <cmath>
 #include <map>
 #include <string>
 #include <vector>
@@ -122,6 +123,7 @@ struct EvaluatedQuery {
   int num_occluders = 0;
   bool flat_light = false;
   double query_rotation_deg = 0;     // rotated query crop of the final hypothesis
+  double angle_search_deg = NAN;     // the angle search's best angle (EstimateReport::angle_search_deg; NaN = none)
   EstimateTimings timings;
 };
 

@@ -3,11 +3,12 @@
 // of 22.5 (image and mask). The top-1 retrieved template must lie within 20 degrees of the source view.
 //
 // The shipped F_ae alone (query_rotations = 1, the reference) is not invariant (262 / 336). What the commands run,
-// the weight file's recommendation (4 in-plane rotated query crops, then PoseEstimatorOptions::canonical_inplane's
-// one crop rotated back by the first pass's in-plane angle), is held to issue 12's bar: >= 90 % overall and
-// >= 80 % at every angle. So is one crop + the canonical crop. 8 crops without the canonical pass (version 2's
-// first recommendation) reach 302 / 336, 16-18 of 21 at the 22.5-degree offsets between the crops; that test
-// holds what is reached (>= 85 %, >= 70 % per angle), with room for bf16 rounding on other CPUs.
+// the weight file's recommendation (PoseEstimatorOptions::angle_search over 16 angles among rotated templates, then
+// crop 0, the best angle's crop and canonical_inplane's one crop rotated back by the first pass's in-plane angle), is
+// held to issue 12's bar: >= 90 % overall and >= 80 % at every angle. So are the file's earlier setting (4 in-plane
+// rotated query crops + the canonical crop) and one crop + the canonical crop. 8 crops without the canonical pass
+// (version 2's first recommendation) reach 302 / 336, 16-18 of 21 at the 22.5-degree offsets between the crops; that
+// test holds what is reached (>= 85 %, >= 70 % per angle), with room for bf16 rounding on other CPUs.
 
 #include <cmath>
 #include <cstdio>
@@ -61,9 +62,9 @@ const Shipped& ShippedExample() {
   return *shipped;
 }
 
-// query_rotations / canonical_inplane / angle_search as in PoseEstimatorOptions (0 / -1 = the weight file's
+// query_rotations / canonical_inplane / angle_search as in PoseEstimatorOptions (0 / -1 / -1 = the weight file's
 // recommendation; angle_search 0 = off).
-Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane, int angle_search = 0) {
+Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane, int angle_search) {
   const Shipped& shipped = ShippedExample();
   PoseEstimatorOptions options;
   options.weights = shipped.weights;
@@ -106,8 +107,13 @@ Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane, int an
   for (int k = 0; k < kNumAngles; ++k) {
     std::printf("  %5.1f deg: %d / %d within 20 deg\n", kAngleStepDeg * k, hits_by_angle[k], total_by_angle[k]);
   }
-  std::printf("query crops per detection: %d + %d canonical: %d / %d within 20 deg\n", estimator->query_rotations(),
-              estimator->canonical_crops(), hits, total);
+  if (estimator->angle_search() > 0) {
+    std::printf("angle search over %d angles + %d canonical: %d / %d within 20 deg\n", estimator->angle_search(),
+                estimator->canonical_crops(), hits, total);
+  } else {
+    std::printf("query crops per detection: %d + %d canonical: %d / %d within 20 deg\n", estimator->query_rotations(),
+                estimator->canonical_crops(), hits, total);
+  }
   return {hits, total, hits_by_angle, total_by_angle};
 }
 
@@ -119,19 +125,27 @@ void ExpectRetrievedAtEveryAngle(const Hits& h, double overall, double per_angle
   }
 }
 
-// What the commands run: the shipped weight file's recommendation (4 query crops + 1 canonical crop, docs/MODEL.md).
-// Issue 12's bar: >= 90 % overall, and flat (>= 80 % at every angle; measured 2026-12-24, bf16: 327 / 336, 20-21 of
-// 21 at every angle).
+// What the commands run: the shipped weight file's recommendation (the angle search over 16 angles among the
+// rotated templates, then crop 0, the best angle's crop and 1 canonical crop; docs/MODEL.md). Issue 12's bar: >= 90 %
+// overall, and flat (>= 80 % at every angle; measured 2026-12-24, bf16: 334 / 336, 20-21 of 21 at every angle).
 TEST(InplaneInvariance, ShippedRecommendationRetrievesItsOwnTemplatesAtAnyAngle) {
-  const Hits shipped = RetrieveRotatedTemplates(0, -1);
+  const Hits shipped = RetrieveRotatedTemplates(0, -1, -1);
   ASSERT_GT(shipped.total, 300);
   ExpectRetrievedAtEveryAngle(shipped, 0.9, 0.8);
+}
+
+// The ring of 4 rotated query crops + 1 canonical crop (the file's recommendation before the angle search, what
+// --angle_search 0 runs): the same bar (measured 2026-12-24, bf16: 327 / 336, 20-21 of 21 at every angle).
+TEST(InplaneInvariance, FourQueryCropsAndACanonicalCropRetrieveItsOwnTemplatesAtAnyAngle) {
+  const Hits ring = RetrieveRotatedTemplates(4, 1, 0);
+  ASSERT_GT(ring.total, 300);
+  ExpectRetrievedAtEveryAngle(ring, 0.9, 0.8);
 }
 
 // PoseEstimatorOptions::canonical_inplane with one crop: the first pass's in-plane angle undoes the rotation, and
 // the second crop is retrieved near upright. The same bar (measured 2026-12-23, bf16: 324 / 336, 19-21 of 21).
 TEST(InplaneInvariance, CanonicalSecondPassRetrievesItsOwnTemplatesAtAnyAngle) {
-  const Hits canonical = RetrieveRotatedTemplates(1, 1);
+  const Hits canonical = RetrieveRotatedTemplates(1, 1, 0);
   ASSERT_GT(canonical.total, 300);
   ExpectRetrievedAtEveryAngle(canonical, 0.9, 0.8);
 }
@@ -152,22 +166,14 @@ TEST(InplaneInvariance, BadInplaneOptionsAreRefusedNamingTheValue) {
   EXPECT_NO_THROW(options.Check());
 }
 
-// The coarse angle search (16 angles on 12 x 12 cells) + the canonical crop: held to the same bar as the
-// shipped recommendation.
-TEST(InplaneInvariance, AngleSearchRetrievesItsOwnTemplatesAtAnyAngle) {
-  const Hits searched = RetrieveRotatedTemplates(1, 1, 16);
-  ASSERT_GT(searched.total, 300);
-  ExpectRetrievedAtEveryAngle(searched, 0.9, 0.8);
-}
-
 // 8 rotated query crops without the canonical pass (version 2's first recommendation): >= 85 %, >= 70 % per angle.
 TEST(InplaneInvariance, RotatedQueryCropsRetrieveItsOwnTemplatesAtAnyAngle) {
-  const Hits rotated = RetrieveRotatedTemplates(8, 0);
+  const Hits rotated = RetrieveRotatedTemplates(8, 0, 0);
   ASSERT_GT(rotated.total, 200);
   // No angle below 70 % (measured 2026-12-23, bf16: 16-21 of 21).
   ExpectRetrievedAtEveryAngle(rotated, 0.85, 0.7);
   // The reference's single crop, for the record: fewer.
-  const Hits one = RetrieveRotatedTemplates(1, 0);
+  const Hits one = RetrieveRotatedTemplates(1, 0, 0);
   EXPECT_LT(one.hits, rotated.hits) << "query_rotations 1: " << one.hits << ", 8: " << rotated.hits;
 }
 

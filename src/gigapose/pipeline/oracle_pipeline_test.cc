@@ -494,6 +494,7 @@ TEST(PoseEstimator, AngleSearchIndexIsBuiltAtOnboardingAndADetectionSearchesOneC
   backend->grid_crops = backend->ae_crops = 0;
   const EstimateReport report = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
   EXPECT_EQ(backend->grid_crops, 1);
+  EXPECT_EQ(report.angle_search_deg, std::vector<double>{0.0});
   EXPECT_EQ(report.query_rotations, 2);
   EXPECT_EQ(backend->ae_crops, 2);
   // The cache keeps the banks used last: after one more than it holds, the first of them is built again, the last

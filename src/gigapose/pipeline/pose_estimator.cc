@@ -277,6 +277,7 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
   query.patch_masks.push_back(PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), crop.mask.rows, crop.mask.cols, kPatchGrid));
   if (angle_search() > 0) {
     for (double angle : SearchInplaneAngles(query, bank)) {
+      report->angle_search_deg.push_back(angle * 180.0 / M_PI);
       if (std::abs(std::remainder(angle, 2.0 * M_PI)) > 1e-9) AddRotatedCrop(angle, &query);
     }
   } else {

@@ -139,6 +139,9 @@ struct EstimateReport {
   std::vector<uint8_t> query_patch_mask;      // 256, 1 = the query patch is inside the mask
   cv::Mat query_crop_mask;                    // 224 x 224 CV_8U 0/1, the mask of the query crop
   int query_rotations = 1;                    // query crops used (PoseEstimatorOptions::query_rotations)
+  // The angles (degrees, [0, 360)) of the query crops the angle search chose, best first (the query rotated by
+  // them looks like the templates); empty without the angle search.
+  std::vector<double> angle_search_deg;
   EstimateTimings timings;
 };
 

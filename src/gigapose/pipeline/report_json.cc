@@ -34,6 +34,7 @@ json EstimateJson(const EstimateReport& report) {
   for (const PoseHypothesis& h : report.hypotheses) hypotheses.push_back(HypothesisJson(h));
   out["hypotheses"] = hypotheses;
   out["query_rotations"] = report.query_rotations;
+  if (!report.angle_search_deg.empty()) out["angle_search_deg"] = report.angle_search_deg;
   out["timings_ms"] = {{"preprocess", report.timings.preprocess_ms}, {"f_ae", report.timings.ae_ms},
                        {"retrieval", report.timings.retrieval_ms},   {"f_ist_heads", report.timings.ist_ms},
                        {"ransac_recovery", report.timings.ransac_ms}, {"total", report.timings.total_ms}};
