@@ -41,7 +41,9 @@ struct OnboardingReport {
   double crop_seconds = 0;
   double ae_seconds = 0;
   double ist_seconds = 0;
-  double search_index_seconds = 0;  // PoseEstimator::Onboard: the angle search's index (0 when it is off)
+  // PoseEstimator::Onboard with the angle search on: its index and the retrieval's, built now rather than at the
+  // first detection (0 when it is off).
+  double search_index_seconds = 0;
   double total_seconds = 0;
 };
 
