@@ -16,6 +16,7 @@
 #include "gigapose/pipeline/network_backend.h"
 #include "gigapose/pipeline/rotated_crop.h"
 #include "gigapose/util/check.h"
+#include "gigapose/util/progress_bar.h"
 #include "gigapose/util/timer.h"
 
 namespace gigapose {
@@ -350,8 +351,19 @@ const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank
       const std::vector<uint8_t> cells = PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
       masks.insert(masks.end(), cells.begin(), cells.end());
     }
-    const std::vector<float> features = backend_->AeFeaturesOnGrid(crops, grid);
+    // Encoded in chunks, for the progress bar (the first detection of a bank loaded from a file builds it too).
     const int entries = static_cast<int>(crops.size());
+    ProgressBar bar("angle-search index of '" + bank.object_name + "'", entries, options_.onboarding.show_progress);
+    std::vector<float> features;
+    constexpr int kChunk = 64;
+    for (int first = 0; first < entries; first += kChunk) {
+      const int count = std::min(kChunk, entries - first);
+      const std::vector<CropInput> chunk(crops.begin() + first, crops.begin() + first + count);
+      const std::vector<float> encoded = backend_->AeFeaturesOnGrid(chunk, grid);
+      features.insert(features.end(), encoded.begin(), encoded.end());
+      bar.Tick(count);
+    }
+    bar.Finish();
     return std::make_unique<TemplateIndex>(MapsView(features.data(), entries, bank.ae_dim, grid), masks,
                                            CoarseGridSimilarity(options_.similarity, grid));
   });
