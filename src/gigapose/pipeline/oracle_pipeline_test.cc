@@ -483,11 +483,7 @@ TEST(PoseEstimator, AngleSearchIndexIsBuiltAtOnboardingAndADetectionSearchesOneC
   estimator->Prepare(copy);
   estimator->Prepare(copy);
   EXPECT_EQ(backend->grid_crops, 2 * 10 * 8);
-  auto renderer = Renderer::Create(RendererOptions());
-  renderer->AddMesh(0, mesh);
-  std::mt19937 rng(7);
-  const SyntheticScene scene =
-      RenderSyntheticScene(*renderer, 0, MeshDiameter(mesh.vertices), SyntheticSceneOptions(), rng);
+  const SyntheticScene scene = RenderSyntheticScene(mesh, MeshDiameter(mesh.vertices), SyntheticSceneOptions(), 7);
   Detection detection;
   detection.mask = scene.mask;
   backend->SetQuery(scene.xyz, scene.cam_from_obj);
