@@ -332,18 +332,16 @@ const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank
       const cv::Mat rgb8 = bank.CropRgb(views[v]);
       GP_CHECK(!rgb8.empty()) << "angle_search needs the template crops of the bank of '" << bank.object_name
                               << "' (onboard with keep_crop_png)";
-      cv::Mat mask = cv::Mat(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(views[v]))) != 0;
-      cv::Mat masked = cv::Mat::zeros(rgb8.size(), rgb8.type());
-      rgb8.copyTo(masked, mask);  // as onboarding's network input
+      const cv::Mat mask = cv::Mat(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(views[v]))) != 0;
+      const cv::Mat rgba = MaskedRgba(rgb8, mask);  // as onboarding's network input
+      const BoxXyxy box = TightBox(mask);
+      GP_CHECK(!box.empty()) << "template " << views[v] << " of '" << bank.object_name << "' has an empty mask";
+      // The copies are cut as RotateCrop cuts them (about the mask box's centre), straight to the network input.
       for (int k = 0; k < angles; ++k) {
-        CropInput& crop = crops[static_cast<size_t>(k) * num_views + v];
-        cv::Mat rgb = masked, crop_mask = mask;
-        if (k > 0) {
-          const RotatedCrop rotated = RotateCrop(masked, mask, 2.0 * M_PI * k / angles);
-          rgb = rotated.rgb, crop_mask = rotated.mask;
-        }
-        rgb.convertTo(crop.rgb, CV_32FC3, 1.0 / 255.0);
-        crop.mask = crop_mask / 255;
+        Eigen::Matrix3d unused;
+        crops[static_cast<size_t>(k) * num_views + v] =
+            k == 0 ? CropInputFromRgba(rgba)
+                   : InplaneRotatedCrop(rgba, mask, box, 2.0 * M_PI * k / angles, kCropSize, &unused);
       }
     }
     std::vector<uint8_t> masks;

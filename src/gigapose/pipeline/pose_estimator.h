@@ -158,8 +158,8 @@ class PoseEstimator {
   TemplateBank Onboard(const TriangleMesh& mesh, const std::string& mesh_path = "",
                        OnboardingReport* report = nullptr);
   // Builds the template indices Estimate uses for `bank` now, rather than at its first detection (a bank loaded
-  // from a file); returns the seconds it took (next to none when they were built already). Throws as Estimate would (a bank
-  // without template crops, a backend without the angle search).
+  // from a file); returns the seconds it took (next to none when they were built already). Throws as Estimate
+  // would (a bank without template crops, a backend without the angle search).
   double Prepare(const TemplateBank& bank);
 
   // Estimates the pose of the bank's object in `rgb` (H x W CV_8UC3, RGB). Throws gigapose::Error on bad input
@@ -182,8 +182,8 @@ class PoseEstimator {
   // The coarse pose options Estimate uses: options.coarse with coarse_improvements applied.
   CoarsePoseOptions coarse_options() const;
   // The search indices of at most this many banks are kept (the least recently used is dropped first): about
-  // 20 MB per bank for the retrieval's and 40 MB for the angle search's (162 templates, D = 192), so that a bop-infer
-  // run over T-LESS's 30 objects keeps all of them and a loop over more objects stays bounded.
+  // 20 MB per bank for the retrieval's and 40 MB for the angle search's (162 templates, D = 192), so that a
+  // bop-infer run over T-LESS's 30 objects keeps all of them and a loop over more objects stays bounded.
   static constexpr int kMaxCachedBanks = 32;
 
  private:
