@@ -60,6 +60,10 @@ void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options) {
                   "with --angle-search: the templates rotated for the search, farthest apart in viewing direction (0 = "
                   "all)")
       ->capture_default_str();
+  app->add_option("--canonical-reuse-deg,--canonical_reuse_deg", options->canonical_reuse_deg,
+                  "with --canonical-inplane: a canonical angle within this many degrees of its hypothesis's own crop "
+                  "adds no crop (0 = always a crop)")
+      ->capture_default_str();
   app->add_option("--inplane-smoothing-deg", options->onboarding.inplane_smoothing_deg,
                   "average each template's F_ae features with copies rotated in-plane by -+ this angle (degrees; not "
                   "in the reference; 0 = off)")

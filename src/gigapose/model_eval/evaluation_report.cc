@@ -317,6 +317,7 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
   j["angle_search"] = angle_search;
   j["angle_search_grid"] = angle_search_grid;
   j["angle_search_views"] = angle_search_views;
+  j["canonical_reuse_deg"] = canonical_reuse_deg;
   j["refine_translation"] = refine_translation;
   j["correct_off_axis"] = correct_off_axis;
   for (const auto& [set, list] : object_symmetries) j["object_symmetries"][set] = list;
@@ -335,6 +336,9 @@ std::string ModelEvaluationReport::Markdown() const {
     s << query_rotations << " query crop(s), ";
   }
   s << canonical_crops << " canonical crop(s)"
+    << (canonical_crops > 0 && canonical_reuse_deg > 0
+            ? " (none within " + Fixed(canonical_reuse_deg, 1) + "° of its hypothesis's crop)"
+            : "")
     << (refine_translation ? ", refine_translation" : "") << (correct_off_axis ? ", correct_off_axis" : "")
     << ".\n\n";
   s << "| set | rotations | mask | mean IoU | queries | top-1 < 20° | top-5 < 20° | median view err (°) | median "
@@ -406,7 +410,9 @@ std::string ModelEvaluationReport::Markdown() const {
     << "| coarse pose per detection (ms) | " << Fixed(speed.estimate_ms, 1) << " (preprocess "
     << Fixed(speed.preprocess_ms, 1) << ", F_ae " << Fixed(speed.ae_ms, 1) << ", retrieval " << Fixed(speed.retrieval_ms, 1)
     << ", F_ist + heads " << Fixed(speed.ist_ms, 1) << ", RANSAC + recovery " << Fixed(speed.ransac_ms, 1) << "; "
-    << speed.num_detections << " detections, " << query_rotations << " query crop(s)) |\n";
+    << speed.num_detections << " detections, "
+    << (angle_search > 0 ? "the angle search in preprocess" : std::to_string(query_rotations) + " query crop(s)")
+    << ") |\n";
   return s.str();
 }
 

@@ -380,9 +380,23 @@ PoseEstimatorOptions EstimatorOptions(const ModelEvaluationOptions& options) {
   estimator.angle_search_crops = options.angle_search_crops;
   estimator.angle_search_grid = options.angle_search_grid;
   estimator.angle_search_views = options.angle_search_views;
+  estimator.canonical_reuse_deg = options.canonical_reuse_deg;
   estimator.coarse = options.coarse;
   estimator.coarse_improvements = options.coarse_improvements;
   return estimator;
+}
+
+// What the estimator runs, resolved against the weight file's recommendations, into the report.
+void RecordEstimatorSettings(const PoseEstimator& estimator, const ModelEvaluationOptions& options,
+                             ModelEvaluationReport* report) {
+  report->query_rotations = estimator.query_rotations();
+  report->canonical_crops = estimator.canonical_crops();
+  report->angle_search = estimator.angle_search();
+  report->angle_search_grid = options.angle_search_grid;
+  report->angle_search_views = options.angle_search_views;
+  report->canonical_reuse_deg = options.canonical_reuse_deg;
+  report->refine_translation = estimator.coarse_options().ransac.refine_translation;
+  report->correct_off_axis = estimator.coarse_options().recovery.correct_off_axis;
 }
 
 }  // namespace
@@ -392,13 +406,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   ModelEvaluationReport report;
   report.weights_info = WeightsInfo(options.weights);
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(EstimatorOptions(options));
-  report.query_rotations = estimator->query_rotations();
-  report.canonical_crops = estimator->canonical_crops();
-  report.angle_search = estimator->angle_search();
-  report.angle_search_grid = options.angle_search_grid;
-  report.angle_search_views = options.angle_search_views;
-  report.refine_translation = estimator->coarse_options().ransac.refine_translation;
-  report.correct_off_axis = estimator->coarse_options().recovery.correct_off_axis;
+  RecordEstimatorSettings(*estimator, options, &report);
   const std::vector<Rigid3d> templates = TemplatePoses(options.onboarding.render.level, 400.0);
 
   std::vector<double> onboard_total, onboard_render, onboard_ae, onboard_ist, onboard_index;

@@ -69,6 +69,7 @@ struct ModelEvaluationOptions {
   int angle_search_crops = 1;                         // PoseEstimatorOptions::angle_search_crops
   int angle_search_grid = 12;                         // PoseEstimatorOptions::angle_search_grid
   int angle_search_views = 42;                        // PoseEstimatorOptions::angle_search_views
+  double canonical_reuse_deg = 0;                     // PoseEstimatorOptions::canonical_reuse_deg
   // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
   bool detect_symmetries = true;
   SymmetryDetectionOptions symmetry_detection;
@@ -187,6 +188,7 @@ struct ModelEvaluationReport {
   int canonical_crops = 0;                                    // the same (0 = no canonical second pass)
   int angle_search = 0, angle_search_grid = 0;                // the same (0 = no angle search)
   int angle_search_views = 0;                                 // the same (0 = every template)
+  double canonical_reuse_deg = 0;                             // the same
   bool refine_translation = false, correct_off_axis = false;  // the coarse improvements used
   // object set -> per object: {"name", "symmetry_source", "discrete", "continuous"} (evaluation_objects.h).
   std::map<std::string, nlohmann::json> object_symmetries;

@@ -7,6 +7,7 @@ gigapose_add_library(NAME gigapose_pipeline
 
 gigapose_add_test(NAME template_bank_test SRCS template_bank_test.cc LINK_LIBS gigapose_pipeline)
 gigapose_add_test(NAME oracle_pipeline_test SRCS oracle_pipeline_test.cc LINK_LIBS gigapose_pipeline)
+gigapose_add_test(NAME pose_estimator_test SRCS pose_estimator_test.cc LINK_LIBS gigapose_pipeline)
 gigapose_add_test(NAME bop_inference_test SRCS bop_inference_test.cc LINK_LIBS gigapose_pipeline)
 gigapose_add_test(NAME inplane_invariance_test SRCS inplane_invariance_test.cc LINK_LIBS gigapose_pipeline gigapose_render)
 gigapose_add_test(NAME precision_agreement_test SRCS precision_agreement_test.cc LINK_LIBS gigapose_pipeline gigapose_render)

@@ -130,7 +130,9 @@ class BopInferenceRun {
 
 void BopInferenceRun::Warn(const std::string& message, bool log) {
   report_.warnings.push_back(message);
-  if (log && logged_failures_++ < 10) GP_LOG(WARNING) << message;
+  if (log && logged_failures_++ < 10) {
+    GP_LOG(WARNING) << message;
+  }
 }
 
 void BopInferenceRun::LoadInputs() {

@@ -237,7 +237,9 @@ TEST(BopInference, WritesValidCsvsThatTheEvaluatorScores) {
   for (const BopEstimate& e : results.estimates) {
     ++per_image_obj[{e.im_id, e.obj_id}];
     EXPECT_GT(e.time, 0.25);  // detection time + estimation time
-    if (image_time.count(e.im_id)) EXPECT_EQ(image_time[e.im_id], e.time);
+    if (image_time.count(e.im_id)) {
+      EXPECT_EQ(image_time[e.im_id], e.time);
+    }
     image_time[e.im_id] = e.time;
   }
   for (int im : kImages) {

@@ -53,6 +53,9 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
   r->Add("angle_search", &o->angle_search,
          "a coarse in-plane angle search among the templates rotated by N angles, at a reduced resolution, that "
          "replaces query_rotations' ring (not in the reference; 0 = off, -1 = the weight file's recommendation)");
+  r->Add("canonical_reuse_deg", &o->canonical_reuse_deg,
+         "with canonical_inplane: a canonical angle within this many degrees of its hypothesis's own crop adds no "
+         "crop (0 = always a crop)");
   r->Add("angle_search_crops", &o->angle_search_crops, "with angle_search: the best angles cropped at full resolution");
   r->Add("angle_search_grid", &o->angle_search_grid,
          "with angle_search: F_ae cells per side of the search (16 = full resolution)");

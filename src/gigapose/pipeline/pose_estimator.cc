@@ -43,6 +43,50 @@ cv::Mat SparseTemplateDepth(const TemplateBank& bank, int n) {
   return depth;
 }
 
+// The sizes and up to 4096 evenly spaced feature values (their bits) of a bank, hashed (FNV-1a): two banks of
+// different objects differ; computing it costs microseconds.
+uint64_t BankFingerprint(const TemplateBank& bank) {
+  uint64_t h = 1469598103934665603ULL;
+  auto mix = [&h](uint64_t v) {
+    for (int byte = 0; byte < 8; ++byte) {
+      h ^= (v >> (8 * byte)) & 0xff;
+      h *= 1099511628211ULL;
+    }
+  };
+  mix(static_cast<uint64_t>(bank.num_templates));
+  mix(static_cast<uint64_t>(bank.ae_dim));
+  const size_t n = bank.ae_features.size();
+  mix(n);
+  const size_t step = std::max<size_t>(1, n / 4096);
+  for (size_t i = 0; i < n; i += step) {
+    uint32_t bits;
+    std::memcpy(&bits, &bank.ae_features[i], sizeof(bits));
+    mix(bits);
+  }
+  for (size_t i = 0; i < bank.patch_masks.size(); i += std::max<size_t>(1, bank.patch_masks.size() / 512)) {
+    mix(bank.patch_masks[i]);
+  }
+  return h;
+}
+
+// A view of `num_maps` contiguous feature maps [channels][grid][grid].
+FeatureMapsView MapsView(const float* data, int num_maps, int channels, int grid) {
+  FeatureMapsView view;
+  view.data = data;
+  view.num_maps = num_maps;
+  view.channels = channels;
+  view.grid = grid;
+  return view;
+}
+
+// The similarity options of the angle search on a grid x grid cell grid: the cycle radius scaled to it, top-1.
+LocalSimilarityOptions CoarseGridSimilarity(LocalSimilarityOptions options, int grid) {
+  options.image_size = options.patch_size * grid;
+  options.patch_threshold = std::max(1, static_cast<int>(std::lround(options.patch_threshold * grid / 16.0)));
+  options.k = 1;
+  return options;
+}
+
 }  // namespace
 
 // The detection's query crops: index 0 is the reference crop, 1..N-1 the in-plane rotated ones.
@@ -84,6 +128,8 @@ void PoseEstimatorOptions::Check() const {
   GP_CHECK(angle_search == -1 || angle_search == 0 || (angle_search >= 2 && angle_search <= 64))
       << "angle_search must be -1 (the weight file's), 0 (off) or a number of angles in [2, 64], got "
       << angle_search;
+  GP_CHECK(canonical_reuse_deg >= 0 && canonical_reuse_deg <= 180)
+      << "canonical_reuse_deg must be in [0, 180] degrees, got " << canonical_reuse_deg;
   GP_CHECK(angle_search_crops >= 1 && angle_search_crops <= 8)
       << "angle_search_crops must be in [1, 8], got " << angle_search_crops;
   GP_CHECK(angle_search_grid >= 4 && angle_search_grid <= 16)
@@ -155,46 +201,6 @@ double PoseEstimator::Prepare(const TemplateBank& bank) {
   if (angle_search() > 0) AngleSearchIndexFor(bank);
   return timer.ElapsedSeconds();
 }
-
-namespace {
-
-// The sizes and up to 4096 evenly spaced feature values (their bits) of a bank, hashed (FNV-1a): two banks of
-// different objects differ; computing it costs microseconds.
-uint64_t BankFingerprint(const TemplateBank& bank) {
-  uint64_t h = 1469598103934665603ULL;
-  auto mix = [&h](uint64_t v) {
-    for (int byte = 0; byte < 8; ++byte) {
-      h ^= (v >> (8 * byte)) & 0xff;
-      h *= 1099511628211ULL;
-    }
-  };
-  mix(static_cast<uint64_t>(bank.num_templates));
-  mix(static_cast<uint64_t>(bank.ae_dim));
-  const size_t n = bank.ae_features.size();
-  mix(n);
-  const size_t step = std::max<size_t>(1, n / 4096);
-  for (size_t i = 0; i < n; i += step) {
-    uint32_t bits;
-    std::memcpy(&bits, &bank.ae_features[i], sizeof(bits));
-    mix(bits);
-  }
-  for (size_t i = 0; i < bank.patch_masks.size(); i += std::max<size_t>(1, bank.patch_masks.size() / 512)) {
-    mix(bank.patch_masks[i]);
-  }
-  return h;
-}
-
-// A view of `num_maps` contiguous feature maps [channels][grid][grid].
-FeatureMapsView MapsView(const float* data, int num_maps, int channels, int grid) {
-  FeatureMapsView view;
-  view.data = data;
-  view.num_maps = num_maps;
-  view.channels = channels;
-  view.grid = grid;
-  return view;
-}
-
-}  // namespace
 
 const TemplateIndex& PoseEstimator::CachedIndexFor(std::map<const float*, CachedIndex>* cache, const TemplateBank& bank,
                                                    const std::function<std::unique_ptr<TemplateIndex>()>& build) {
@@ -308,18 +314,6 @@ void PoseEstimator::AddRotatedCrop(double angle, Query* query) {
   query->detection_crop_from_crop.push_back(query->crop_from_image[0] * crop_from_image.inverse());
   query->patch_masks.push_back(PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), crop.mask.rows, crop.mask.cols, kPatchGrid));
 }
-
-namespace {
-
-// The similarity options of the angle search on a grid x grid cell grid: the cycle radius scaled to it, top-1.
-LocalSimilarityOptions CoarseGridSimilarity(LocalSimilarityOptions options, int grid) {
-  options.image_size = options.patch_size * grid;
-  options.patch_threshold = std::max(1, static_cast<int>(std::lround(options.patch_threshold * grid / 16.0)));
-  options.k = 1;
-  return options;
-}
-
-}  // namespace
 
 const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank) {
   return CachedIndexFor(&angle_search_indices_, bank, [&] {
@@ -565,20 +559,26 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
     // template does. One crop per hypothesis, best first, skipping angles within kCanonicalSeparationDeg of one
     // already added. A first-pass crop at nearly the same angle does not replace it: the canonical crop is the
     // better one (measured: docs/MODEL.md "Against issue 12's bar").
-    std::vector<double> angles;
+    // A taken angle within canonical_reuse_deg of its hypothesis's own first-pass crop adds no crop.
+    const auto within = [](double a, double b, double deg) {
+      return std::abs(std::remainder(a - b, 2.0 * M_PI)) < deg * M_PI / 180.0;
+    };
+    std::vector<double> angles, added;
     for (const PoseHypothesis& h : report.hypotheses) {
       if (static_cast<int>(angles.size()) == canonical) break;
       const double angle = -SimilarityAngle(h.query_crop_from_template_crop);
-      const bool near = std::any_of(angles.begin(), angles.end(), [angle](double a) {
-        return std::abs(std::remainder(angle - a, 2.0 * M_PI)) < kCanonicalSeparationDeg * M_PI / 180.0;
-      });
-      if (!near) angles.push_back(angle);
+      const auto taken = [&](double a) { return within(angle, a, kCanonicalSeparationDeg); };
+      if (std::any_of(angles.begin(), angles.end(), taken)) continue;
+      angles.push_back(angle);
+      if (!within(angle, h.query_rotation_deg * M_PI / 180.0, options_.canonical_reuse_deg)) added.push_back(angle);
     }
-    timer.Restart();
-    for (double angle : angles) AddRotatedCrop(angle, &query);
-    report.timings.preprocess_ms += timer.ElapsedMs();
-    report.query_rotations = static_cast<int>(query.crops.size());
-    EstimateFromQuery(&query, camera, bank, &report);
+    if (!added.empty()) {
+      timer.Restart();
+      for (double angle : added) AddRotatedCrop(angle, &query);
+      report.timings.preprocess_ms += timer.ElapsedMs();
+      report.query_rotations = static_cast<int>(query.crops.size());
+      EstimateFromQuery(&query, camera, bank, &report);
+    }
   }
   if (report.hypotheses.empty()) {
     report.failure_reason = "no template matched the query (no valid patch correspondence)";

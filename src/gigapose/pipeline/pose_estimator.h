@@ -71,6 +71,11 @@ struct PoseEstimatorOptions {
   // of its candidates are not recomputed. -1 = what the weight file recommends (else off), 0 = off (the
   // reference), N in [1, similarity.k] = on. Not with the PnP method.
   int canonical_inplane = -1;
+  // With canonical_inplane: a hypothesis whose canonical angle lies within this many degrees of the first-pass
+  // crop it came from is already seen canonically, so it adds no crop (and when no hypothesis adds one, there is
+  // no second pass). 0 = every canonical crop is added. Not in the reference; off by default because at 8 degrees
+  // it saved a quarter of a detection's time but cost 1-5 points of top-1 (docs/MODEL.md "Session 13").
+  double canonical_reuse_deg = 0;
   // The coarse pose's improvements over the reference, together: coarse.ransac.refine_translation and
   // coarse.recovery.correct_off_axis (each also on when set there). -1 = what the weight file recommends (else
   // off), 0 = off (coarse as given; the reference by default), 1 = on.
