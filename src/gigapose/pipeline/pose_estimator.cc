@@ -558,8 +558,8 @@ EstimateReport PoseEstimator::Estimate(const cv::Mat& rgb, const Detection& dete
     // came from) rotates the template by its angle; a crop rotated back by that angle shows the object as its
     // template does. One crop per hypothesis, best first, skipping angles within kCanonicalSeparationDeg of one
     // already added. A first-pass crop at nearly the same angle does not replace it: the canonical crop is the
-    // better one (measured: docs/MODEL.md "Against issue 12's bar").
-    // A taken angle within canonical_reuse_deg of its hypothesis's own first-pass crop adds no crop.
+    // better one (measured: docs/MODEL.md "Against issue 12's bar"), unless canonical_reuse_deg > 0: then an angle
+    // within that of its hypothesis's own first-pass crop adds no crop (measured faster and worse: "Session 13").
     const auto within = [](double a, double b, double deg) {
       return std::abs(std::remainder(a - b, 2.0 * M_PI)) < deg * M_PI / 180.0;
     };
