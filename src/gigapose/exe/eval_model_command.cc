@@ -64,6 +64,10 @@ void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options) {
                   "with --canonical-inplane: a canonical angle within this many degrees of its hypothesis's own crop "
                   "adds no crop (0 = always a crop)")
       ->capture_default_str();
+  app->add_option("--similarity-bf16,--similarity_bf16", options->similarity_bf16,
+                  "the patch similarities of the retrieval and the angle search in bfloat16 (not in the reference): "
+                  "-1 = as the networks run, 0 = fp32, 1 = bf16")
+      ->capture_default_str();
   app->add_option("--inplane-smoothing-deg", options->onboarding.inplane_smoothing_deg,
                   "average each template's F_ae features with copies rotated in-plane by -+ this angle (degrees; not "
                   "in the reference; 0 = off)")

@@ -318,6 +318,7 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
   j["angle_search_grid"] = angle_search_grid;
   j["angle_search_views"] = angle_search_views;
   j["canonical_reuse_deg"] = canonical_reuse_deg;
+  j["similarity_bf16"] = similarity_bf16;
   j["refine_translation"] = refine_translation;
   j["correct_off_axis"] = correct_off_axis;
   for (const auto& [set, list] : object_symmetries) j["object_symmetries"][set] = list;
@@ -340,7 +341,7 @@ std::string ModelEvaluationReport::Markdown() const {
             ? " (none within " + Fixed(canonical_reuse_deg, 1) + "° of its hypothesis's crop)"
             : "")
     << (refine_translation ? ", refine_translation" : "") << (correct_off_axis ? ", correct_off_axis" : "")
-    << ".\n\n";
+    << (similarity_bf16 ? ", bf16 similarities" : ", fp32 similarities") << ".\n\n";
   s << "| set | rotations | mask | mean IoU | queries | top-1 < 20° | top-5 < 20° | median view err (°) | median "
        "in-plane err (°) | median scale err (%) | AR_MSSD | AR_MSPD | MSSD recall @0.1d | MSPD recall @10px |\n"
        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";

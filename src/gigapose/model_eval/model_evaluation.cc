@@ -381,6 +381,7 @@ PoseEstimatorOptions EstimatorOptions(const ModelEvaluationOptions& options) {
   estimator.angle_search_grid = options.angle_search_grid;
   estimator.angle_search_views = options.angle_search_views;
   estimator.canonical_reuse_deg = options.canonical_reuse_deg;
+  estimator.similarity_bf16 = options.similarity_bf16;
   estimator.coarse = options.coarse;
   estimator.coarse_improvements = options.coarse_improvements;
   return estimator;
@@ -395,6 +396,7 @@ void RecordEstimatorSettings(const PoseEstimator& estimator, const ModelEvaluati
   report->angle_search_grid = options.angle_search_grid;
   report->angle_search_views = options.angle_search_views;
   report->canonical_reuse_deg = options.canonical_reuse_deg;
+  report->similarity_bf16 = estimator.similarity_options().bf16;
   report->refine_translation = estimator.coarse_options().ransac.refine_translation;
   report->correct_off_axis = estimator.coarse_options().recovery.correct_off_axis;
 }

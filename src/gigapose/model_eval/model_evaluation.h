@@ -70,6 +70,7 @@ struct ModelEvaluationOptions {
   int angle_search_grid = 12;                         // PoseEstimatorOptions::angle_search_grid
   int angle_search_views = 42;                        // PoseEstimatorOptions::angle_search_views
   double canonical_reuse_deg = 0;                     // PoseEstimatorOptions::canonical_reuse_deg
+  int similarity_bf16 = -1;                           // PoseEstimatorOptions::similarity_bf16
   // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
   bool detect_symmetries = true;
   SymmetryDetectionOptions symmetry_detection;
@@ -189,6 +190,7 @@ struct ModelEvaluationReport {
   int angle_search = 0, angle_search_grid = 0;                // the same (0 = no angle search)
   int angle_search_views = 0;                                 // the same (0 = every template)
   double canonical_reuse_deg = 0;                             // the same
+  bool similarity_bf16 = false;                               // the searches' similarities in bf16
   bool refine_translation = false, correct_off_axis = false;  // the coarse improvements used
   // object set -> per object: {"name", "symmetry_source", "discrete", "continuous"} (evaluation_objects.h).
   std::map<std::string, nlohmann::json> object_symmetries;

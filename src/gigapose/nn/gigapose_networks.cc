@@ -273,34 +273,62 @@ void GigaPoseNetworks::RegressInference(const Features& query, int query_map, co
   GP_CHECK(query_map >= 0 && query_map < query.n && template_map >= 0 && template_map < templates.n)
       << "query map " << query_map << " / template map " << template_map << " out of range (" << query.n
       << " query, " << templates.n << " template maps)";
-  for (size_t i = 0; i < matches->size(); ++i) {
-    const PatchMatch& m = (*matches)[i];
-    GP_CHECK(m.query.x >= 0 && m.query.y >= 0 && m.templ.x >= 0 && m.templ.y >= 0 && m.query.x < query.w &&
-             m.query.y < query.h && m.templ.x < templates.w && m.templ.y < templates.h)
-        << "match " << i << ": patch (" << m.query.x << ", " << m.query.y << ") / (" << m.templ.x << ", "
-        << m.templ.y << ") outside the feature grid";
+  RegressionMaps job;
+  job.query = query.map(query_map);
+  job.templ = templates.map(template_map);
+  job.h = query.h;
+  job.w = query.w;
+  job.matches = matches;
+  GP_CHECK(templates.h == query.h && templates.w == query.w)
+      << "regressor maps differ in size: query " << query.h << " x " << query.w << ", templates " << templates.h
+      << " x " << templates.w;
+  RegressInferenceBatch({job});
+}
+
+void GigaPoseNetworks::RegressInferenceBatch(const std::vector<RegressionMaps>& jobs) const {
+  GP_CHECK(impl_->ist) << "these weights have no F_ist (ISTNet) network";
+  const int c = impl_->architecture.ist.descriptor_size;
+  int64_t n = 0;
+  for (const RegressionMaps& job : jobs) {
+    GP_CHECK(job.query && job.templ && job.matches && job.h > 0 && job.w > 0) << "regression job without maps";
+    for (size_t i = 0; i < job.matches->size(); ++i) {
+      const PatchMatch& m = (*job.matches)[i];
+      GP_CHECK(m.query.x >= 0 && m.query.y >= 0 && m.templ.x >= 0 && m.templ.y >= 0 && m.query.x < job.w &&
+               m.query.y < job.h && m.templ.x < job.w && m.templ.y < job.h)
+          << "match " << i << ": patch (" << m.query.x << ", " << m.query.y << ") / (" << m.templ.x << ", "
+          << m.templ.y << ") outside the feature grid";
+    }
+    n += static_cast<int64_t>(job.matches->size());
   }
-  if (matches->empty()) return;
+  if (n == 0) return;
   // Regressor input = [query feature, template feature] (reference: cat([tar_feat, src_feat])).
-  const int64_t n = static_cast<int64_t>(matches->size());
   torch::Tensor input = torch::empty({n, 2 * c}, torch::kFloat32);
-  float* dst = input.data_ptr<float>();
-  for (int64_t v = 0; v < n; ++v) {
-    const PatchMatch& m = (*matches)[v];
-    float* row = dst + v * 2 * c;
-    for (int k = 0; k < c; ++k) row[k] = query.at(query_map, k, m.query.y, m.query.x);
-    for (int k = 0; k < c; ++k) row[c + k] = templates.at(template_map, k, m.templ.y, m.templ.x);
+  float* row = input.data_ptr<float>();
+  for (const RegressionMaps& job : jobs) {
+    const size_t plane = static_cast<size_t>(job.h) * job.w;
+    for (const PatchMatch& m : *job.matches) {
+      const size_t q = static_cast<size_t>(m.query.y) * job.w + m.query.x;
+      const size_t t = static_cast<size_t>(m.templ.y) * job.w + m.templ.x;
+      for (int k = 0; k < c; ++k) row[k] = job.query[k * plane + q];
+      for (int k = 0; k < c; ++k) row[c + k] = job.templ[k * plane + t];
+      row += 2 * c;
+    }
   }
   std::lock_guard<std::mutex> lock(impl_->mutex);
   c10::InferenceMode guard;
   const RegressorOutput r = impl_->ist->regressor->forward(input.to(impl_->device, impl_->dtype), false);
   const torch::Tensor scale = r.scale.to(torch::kCPU, torch::kFloat32).contiguous();
   const torch::Tensor cos_sin = r.cos_sin.to(torch::kCPU, torch::kFloat32).contiguous();
-  for (int64_t v = 0; v < n; ++v) {
-    PatchMatch& m = (*matches)[v];
-    m.scale = scale.data_ptr<float>()[v];
-    m.cos = cos_sin.data_ptr<float>()[2 * v];
-    m.sin = cos_sin.data_ptr<float>()[2 * v + 1];
+  const float* scale_data = scale.data_ptr<float>();
+  const float* cos_sin_data = cos_sin.data_ptr<float>();
+  int64_t v = 0;
+  for (const RegressionMaps& job : jobs) {
+    for (PatchMatch& m : *job.matches) {
+      m.scale = scale_data[v];
+      m.cos = cos_sin_data[2 * v];
+      m.sin = cos_sin_data[2 * v + 1];
+      ++v;
+    }
   }
 }
 

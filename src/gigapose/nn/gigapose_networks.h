@@ -67,6 +67,15 @@ struct Features {
   float at(int i, int k, int y, int x) const { return map(i)[(static_cast<size_t>(k) * h + y) * w + x]; }
 };
 
+// One regression of RegressInferenceBatch: a query and a template F_ist map (descriptor x h x w floats each,
+// channel-major) and the matches between them.
+struct RegressionMaps {
+  const float* query = nullptr;
+  const float* templ = nullptr;
+  int h = 0, w = 0;
+  std::vector<PatchMatch>* matches = nullptr;
+};
+
 class GigaPoseNetworks {
  public:
   // Reads a weight file (nn/weight_file.h; the architecture comes from its metadata). Throws
@@ -91,6 +100,9 @@ class GigaPoseNetworks {
   // match the architecture.
   void RegressInference(const Features& query, int query_map, const Features& templates, int template_map,
                         std::vector<PatchMatch>* matches) const;
+  // The same for several map pairs in one forward pass (the rows of every job stacked). Throws if a patch is
+  // outside its maps.
+  void RegressInferenceBatch(const std::vector<RegressionMaps>& jobs) const;
 
   // Writes the current weights (float32) as a weight file; returns its hash.
   std::string Save(const std::string& path, const nlohmann::json& provenance) const;

@@ -265,6 +265,52 @@ TEST(GigaPoseNetworks, RejectsBadInputsAndDevices) {
   EXPECT_THROW(GigaPoseNetworks::Load(path, bad), Error);
 }
 
+// RegressInferenceBatch stacks the rows of several map pairs in one forward pass: each job gets what
+// RegressInference gives it alone (fp32, random weights; 1e-5: another batch size may block the GEMMs differently).
+TEST(GigaPoseNetworks, RegressInferenceBatchGivesEachJobItsOwnPredictions) {
+  NetworkArchitecture a;
+  a.has_ae = false;
+  a.ist.initial_dim = 8, a.ist.block_dims = {8, 8, 16, 16}, a.ist.descriptor_size = 8, a.ist.hidden_dim = 8;
+  const auto nets = GigaPoseNetworks::CreateRandom(a, NetworkOptions{}, 5);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0, 1);
+  std::vector<cv::Mat> images;
+  for (int i = 0; i < 3; ++i) {
+    cv::Mat image(224, 224, CV_32FC3);
+    for (auto it = image.begin<cv::Vec3f>(); it != image.end<cv::Vec3f>(); ++it) *it = {u(rng), u(rng), u(rng)};
+    images.push_back(image);
+  }
+  const Features f = nets->IstFeatures(images);
+  std::uniform_int_distribution<int> cell(0, 15);
+  const auto random_matches = [&](int count) {
+    std::vector<PatchMatch> matches(count);
+    for (PatchMatch& m : matches) m.query = {cell(rng), cell(rng)}, m.templ = {cell(rng), cell(rng)};
+    return matches;
+  };
+  // Jobs (query map, template map): (0, 1) with 7 matches, (2, 0) with none, (1, 2) with 12.
+  const std::vector<std::pair<int, int>> pairs = {{0, 1}, {2, 0}, {1, 2}};
+  std::vector<std::vector<PatchMatch>> alone = {random_matches(7), {}, random_matches(12)};
+  std::vector<std::vector<PatchMatch>> batched = alone;
+  std::vector<RegressionMaps> jobs;
+  for (size_t j = 0; j < pairs.size(); ++j) {
+    nets->RegressInference(f, pairs[j].first, f, pairs[j].second, &alone[j]);
+    jobs.push_back(RegressionMaps{f.map(pairs[j].first), f.map(pairs[j].second), 16, 16, &batched[j]});
+  }
+  nets->RegressInferenceBatch(jobs);
+  for (size_t j = 0; j < pairs.size(); ++j) {
+    ASSERT_EQ(batched[j].size(), alone[j].size());
+    for (size_t i = 0; i < alone[j].size(); ++i) {
+      EXPECT_NEAR(batched[j][i].scale, alone[j][i].scale, 1e-5) << "job " << j << " match " << i;
+      EXPECT_NEAR(batched[j][i].cos, alone[j][i].cos, 1e-5) << "job " << j << " match " << i;
+      EXPECT_NEAR(batched[j][i].sin, alone[j][i].sin, 1e-5) << "job " << j << " match " << i;
+    }
+  }
+  EXPECT_NE(alone[0][0].scale, alone[2][0].scale) << "the jobs' predictions should differ (different maps)";
+  std::vector<PatchMatch> outside(1);
+  outside[0].templ = {0, 16};
+  EXPECT_THROW(nets->RegressInferenceBatch({RegressionMaps{f.map(0), f.map(1), 16, 16, &outside}}), Error);
+}
+
 // fp32 vs bf16 agreement of random-init ViT-S/14 patch features on two N(0, 1) images.
 TEST(GigaPoseNetworks, Bf16AgreesWithFp32OnVitS) {
   NetworkArchitecture a;

@@ -20,6 +20,10 @@ std::vector<float> FeatureBackend::AeFeaturesOnGrid(const std::vector<CropInput>
   return {};
 }
 
+void FeatureBackend::RegressBatch(const std::vector<RegressionJob>& jobs) {
+  for (const RegressionJob& job : jobs) Regress(job.query_ist, job.template_ist, job.matches, job.context);
+}
+
 bool PatchSurfacePoint(const cv::Mat& mask, const cv::Mat* xyz, int row, int col, Eigen::Vector2d* pixel,
                        Eigen::Vector3d* point) {
   const int cy = kPatchSize * row + kPatchSize / 2, cx = kPatchSize * col + kPatchSize / 2;

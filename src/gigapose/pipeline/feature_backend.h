@@ -58,6 +58,14 @@ struct RegressionContext {
   CameraIntrinsics query_camera;
 };
 
+// The arguments of one Regress call (FeatureBackend::RegressBatch).
+struct RegressionJob {
+  const float* query_ist = nullptr;     // [IstDim, 16, 16]
+  const float* template_ist = nullptr;  // [IstDim, 16, 16]
+  std::vector<PatchMatch>* matches = nullptr;
+  RegressionContext context;
+};
+
 class FeatureBackend {
  public:
   virtual ~FeatureBackend() = default;
@@ -75,6 +83,8 @@ class FeatureBackend {
   virtual bool RecommendedCoarseImprovements() const { return false; }
   // Angles of the coarse in-plane angle search (PoseEstimatorOptions::angle_search = -1); 0 = off.
   virtual int RecommendedAngleSearch() const { return 0; }
+  // Whether the networks run in bfloat16 (PoseEstimatorOptions::similarity_bf16 = -1 follows it).
+  virtual bool RunsInBf16() const { return false; }
   // Whether AeFeatures / IstFeatures read CropInput.xyz of rendered crops (the oracle does). When false,
   // onboarding computes object coordinates only at the 16 x 16 patch points the bank keeps.
   virtual bool NeedsObjectCoordinates() const { return true; }
@@ -90,6 +100,9 @@ class FeatureBackend {
   // ([IstDim, 16, 16] each). The reference's inference path: (cos, sin) is the raw tanh output, not normalised.
   virtual void Regress(const float* query_ist, const float* template_ist, std::vector<PatchMatch>* matches,
                        const RegressionContext& context) = 0;
+  // Regress for every job; a backend may run them in one pass (the same predictions). The default calls Regress
+  // once per job.
+  virtual void RegressBatch(const std::vector<RegressionJob>& jobs);
 };
 
 }  // namespace gigapose

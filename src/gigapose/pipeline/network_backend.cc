@@ -57,4 +57,12 @@ void NetworkBackend::Regress(const float* query_ist, const float* template_ist, 
   networks_->RegressInference(query, 0, tmpl, 0, matches);
 }
 
+void NetworkBackend::RegressBatch(const std::vector<RegressionJob>& jobs) {
+  std::vector<RegressionMaps> maps;
+  for (const RegressionJob& job : jobs) {
+    maps.push_back(RegressionMaps{job.query_ist, job.template_ist, kPatchGrid, kPatchGrid, job.matches});
+  }
+  networks_->RegressInferenceBatch(maps);
+}
+
 }  // namespace gigapose

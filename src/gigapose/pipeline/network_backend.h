@@ -25,6 +25,7 @@ class NetworkBackend : public FeatureBackend {
   int RecommendedCanonicalInplane() const override { return networks_->recommended_canonical_inplane(); }
   bool RecommendedCoarseImprovements() const override { return networks_->recommended_coarse_improvements(); }
   int RecommendedAngleSearch() const override { return networks_->recommended_angle_search(); }
+  bool RunsInBf16() const override { return networks_->options().bf16; }
   bool NeedsObjectCoordinates() const override { return false; }  // the networks see RGB only
 
   std::vector<float> AeFeatures(const std::vector<CropInput>& crops) override;
@@ -32,6 +33,7 @@ class NetworkBackend : public FeatureBackend {
   std::vector<float> IstFeatures(const std::vector<CropInput>& crops) override;
   void Regress(const float* query_ist, const float* template_ist, std::vector<PatchMatch>* matches,
                const RegressionContext& context) override;
+  void RegressBatch(const std::vector<RegressionJob>& jobs) override;
 
   const GigaPoseNetworks& networks() const { return *networks_; }
 

@@ -71,12 +71,7 @@ uint64_t BankFingerprint(const TemplateBank& bank) {
 
 // A view of `num_maps` contiguous feature maps [channels][grid][grid].
 FeatureMapsView MapsView(const float* data, int num_maps, int channels, int grid) {
-  FeatureMapsView view;
-  view.data = data;
-  view.num_maps = num_maps;
-  view.channels = channels;
-  view.grid = grid;
-  return view;
+  return FeatureMapsView{data, num_maps, channels, grid};
 }
 
 // The similarity options of the angle search on a grid x grid cell grid: the cycle radius scaled to it, top-1.
@@ -134,6 +129,8 @@ void PoseEstimatorOptions::Check() const {
       << "angle_search_crops must be in [1, 8], got " << angle_search_crops;
   GP_CHECK(angle_search_grid >= 4 && angle_search_grid <= 16)
       << "angle_search_grid must be in [4, 16], got " << angle_search_grid;
+  GP_CHECK(similarity_bf16 >= -1 && similarity_bf16 <= 1)
+      << "similarity_bf16 must be -1 (as the networks), 0 (fp32) or 1 (bf16), got " << similarity_bf16;
   GP_CHECK(angle_search_views >= 0)
       << "angle_search_views must be >= 0 (0 = every template), got " << angle_search_views;
   GP_CHECK(query_rotations <= 1 || coarse.method != CoarsePoseMethod::kPnp)
@@ -161,6 +158,12 @@ int PoseEstimator::query_rotations() const {
   if (options_.query_rotations > 0) return options_.query_rotations;
   const int recommended = backend_->RecommendedQueryRotations();
   return options_.coarse.method == CoarsePoseMethod::kPnp ? 1 : std::max(1, recommended);
+}
+
+LocalSimilarityOptions PoseEstimator::similarity_options() const {
+  LocalSimilarityOptions similarity = options_.similarity;
+  similarity.bf16 = options_.similarity_bf16 == 1 || (options_.similarity_bf16 == -1 && backend_->RunsInBf16());
+  return similarity;
 }
 
 CoarsePoseOptions PoseEstimator::coarse_options() const {
@@ -224,7 +227,7 @@ const TemplateIndex& PoseEstimator::CachedIndexFor(std::map<const float*, Cached
 const TemplateIndex& PoseEstimator::IndexFor(const TemplateBank& bank) {
   return CachedIndexFor(&indices_, bank, [&] {
     return std::make_unique<TemplateIndex>(MapsView(bank.ae_features.data(), bank.num_templates, bank.ae_dim, kPatchGrid),
-                                           bank.patch_masks, options_.similarity);
+                                           bank.patch_masks, similarity_options());
   });
 }
 
@@ -326,17 +329,11 @@ const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank
       const cv::Mat rgb8 = bank.CropRgb(views[v]);
       GP_CHECK(!rgb8.empty()) << "angle_search needs the template crops of the bank of '" << bank.object_name
                               << "' (onboard with keep_crop_png)";
-      const cv::Mat mask = cv::Mat(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(views[v]))) != 0;
-      const cv::Mat rgba = MaskedRgba(rgb8, mask);  // as onboarding's network input
-      const BoxXyxy box = TightBox(mask);
-      GP_CHECK(!box.empty()) << "template " << views[v] << " of '" << bank.object_name << "' has an empty mask";
-      // The copies are cut as RotateCrop cuts them (about the mask box's centre), straight to the network input.
-      for (int k = 0; k < angles; ++k) {
-        Eigen::Matrix3d unused;
-        crops[static_cast<size_t>(k) * num_views + v] =
-            k == 0 ? CropInputFromRgba(rgba)
-                   : InplaneRotatedCrop(rgba, mask, box, 2.0 * M_PI * k / angles, kCropSize, &unused);
-      }
+      const cv::Mat mask(kCropSize, kCropSize, CV_8U, const_cast<uint8_t*>(bank.Mask(views[v])));
+      GP_CHECK(cv::countNonZero(mask) > 0) << "template " << views[v] << " of '" << bank.object_name
+                                           << "' has an empty mask";
+      std::vector<CropInput> copies = InplaneRotatedCopies(rgb8, mask, angles);
+      for (int k = 0; k < angles; ++k) crops[static_cast<size_t>(k) * num_views + v] = std::move(copies[k]);
     }
     std::vector<uint8_t> masks;
     for (const CropInput& crop : crops) {
@@ -357,7 +354,7 @@ const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank
     }
     bar.Finish();
     return std::make_unique<TemplateIndex>(MapsView(features.data(), entries, bank.ae_dim, grid), masks,
-                                           CoarseGridSimilarity(options_.similarity, grid));
+                                           CoarseGridSimilarity(similarity_options(), grid));
   });
 }
 
@@ -463,34 +460,39 @@ std::vector<CoarseCandidate> PoseEstimator::RegressCandidates(Query* query, cons
       query->ist[missing[i]].assign(ist.begin() + i * ist_stride, ist.begin() + (i + 1) * ist_stride);
     }
   }
-  std::vector<CoarseCandidate> candidates;
-  RegressionContext context;
-  context.template_camera = bank.template_camera;
-  context.query_camera = camera;
+  std::vector<CoarseCandidate> candidates(retrieval.candidates.size());
+  std::vector<RegressionJob> jobs;
   for (size_t i = 0; i < retrieval.candidates.size(); ++i) {
     const RetrievalCandidate& candidate = retrieval.candidates[i];
     const int crop = retrieval.crop_of[i];
-    context.template_cam_from_obj = bank.poses[candidate.template_id];
-    context.template_crop_from_image = bank.crop_from_image[candidate.template_id];
-    context.query_crop_from_image = query->crop_from_image[crop];
-    CoarseCandidate coarse;
+    CoarseCandidate& coarse = candidates[i];
     coarse.template_id = candidate.template_id;
+    if (crop != 0) coarse.detection_crop_from_candidate_crop = query->detection_crop_from_crop[crop];
     // A candidate of an earlier pass (the same crop and template: the same search, so the same matches) keeps its
     // predictions.
-    const std::pair<int, int> key(crop, candidate.template_id);
-    auto done = query->regressed.find(key);
+    auto done = query->regressed.find({crop, candidate.template_id});
     if (done != query->regressed.end()) {
       coarse.matches = done->second;
-    } else {
-      coarse.matches = candidate.matches;
-      if (!coarse.matches.empty()) {
-        backend_->Regress(query->ist.at(crop).data(), bank.IstFeatures(candidate.template_id), &coarse.matches,
-                          context);
-      }
-      query->regressed[key] = coarse.matches;
+      continue;
     }
-    if (crop != 0) coarse.detection_crop_from_candidate_crop = query->detection_crop_from_crop[crop];
-    candidates.push_back(std::move(coarse));
+    coarse.matches = candidate.matches;
+    if (coarse.matches.empty()) continue;
+    RegressionJob job;
+    job.query_ist = query->ist.at(crop).data();
+    job.template_ist = bank.IstFeatures(candidate.template_id);
+    job.matches = &coarse.matches;
+    job.context.template_camera = bank.template_camera;
+    job.context.query_camera = camera;
+    job.context.template_cam_from_obj = bank.poses[candidate.template_id];
+    job.context.template_crop_from_image = bank.crop_from_image[candidate.template_id];
+    job.context.query_crop_from_image = query->crop_from_image[crop];
+    jobs.push_back(job);
+  }
+  // The heads for every new candidate in one pass.
+  if (!jobs.empty()) backend_->RegressBatch(jobs);
+  for (size_t i = 0; i < retrieval.candidates.size(); ++i) {
+    query->regressed.emplace(std::make_pair(retrieval.crop_of[i], retrieval.candidates[i].template_id),
+                             candidates[i].matches);
   }
   return candidates;
 }

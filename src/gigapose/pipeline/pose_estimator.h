@@ -94,6 +94,10 @@ struct PoseEstimatorOptions {
   int angle_search_crops = 1;
   int angle_search_grid = 12;
   int angle_search_views = 42;
+  // The patch similarities of the retrieval and the angle search in bfloat16 (LocalSimilarityOptions::bf16; not
+  // in the reference): -1 = as the networks run (bf16 when NetworkOptions::bf16 or the weight file's
+  // "inference_dtype" makes them bf16, else fp32), 0 = fp32, 1 = bf16. similarity.bf16 is ignored.
+  int similarity_bf16 = -1;
   void Check() const;
 };
 
@@ -184,6 +188,8 @@ class PoseEstimator {
   // The angles of the coarse in-plane angle search, 0 = none (options.angle_search, or the backend's
   // recommendation).
   int angle_search() const;
+  // The similarity options of the searches: options.similarity with similarity_bf16 applied.
+  LocalSimilarityOptions similarity_options() const;
   // The coarse pose options Estimate uses: options.coarse with coarse_improvements applied.
   CoarsePoseOptions coarse_options() const;
   // The search indices of at most this many banks are kept (the least recently used is dropped first): about

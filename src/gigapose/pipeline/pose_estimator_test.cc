@@ -296,12 +296,14 @@ TEST(PoseEstimator, AngleSearchIndexIsBuiltAtOnboardingAndADetectionSearchesOneC
   EXPECT_EQ(backend->grid_crops, (n + 1) * 10 * 8);
 }
 
-// The oracle, recommending what a weight file may (the canonical pass, the coarse improvements).
+// The oracle, recommending what a weight file may (the canonical pass, the coarse improvements) and running as
+// bf16 networks would.
 class RecommendingOracle : public OracleBackend {
  public:
   using OracleBackend::OracleBackend;
   int RecommendedCanonicalInplane() const override { return 2; }
   bool RecommendedCoarseImprovements() const override { return true; }
+  bool RunsInBf16() const override { return true; }
 };
 
 // -1 (the default) follows the backend's recommendation; 0 and 1 override it; the reference's backend (the oracle)
@@ -324,6 +326,17 @@ TEST(PoseEstimator, InferenceSettingsFollowTheBackendUnlessSet) {
   EXPECT_EQ(reference->query_rotations(), 1);
   EXPECT_FALSE(reference->coarse_options().ransac.refine_translation);
   EXPECT_FALSE(reference->coarse_options().recovery.correct_off_axis);
+  // The similarities' precision follows the networks' (-1), else similarity_bf16; similarity.bf16 is not read.
+  EXPECT_TRUE(follows->similarity_options().bf16);
+  EXPECT_FALSE(reference->similarity_options().bf16);
+  PoseEstimatorOptions precision;
+  precision.similarity_bf16 = 0;
+  precision.similarity.bf16 = true;
+  EXPECT_FALSE(PoseEstimator::Create(precision, recommending)->similarity_options().bf16);
+  precision.similarity_bf16 = 1;
+  EXPECT_TRUE(PoseEstimator::Create(precision, std::make_shared<OracleBackend>(100.0))->similarity_options().bf16);
+  precision.similarity_bf16 = 2;
+  EXPECT_THROW(precision.Check(), Error);
   options.coarse_improvements = 1;
   options.coarse.recovery.correct_off_axis = false;
   const auto on = PoseEstimator::Create(options, std::make_shared<OracleBackend>(100.0));

@@ -74,6 +74,25 @@ std::vector<PatchMatch> RotatedCopyMatches(const cv::Mat& copy_mask, const Eigen
   return matches;
 }
 
+std::vector<CropInput> InplaneRotatedCopies(const cv::Mat& rgb8, const cv::Mat& mask, int angles) {
+  GP_CHECK(angles >= 1) << "InplaneRotatedCopies: angles must be >= 1, got " << angles;
+  GP_CHECK(rgb8.type() == CV_8UC3 && rgb8.size() == cv::Size(kCropSize, kCropSize) && mask.type() == CV_8U &&
+           mask.size() == rgb8.size())
+      << "InplaneRotatedCopies: expects a " << kCropSize << " x " << kCropSize << " CV_8UC3 crop and CV_8U mask, got "
+      << rgb8.cols << " x " << rgb8.rows << " type " << rgb8.type() << " and mask type " << mask.type();
+  const cv::Mat object = mask != 0;
+  const BoxXyxy box = TightBox(object);
+  GP_CHECK(!box.empty()) << "InplaneRotatedCopies: the mask is empty";
+  const cv::Mat rgba = MaskedRgba(rgb8, object);
+  std::vector<CropInput> copies;
+  copies.push_back(CropInputFromRgba(rgba));
+  for (int k = 1; k < angles; ++k) {
+    Eigen::Matrix3d unused;
+    copies.push_back(InplaneRotatedCrop(rgba, object, box, 2.0 * M_PI * k / angles, kCropSize, &unused));
+  }
+  return copies;
+}
+
 RotatedCrop RotateCrop(const cv::Mat& rgb, const cv::Mat& mask, double angle) {
   GP_CHECK(rgb.rows == kCropSize && rgb.cols == kCropSize && rgb.type() == CV_8UC3)
       << "RotateCrop: the image must be " << kCropSize << "x" << kCropSize << " RGB, got " << rgb.cols << "x"

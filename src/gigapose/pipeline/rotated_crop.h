@@ -36,6 +36,12 @@ CropInput InplaneRotatedCrop(const cv::Mat& rgba, const cv::Mat& mask, const Box
 std::vector<PatchMatch> RotatedCopyMatches(const cv::Mat& copy_mask, const Eigen::Matrix3d& original_from_copy,
                                            const cv::Mat& original_mask = cv::Mat());
 
+// The network inputs of a template crop and of its copies rotated in-plane by k * 360 / angles degrees, as the
+// angle search encodes them: entry k is the copy rotated by k steps, entry 0 the crop itself, masked as onboarding's
+// input (MaskedRgba), each copy cut as RotateCrop cuts (about the centre of the mask's tight box). rgb8: 224 x 224
+// CV_8UC3; mask: 224 x 224 CV_8U, non-zero = object. Throws on an empty mask.
+std::vector<CropInput> InplaneRotatedCopies(const cv::Mat& rgb8, const cv::Mat& mask, int angles);
+
 // A training template crop and its rotated copy (the rotation-consistency loss's self-supervised pair).
 struct RotatedCrop {
   cv::Mat rgb;                      // 224 x 224 CV_8UC3, 0 outside the mask

@@ -50,7 +50,7 @@ TEST(InplaneRotatedCrop, ZeroAngleIsTheReferenceCropWithinAPixel) {
     Eigen::Matrix3d crop_from_image;
     const CropInput rotated = InplaneRotatedCrop(MaskedRgba(rgb, mask), mask, box, 0.0, kCropSize, &crop_from_image);
     const CropTransform reference = ComputeCropResizePad(box, kCropSize);
-    for (const Eigen::Vector2d corner : {Eigen::Vector2d(box.x1, box.y1), Eigen::Vector2d(box.x2, box.y2)}) {
+    for (const Eigen::Vector2d& corner : {Eigen::Vector2d(box.x1, box.y1), Eigen::Vector2d(box.x2, box.y2)}) {
       const Eigen::Vector3d a = crop_from_image * corner.homogeneous();
       const Eigen::Vector3d b = reference.crop_from_image * corner.homogeneous();
       EXPECT_LT((a - b).norm(), 1.5 * reference.scale) << object << ": the box's corners move by about an image pixel";
@@ -100,6 +100,29 @@ TEST(RotateCrop, MatchesFollowThePixelsAtAnyAngle) {
     // Within a pixel of the disc's rim the bilinear sampling blends in the black background.
     EXPECT_GE(inside, 0.95 * copy.matches.size()) << deg << " deg";
   }
+}
+
+// The angle search's copies of a template: entry 0 the masked crop itself, entry k the crop turned by k steps, cut
+// as RotateCrop cuts it (a quarter turn of the full crop maps every cell as above).
+TEST(InplaneRotatedCopies, EntryKIsTheCropTurnedByKSteps) {
+  const cv::Mat full(kCropSize, kCropSize, CV_8U, cv::Scalar(255));
+  const std::vector<CropInput> copies = InplaneRotatedCopies(CellColouredCrop(), full, 4);
+  ASSERT_EQ(copies.size(), 4u);
+  const RotatedCrop quarter = RotateCrop(CellColouredCrop(), full, M_PI / 2);
+  for (int k = 0; k < 4; ++k) {
+    ASSERT_EQ(copies[k].rgb.type(), CV_32FC3);
+    const cv::Point centre(kPatchSize * 3 + kPatchSize / 2, kPatchSize * 5 + kPatchSize / 2);  // cell (3, 5)
+    const cv::Vec3f c = copies[k].rgb.at<cv::Vec3f>(centre);
+    const PatchCell shown = CellOfColour(cv::Vec3b(std::lround(255 * c[0]), std::lround(255 * c[1]), 200));
+    // Each quarter turn: the copy's cell (x, y) shows the cell (y, 15 - x) of the one turned a step less.
+    PatchCell expected{3, 5};
+    for (int step = 0; step < k; ++step) expected = PatchCell{expected.y, kPatchGrid - 1 - expected.x};
+    EXPECT_EQ(shown, expected) << "entry " << k;
+  }
+  cv::Mat quarter_rgb;
+  copies[1].rgb.convertTo(quarter_rgb, CV_8UC3, 255.0);
+  EXPECT_EQ(cv::norm(quarter_rgb, quarter.rgb, cv::NORM_INF), 0.0) << "entry 1 is RotateCrop's quarter turn";
+  EXPECT_THROW(InplaneRotatedCopies(CellColouredCrop(), cv::Mat::zeros(kCropSize, kCropSize, CV_8U), 4), Error);
 }
 
 TEST(RotateCrop, RejectsBadInput) {

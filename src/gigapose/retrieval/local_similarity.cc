@@ -2,12 +2,16 @@
 
 #include <cblas.h>
 #include <oneapi/dnnl/dnnl.h>
-#if defined(__SSE2__)
+#include <oneapi/dnnl/dnnl.hpp>
+#if defined(__x86_64__)
+#include <immintrin.h>
+#elif defined(__SSE2__)
 #include <emmintrin.h>
 #endif
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <mutex>
 #include <numeric>
 
@@ -70,7 +74,7 @@ std::vector<uint8_t> PatchMaskImpl(const T* mask, int height, int width, int gri
 }
 
 // max(0, max_c x[c]).
-float BlockMax(const float* x, int64_t n) {
+float BlockMaxSse2(const float* x, int64_t n) {
   int64_t c = 0;
   float r = 0.f;
 #if defined(__SSE2__)
@@ -85,7 +89,7 @@ float BlockMax(const float* x, int64_t n) {
 }
 
 // Running thresholded column max / first argmax: v' = v >= thr ? v : 0; if v' > best: best = v', arg = t.
-void ColumnUpdate(const float* row, int64_t n, float thr, int t, float* best, int* arg) {
+void ColumnUpdateSse2(const float* row, int64_t n, float thr, int t, float* best, int* arg) {
   int64_t c = 0;
 #if defined(__SSE2__)
   const __m128 vthr = _mm_set1_ps(thr);
@@ -107,11 +111,174 @@ void ColumnUpdate(const float* row, int64_t n, float thr, int t, float* best, in
   }
 }
 
+#if defined(__x86_64__)
+// The same two with 8 lanes (AVX2, chosen at run time; the build targets baseline x86-64).
+__attribute__((target("avx2"))) float BlockMaxAvx2(const float* x, int64_t n) {
+  int64_t c = 0;
+  __m256 m = _mm256_setzero_ps();
+  for (; c + 8 <= n; c += 8) m = _mm256_max_ps(m, _mm256_loadu_ps(x + c));
+  alignas(32) float t[8];
+  _mm256_store_ps(t, m);
+  float r = 0.f;
+  for (float v : t) r = std::max(r, v);
+  for (; c < n; ++c) r = std::max(r, x[c]);
+  return r;
+}
+
+__attribute__((target("avx2"))) void ColumnUpdateAvx2(const float* row, int64_t n, float thr, int t, float* best,
+                                                      int* arg) {
+  int64_t c = 0;
+  const __m256 vthr = _mm256_set1_ps(thr);
+  const __m256 vt = _mm256_castsi256_ps(_mm256_set1_epi32(t));
+  for (; c + 8 <= n; c += 8) {
+    __m256 v = _mm256_loadu_ps(row + c);
+    v = _mm256_and_ps(v, _mm256_cmp_ps(v, vthr, _CMP_GE_OQ));
+    const __m256 b = _mm256_loadu_ps(best + c);
+    const __m256 gt = _mm256_cmp_ps(v, b, _CMP_GT_OQ);
+    _mm256_storeu_ps(best + c, _mm256_blendv_ps(b, v, gt));
+    const __m256 a = _mm256_loadu_ps(reinterpret_cast<const float*>(arg + c));
+    _mm256_storeu_ps(reinterpret_cast<float*>(arg + c), _mm256_blendv_ps(a, vt, gt));
+  }
+  for (; c < n; ++c) {
+    const float v = row[c] >= thr ? row[c] : 0.f;
+    if (v > best[c]) best[c] = v, arg[c] = t;
+  }
+}
+
+// The first c with x[c] == m (m is in x[0, n)).
+__attribute__((target("avx2"))) int64_t FindFirstAvx2(const float* x, int64_t n, float m) {
+  const __m256 vm = _mm256_set1_ps(m);
+  int64_t c = 0;
+  for (; c + 8 <= n; c += 8) {
+    const int bits = _mm256_movemask_ps(_mm256_cmp_ps(_mm256_loadu_ps(x + c), vm, _CMP_EQ_OQ));
+    if (bits != 0) return c + __builtin_ctz(bits);
+  }
+  while (x[c] != m) ++c;
+  return c;
+}
+
+bool HasAvx2() {
+  static const bool has = (__builtin_cpu_init(), __builtin_cpu_supports("avx2"));
+  return has;
+}
+float BlockMax(const float* x, int64_t n) { return HasAvx2() ? BlockMaxAvx2(x, n) : BlockMaxSse2(x, n); }
+int64_t FindFirst(const float* x, int64_t n, float m) {
+  if (HasAvx2()) return FindFirstAvx2(x, n, m);
+  int64_t c = 0;
+  while (x[c] != m) ++c;
+  return c;
+}
+void ColumnUpdate(const float* row, int64_t n, float thr, int t, float* best, int* arg) {
+  HasAvx2() ? ColumnUpdateAvx2(row, n, thr, t, best, arg) : ColumnUpdateSse2(row, n, thr, t, best, arg);
+}
+#else
+float BlockMax(const float* x, int64_t n) { return BlockMaxSse2(x, n); }
+int64_t FindFirst(const float* x, int64_t n, float m) {
+  int64_t c = 0;
+  while (x[c] != m) ++c;
+  return c;
+}
+void ColumnUpdate(const float* row, int64_t n, float thr, int t, float* best, int* arg) {
+  ColumnUpdateSse2(row, n, thr, t, best, arg);
+}
+#endif
+
 // C[M x N] = A[M x K] * B[N x K]^T, all row-major (oneDNN sgemm; its kernels are chosen from CPUID).
 void SgemmNT(int64_t M, int64_t N, int64_t K, const float* A, const float* B, float* C, int64_t ldc) {
   const dnnl_status_t status = dnnl_sgemm('N', 'T', M, N, K, 1.f, A, K, B, K, 0.f, C, ldc);
   GP_CHECK(status == dnnl_success) << "dnnl_sgemm(" << M << " x " << N << " x " << K << ") failed with status "
                                    << static_cast<int>(status);
+}
+
+// float -> bfloat16, round to nearest even (finite inputs: unit vectors here).
+uint16_t ToBf16(float x) {
+  uint32_t u;
+  std::memcpy(&u, &x, sizeof(u));
+  return static_cast<uint16_t>((u + 0x7fffu + ((u >> 16) & 1u)) >> 16);
+}
+
+void ToBf16(const float* x, size_t n, uint16_t* out) {
+  for (size_t i = 0; i < n; ++i) out[i] = ToBf16(x[i]);
+}
+
+int64_t RoundUp(int64_t x, int64_t step) { return (x + step - 1) / step * step; }
+
+// C[M x N] (f32, leading dimension ldc) = A[M x K] * B[N x K]^T, A and B bfloat16 row-major: a oneDNN matmul
+// with f32 accumulation (AVX512-BF16 where the CPU has it). Fixed shapes (oneDNN caches one primitive per shape;
+// the callers pad M and N to few values). False when this CPU's oneDNN has no bf16 matmul.
+bool MatmulBf16NT(int64_t M, int64_t N, int64_t K, const uint16_t* A, const uint16_t* B, float* C, int64_t ldc) {
+  using dnnl::memory;
+  static const dnnl::engine engine(dnnl::engine::kind::cpu, 0);
+  const memory::desc a_desc({M, K}, memory::data_type::bf16, memory::dims{K, 1});
+  const memory::desc b_desc({K, N}, memory::data_type::bf16, memory::dims{1, K});
+  const memory::desc c_desc({M, N}, memory::data_type::f32, memory::dims{ldc, 1});
+  dnnl::matmul::primitive_desc pd;
+  try {
+    pd = dnnl::matmul::primitive_desc(dnnl::matmul::desc(a_desc, b_desc, c_desc), engine);
+  } catch (const dnnl::error&) {
+    return false;
+  }
+  dnnl::stream stream(engine);
+  const memory a(a_desc, engine, const_cast<uint16_t*>(A)), b(b_desc, engine, const_cast<uint16_t*>(B));
+  const memory c(c_desc, engine, C);
+  dnnl::matmul(pd).execute(stream, {{DNNL_ARG_SRC, a}, {DNNL_ARG_WEIGHTS, b}, {DNNL_ARG_DST, c}});
+  stream.wait();
+  return true;
+}
+
+// Whether bf16 matmuls run on this CPU (tried once; logs when they do not).
+bool Bf16MatmulAvailable() {
+  static const bool available = [] {
+    const uint16_t one[16] = {0x3f80, 0x3f80, 0x3f80, 0x3f80, 0x3f80, 0x3f80, 0x3f80, 0x3f80,
+                              0x3f80, 0x3f80, 0x3f80, 0x3f80, 0x3f80, 0x3f80, 0x3f80, 0x3f80};
+    float c = 0;
+    const bool ok = MatmulBf16NT(1, 1, 16, one, one, &c, 1) && c == 16.f;
+    if (!ok) {
+      GP_LOG(WARNING) << "oneDNN has no bf16 matmul on this CPU: the patch similarities run in fp32";
+    }
+    return ok;
+  }();
+  return available;
+}
+
+// One detection's rows of a similarity block: rows [num_rows, ld] (row r = valid query patch patch[r], ascending).
+struct GroupRows {
+  const float* rows;
+  int64_t ld;
+  const int* patch;
+  int num_rows;
+};
+
+// The reductions of template n, whose valid patches are the block's columns [begin, begin + len) (template patch
+// index of column c: patch_index[c - begin]), into red's row n: query -> template (score_q, idx_q; per row) and
+// template -> query (score_t, idx_t; per column, rows in ascending query patch order). Thresholded values are 0 or
+// >= thr > 0, so the thresholded max of a row is its raw max when that is >= thr (first column holding it), else 0
+// at patch 0 (the dense argmax of an all-zero row). Both reductions read each row segment once, while it is in L1.
+void ReduceTemplate(const GroupRows& g, int64_t begin, int64_t len, const int* patch_index, float thr, int n, int P,
+                    SimilarityReductions* red, std::vector<float>* col_best, std::vector<int>* col_arg) {
+  col_best->assign(len, 0.f);
+  col_arg->assign(len, 0);
+  float* score_q = &red->score_q[static_cast<size_t>(n) * P];
+  int* idx_q = &red->idx_q[static_cast<size_t>(n) * P];
+  for (int r = 0; r < g.num_rows; ++r) {
+    const float* segment = g.rows + static_cast<size_t>(r) * g.ld + begin;
+    const int t = g.patch[r];
+    const float m = BlockMax(segment, len);
+    float best = 0.f;
+    int arg = 0;
+    if (m >= thr) {
+      best = m;
+      arg = patch_index[FindFirst(segment, len, m)];
+    }
+    score_q[t] = best;
+    idx_q[t] = arg;
+    ColumnUpdate(segment, len, thr, t, col_best->data(), col_arg->data());
+  }
+  for (int64_t c = 0; c < len; ++c) {
+    const int s = patch_index[c];
+    red->score_t[static_cast<size_t>(n) * P + s] = (*col_best)[c];
+    red->idx_t[static_cast<size_t>(n) * P + s] = (*col_arg)[c];
+  }
 }
 
 }  // namespace
@@ -305,6 +472,11 @@ TemplateIndex::TemplateIndex(const FeatureMapsView& templates, const std::vector
       patch_index_[row++] = p;
     }
   }
+  if (options_.bf16 && Bf16MatmulAvailable()) {
+    // Zero rows after the last template: a GEMM over a group padded to kBf16ColumnStep reads into them.
+    features_bf16_.assign(static_cast<size_t>(offsets_[N] + kBf16ColumnStep) * D, 0);
+    ToBf16(features_.data(), features_.size(), features_bf16_.data());
+  }
 }
 
 LocalSimilarityReport TemplateIndex::Search(const FeatureMapsView& query, const std::vector<uint8_t>& query_mask) const {
@@ -347,54 +519,44 @@ std::vector<LocalSimilarityReport> TemplateIndex::SearchBatch(
     r.idx_q.assign(static_cast<size_t>(N) * P, 0);
     r.idx_t.assign(static_cast<size_t>(N) * P, 0);
   }
+  // bf16: the query rows padded with zero rows to a multiple of kBf16RowStep (fewer GEMM shapes).
+  const bool bf16 = !features_bf16_.empty();
+  std::vector<uint16_t> q_bf16;
+  if (bf16 && rows > 0) {
+    q_bf16.assign(static_cast<size_t>(RoundUp(rows, kBf16RowStep)) * D, 0);
+    ToBf16(q.data(), q.size(), q_bf16.data());
+  }
   if (rows > 0) {
     // Templates in groups so that one GEMM output block is around 2^20 floats (4 MB): large enough for oneDNN to
     // use both cores well (2^18 was 12 % slower on 2 cores), small enough to stay in the L3.
     const int64_t target_cols = std::max<int64_t>(P, (int64_t{1} << 20) / rows);
-    std::vector<float> sim;
-    std::vector<float> col_best;
+    std::vector<float> sim, col_best;
     std::vector<int> col_arg;
     for (int n0 = 0; n0 < N;) {
       int n1 = n0 + 1;
       while (n1 < N && offsets_[n1 + 1] - offsets_[n0] <= target_cols) ++n1;
       const int64_t c0 = offsets_[n0], cols = offsets_[n1] - c0;
       if (cols > 0) {
-        sim.resize(static_cast<size_t>(rows) * cols);
-        SgemmNT(rows, cols, D, q.data(), &features_[static_cast<size_t>(c0) * D], sim.data(), cols);
+        // sim [rows, ld]: the similarities of the group's columns (bf16: padded columns after them, unused).
+        int64_t ld = cols;
+        if (bf16) {
+          ld = RoundUp(cols, kBf16ColumnStep);
+          const int64_t rows_padded = RoundUp(rows, kBf16RowStep);
+          sim.resize(static_cast<size_t>(rows_padded) * ld);
+          GP_CHECK(MatmulBf16NT(rows_padded, ld, D, q_bf16.data(), &features_bf16_[static_cast<size_t>(c0) * D],
+                                sim.data(), ld))
+              << "oneDNN bf16 matmul (" << rows_padded << " x " << ld << " x " << D << ") failed";
+        } else {
+          sim.resize(static_cast<size_t>(rows) * cols);
+          SgemmNT(rows, cols, D, q.data(), &features_[static_cast<size_t>(c0) * D], sim.data(), cols);
+        }
         for (int b = 0; b < B; ++b) {
-          SimilarityReductions& rb = red[b];
-          // Query -> template, per row and template block. Thresholded values are 0 or >= thr > 0, so the
-          // thresholded max is the raw max when that is >= thr (first index holding it), else 0 at patch 0
-          // (the dense argmax of an all-zero row).
-          for (int r = row_begin[b]; r < row_begin[b + 1]; ++r) {
-            const float* srow = &sim[static_cast<size_t>(r) * cols];
-            const int t = row_patch[r];
-            for (int n = n0; n < n1; ++n) {
-              const int64_t begin = offsets_[n] - c0, len = offsets_[n + 1] - offsets_[n];
-              const float m = BlockMax(srow + begin, len);
-              float best = 0.f;
-              int arg = 0;
-              if (m >= thr) {
-                int64_t c = begin;
-                while (srow[c] != m) ++c;
-                best = m;
-                arg = patch_index_[c0 + c];
-              }
-              rb.score_q[static_cast<size_t>(n) * P + t] = best;
-              rb.idx_q[static_cast<size_t>(n) * P + t] = arg;
-            }
+          const GroupRows group_rows{&sim[static_cast<size_t>(row_begin[b]) * ld], ld,
+                                     &row_patch[row_begin[b]], row_begin[b + 1] - row_begin[b]};
+          for (int n = n0; n < n1; ++n) {
+            ReduceTemplate(group_rows, offsets_[n] - c0, offsets_[n + 1] - offsets_[n], &patch_index_[offsets_[n]],
+                           thr, n, P, &red[b], &col_best, &col_arg);
           }
-          // Template -> query: per column, over this detection's rows in ascending query patch order.
-          col_best.assign(cols, 0.f);
-          col_arg.assign(cols, 0);
-          for (int r = row_begin[b]; r < row_begin[b + 1]; ++r)
-            ColumnUpdate(&sim[static_cast<size_t>(r) * cols], cols, thr, row_patch[r], col_best.data(), col_arg.data());
-          for (int n = n0; n < n1; ++n)
-            for (int64_t c = offsets_[n] - c0; c < offsets_[n + 1] - c0; ++c) {
-              const int s = patch_index_[c0 + c];
-              rb.score_t[static_cast<size_t>(n) * P + s] = col_best[c];
-              rb.idx_t[static_cast<size_t>(n) * P + s] = col_arg[c];
-            }
         }
       }
       n0 = n1;

@@ -34,6 +34,10 @@ struct LocalSimilarityOptions {
   int patch_threshold = 3;      // cycle radius in patch units, inclusive (testing_metric.patch_threshold)
   int image_size = 224;         // crop size in pixels (matching.py image_size)
   int patch_size = 14;          // ViT patch size in pixels (matching.py patch_size)
+  // Not in the reference (fp32): TemplateIndex computes the similarities from bfloat16 unit vectors (f32
+  // accumulation, oneDNN matmul; about 2x faster with AVX512-BF16). Each cosine moves by up to ~1e-2, so near-ties
+  // between templates can swap. Falls back to fp32 (with a warning) where oneDNN has no bf16 matmul.
+  bool bf16 = false;
 
   int grid() const { return image_size / patch_size; }      // 16
   int num_patches() const { return grid() * grid(); }       // 256; also the score divisor
@@ -107,6 +111,8 @@ class TemplateIndex {
   int64_t total_valid() const { return static_cast<int64_t>(patch_index_.size()); }
   const LocalSimilarityOptions& options() const { return options_; }
   const std::vector<uint8_t>& masks() const { return masks_; }
+  // Whether the searches run in bf16 (options.bf16 and a CPU whose oneDNN has a bf16 matmul).
+  bool uses_bf16() const { return !features_bf16_.empty(); }
 
   // One detection: query [1, D, G, G], query_mask [G^2].
   LocalSimilarityReport Search(const FeatureMapsView& query, const std::vector<uint8_t>& query_mask) const;
@@ -119,6 +125,8 @@ class TemplateIndex {
   int num_templates_ = 0, channels_ = 0;
   std::vector<uint8_t> masks_;          // [N][G^2]
   std::vector<float> features_;         // [total_valid][D], unit norm
+  std::vector<uint16_t> features_bf16_; // options_.bf16: features_ in bfloat16, then kBf16ColumnStep zero rows
+  static constexpr int64_t kBf16RowStep = 16, kBf16ColumnStep = 256;  // bf16 GEMM shapes padded to these
   std::vector<int> patch_index_;        // [total_valid] template patch index s
   std::vector<int64_t> offsets_;        // [N + 1] first row of each template
 };

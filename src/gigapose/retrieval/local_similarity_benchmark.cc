@@ -70,6 +70,21 @@ void BM_SearchFast(benchmark::State& state) {
   state.counters["GFLOP"] = 2.0 * rows * static_cast<double>(bank.total_valid()) * d.D * 1e-9;
 }
 
+// The same search with LocalSimilarityOptions::bf16 (range(1) = 1) or fp32 (0), D = range(0), batch range(2).
+void BM_SearchPrecision(benchmark::State& state) {
+  const Data& d = GetData(static_cast<int>(state.range(0)));
+  LocalSimilarityOptions options;
+  options.bf16 = state.range(1) != 0;
+  const TemplateIndex bank(FeatureMapsView{d.templates.data(), kN, d.D, 16}, d.tmasks, options);
+  const int batch = static_cast<int>(state.range(2));
+  const std::vector<std::vector<uint8_t>> masks(d.qmasks.begin(), d.qmasks.begin() + batch);
+  for (auto _ : state) {
+    auto r = bank.SearchBatch(FeatureMapsView{d.queries.data(), batch, d.D, 16}, masks);
+    benchmark::DoNotOptimize(r.data());
+  }
+  state.SetItemsProcessed(batch * state.iterations());  // items = query crops
+}
+
 void BM_SearchFastBatch4(benchmark::State& state) {
   const Data& d = GetData(static_cast<int>(state.range(0)));
   const TemplateIndex bank(FeatureMapsView{d.templates.data(), kN, d.D, 16}, d.tmasks);
@@ -101,6 +116,7 @@ void BM_BuildBank(benchmark::State& state) {
 double Min(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
 
 BENCHMARK(BM_SearchFast)->Arg(1024)->Arg(384)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", Min);
+BENCHMARK(BM_SearchPrecision)->ArgsProduct({{192}, {0, 1}, {1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", Min);
 BENCHMARK(BM_SearchFastBatch4)->Arg(1024)->Arg(384)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", Min);
 BENCHMARK(BM_SearchNaive)->Arg(1024)->Arg(384)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", Min);
 BENCHMARK(BM_BuildBank)->Arg(1024)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", Min);

@@ -124,6 +124,43 @@ TEST(LocalSimilarity, BatchEqualsSingleAndHandlesEmptyMask) {
   for (int k = 0; k < 5; ++k) EXPECT_EQ(batch[2].candidates[k].template_id, k);
 }
 
+// LocalSimilarityOptions::bf16: bf16 unit vectors move each cosine by about 1e-2 at most, so every template score
+// (a mean over 256 patches) stays within 0.02 of fp32's and the clear winners of this problem keep their ranks.
+// 200 templates of 64 channels make several GEMM groups, padded; in a batch of two each query gets its own search.
+// Without a bf16 matmul (older CPUs) the index falls back to fp32: then the reports are the fp32 ones exactly.
+TEST(LocalSimilarity, Bf16SearchAgreesWithFp32) {
+  const int D = 64;
+  const RandomProblem a = MakeProblem(200, D, 0.5, 21), b = MakeProblem(200, D, 0.7, 22);
+  const FeatureMapsView tv{a.templates.data(), a.N, D, 16};
+  LocalSimilarityOptions bf16_options;
+  bf16_options.bf16 = true;
+  const TemplateIndex fp32(tv, a.tmasks), bf16(tv, a.tmasks, bf16_options);
+  EXPECT_FALSE(fp32.uses_bf16());
+  // The second query: the first with another mask (b's).
+  std::vector<float> queries = a.query;
+  queries.insert(queries.end(), a.query.begin(), a.query.end());
+  const FeatureMapsView qv{queries.data(), 2, D, 16};
+  const auto exact = fp32.SearchBatch(qv, {a.qmask, b.qmask});
+  const auto low = bf16.SearchBatch(qv, {a.qmask, b.qmask});
+  ASSERT_EQ(low.size(), 2u);
+  for (int q = 0; q < 2; ++q) {
+    SCOPED_TRACE("query " + std::to_string(q));
+    if (!bf16.uses_bf16()) {
+      ExpectSameReport(exact[q], low[q]);
+      continue;
+    }
+    double worst = 0;
+    for (int n = 0; n < a.N; ++n) worst = std::max(worst, std::abs(double(low[q].template_scores[n]) - exact[q].template_scores[n]));
+    EXPECT_LE(worst, 0.02) << "largest score difference";
+    EXPECT_GT(worst, 0.0) << "bf16 should round the similarities";
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(low[q].candidates[k].template_id, exact[q].candidates[k].template_id) << k;
+    // The query alone: the same search (another GEMM shape, so up to the f32 rounding).
+    const auto single = bf16.Search(FeatureMapsView{queries.data() + q * static_cast<size_t>(D) * kP, 1, D, 16},
+                                    q == 0 ? a.qmask : b.qmask);
+    for (int n = 0; n < a.N; ++n) EXPECT_NEAR(single.template_scores[n], low[q].template_scores[n], 1e-5) << n;
+  }
+}
+
 TEST(LocalSimilarity, RejectsBadShapes) {
   const RandomProblem pr = MakeProblem(3, 8, 0.5, 1);
   const FeatureMapsView tv{pr.templates.data(), pr.N, 8, 16};
