@@ -65,8 +65,8 @@ void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options) {
                   "adds no crop (0 = always a crop)")
       ->capture_default_str();
   app->add_option("--similarity-bf16,--similarity_bf16", options->similarity_bf16,
-                  "the patch similarities of the retrieval and the angle search in bfloat16 (not in the reference): "
-                  "-1 = as the networks run, 0 = fp32, 1 = bf16")
+                  "the patch similarities of the retrieval and the angle search in bfloat16 (not in the reference; "
+                  "faster, slightly less accurate): 0 = fp32, 1 = bf16, -1 = as the networks run")
       ->capture_default_str();
   app->add_option("--inplane-smoothing-deg", options->onboarding.inplane_smoothing_deg,
                   "average each template's F_ae features with copies rotated in-plane by -+ this angle (degrees; not "

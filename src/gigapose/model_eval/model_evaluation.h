@@ -70,7 +70,7 @@ struct ModelEvaluationOptions {
   int angle_search_grid = 12;                         // PoseEstimatorOptions::angle_search_grid
   int angle_search_views = 42;                        // PoseEstimatorOptions::angle_search_views
   double canonical_reuse_deg = 0;                     // PoseEstimatorOptions::canonical_reuse_deg
-  int similarity_bf16 = -1;                           // PoseEstimatorOptions::similarity_bf16
+  int similarity_bf16 = 0;                            // PoseEstimatorOptions::similarity_bf16
   // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
   bool detect_symmetries = true;
   SymmetryDetectionOptions symmetry_detection;

@@ -126,7 +126,7 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
   EXPECT_EQ(json["canonical_crops"], 1);
   EXPECT_EQ(json["inplane_sweep_flatness"]["ycbv"]["views"], 1);
   EXPECT_EQ(json["correct_off_axis"], true);
-  EXPECT_EQ(json["similarity_bf16"], false) << "fp32 networks, similarity_bf16 -1: fp32 similarities";
+  EXPECT_EQ(json["similarity_bf16"], false) << "similarity_bf16 0 (the default): fp32 similarities";
   EXPECT_EQ(ReadTextFile(JoinPaths(options.out_dir, "report.md")).rfind(
                 "Estimator: 2 query crop(s), 1 canonical crop(s), correct_off_axis, fp32 similarities.", 0),
             0u);

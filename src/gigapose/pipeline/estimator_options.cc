@@ -62,8 +62,8 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
   r->Add("angle_search_views", &o->angle_search_views,
          "with angle_search: the templates rotated for the search, farthest apart in viewing direction (0 = all)");
   r->Add("similarity_bf16", &o->similarity_bf16,
-         "patch similarities of the retrieval and the angle search in bfloat16 (not in the reference): -1 = as the "
-         "networks run, 0 = fp32, 1 = bf16");
+         "patch similarities of the retrieval and the angle search in bfloat16 (not in the reference; faster, "
+         "slightly less accurate): 0 = fp32, 1 = bf16, -1 = as the networks run");
   r->Add("min_correspondences", &o->min_correspondences, "fewer correspondences for the best candidate = failure");
   r->Add("onboarding.level", &o->onboarding.render.level, "template icosphere level (1 = 162 views, the reference)");
   r->Add("onboarding.batch_size", &o->onboarding.batch_size, "template crops per network call");

@@ -95,9 +95,11 @@ struct PoseEstimatorOptions {
   int angle_search_grid = 12;
   int angle_search_views = 42;
   // The patch similarities of the retrieval and the angle search in bfloat16 (LocalSimilarityOptions::bf16; not
-  // in the reference): -1 = as the networks run (bf16 when NetworkOptions::bf16 or the weight file's
-  // "inference_dtype" makes them bf16, else fp32), 0 = fp32, 1 = bf16. similarity.bf16 is ignored.
-  int similarity_bf16 = -1;
+  // in the reference): 0 = fp32 (the reference), 1 = bf16, -1 = as the networks run (bf16 when
+  // NetworkOptions::bf16 or the weight file's "inference_dtype" makes them bf16). similarity.bf16 is ignored. Off by
+  // default: with the shipped model it cut a detection's time to 0.86-0.90 x but lost about 0.5 % of the
+  // in-plane sweep's top-1 on LM-O and YCB-V (docs/MODEL.md "Session 14").
+  int similarity_bf16 = 0;
   void Check() const;
 };
 
@@ -193,8 +195,9 @@ class PoseEstimator {
   // The coarse pose options Estimate uses: options.coarse with coarse_improvements applied.
   CoarsePoseOptions coarse_options() const;
   // The search indices of at most this many banks are kept (the least recently used is dropped first): about
-  // 20 MB per bank for the retrieval's and 40 MB for the angle search's (162 templates, D = 192), so that a
-  // bop-infer run over T-LESS's 30 objects keeps all of them and a loop over more objects stays bounded.
+  // 20 MB per bank for the retrieval's and 40 MB for the angle search's (162 templates, D = 192, fp32
+  // similarities; half that with bf16 ones), so that a bop-infer run over T-LESS's 30 objects keeps all of them
+  // and a loop over more objects stays bounded.
   static constexpr int kMaxCachedBanks = 32;
 
  private:

@@ -326,13 +326,16 @@ TEST(PoseEstimator, InferenceSettingsFollowTheBackendUnlessSet) {
   EXPECT_EQ(reference->query_rotations(), 1);
   EXPECT_FALSE(reference->coarse_options().ransac.refine_translation);
   EXPECT_FALSE(reference->coarse_options().recovery.correct_off_axis);
-  // The similarities' precision follows the networks' (-1), else similarity_bf16; similarity.bf16 is not read.
-  EXPECT_TRUE(follows->similarity_options().bf16);
+  // The similarities are fp32 by default (similarity.bf16 is not read), bf16 with similarity_bf16 1, and with -1
+  // as the networks run.
+  EXPECT_FALSE(follows->similarity_options().bf16) << "bf16 networks, similarity_bf16 0";
   EXPECT_FALSE(reference->similarity_options().bf16);
   PoseEstimatorOptions precision;
-  precision.similarity_bf16 = 0;
   precision.similarity.bf16 = true;
   EXPECT_FALSE(PoseEstimator::Create(precision, recommending)->similarity_options().bf16);
+  precision.similarity_bf16 = -1;
+  EXPECT_TRUE(PoseEstimator::Create(precision, recommending)->similarity_options().bf16);
+  EXPECT_FALSE(PoseEstimator::Create(precision, std::make_shared<OracleBackend>(100.0))->similarity_options().bf16);
   precision.similarity_bf16 = 1;
   EXPECT_TRUE(PoseEstimator::Create(precision, std::make_shared<OracleBackend>(100.0))->similarity_options().bf16);
   precision.similarity_bf16 = 2;

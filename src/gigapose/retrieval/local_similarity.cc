@@ -111,8 +111,15 @@ void ColumnUpdateSse2(const float* row, int64_t n, float thr, int t, float* best
   }
 }
 
+// The first c with x[c] == m (m is in x[0, n)).
+int64_t FindFirstScalar(const float* x, float m) {
+  int64_t c = 0;
+  while (x[c] != m) ++c;
+  return c;
+}
+
 #if defined(__x86_64__)
-// The same two with 8 lanes (AVX2, chosen at run time; the build targets baseline x86-64).
+// The same three with 8 lanes (AVX2, chosen at run time; the build targets baseline x86-64).
 __attribute__((target("avx2"))) float BlockMaxAvx2(const float* x, int64_t n) {
   int64_t c = 0;
   __m256 m = _mm256_setzero_ps();
@@ -145,7 +152,6 @@ __attribute__((target("avx2"))) void ColumnUpdateAvx2(const float* row, int64_t 
   }
 }
 
-// The first c with x[c] == m (m is in x[0, n)).
 __attribute__((target("avx2"))) int64_t FindFirstAvx2(const float* x, int64_t n, float m) {
   const __m256 vm = _mm256_set1_ps(m);
   int64_t c = 0;
@@ -153,8 +159,7 @@ __attribute__((target("avx2"))) int64_t FindFirstAvx2(const float* x, int64_t n,
     const int bits = _mm256_movemask_ps(_mm256_cmp_ps(_mm256_loadu_ps(x + c), vm, _CMP_EQ_OQ));
     if (bits != 0) return c + __builtin_ctz(bits);
   }
-  while (x[c] != m) ++c;
-  return c;
+  return c + FindFirstScalar(x + c, m);
 }
 
 bool HasAvx2() {
@@ -163,21 +168,14 @@ bool HasAvx2() {
 }
 float BlockMax(const float* x, int64_t n) { return HasAvx2() ? BlockMaxAvx2(x, n) : BlockMaxSse2(x, n); }
 int64_t FindFirst(const float* x, int64_t n, float m) {
-  if (HasAvx2()) return FindFirstAvx2(x, n, m);
-  int64_t c = 0;
-  while (x[c] != m) ++c;
-  return c;
+  return HasAvx2() ? FindFirstAvx2(x, n, m) : FindFirstScalar(x, m);
 }
 void ColumnUpdate(const float* row, int64_t n, float thr, int t, float* best, int* arg) {
   HasAvx2() ? ColumnUpdateAvx2(row, n, thr, t, best, arg) : ColumnUpdateSse2(row, n, thr, t, best, arg);
 }
 #else
 float BlockMax(const float* x, int64_t n) { return BlockMaxSse2(x, n); }
-int64_t FindFirst(const float* x, int64_t n, float m) {
-  int64_t c = 0;
-  while (x[c] != m) ++c;
-  return c;
-}
+int64_t FindFirst(const float* x, int64_t, float m) { return FindFirstScalar(x, m); }
 void ColumnUpdate(const float* row, int64_t n, float thr, int t, float* best, int* arg) {
   ColumnUpdateSse2(row, n, thr, t, best, arg);
 }
@@ -476,6 +474,7 @@ TemplateIndex::TemplateIndex(const FeatureMapsView& templates, const std::vector
     // Zero rows after the last template: a GEMM over a group padded to kBf16ColumnStep reads into them.
     features_bf16_.assign(static_cast<size_t>(offsets_[N] + kBf16ColumnStep) * D, 0);
     ToBf16(features_.data(), features_.size(), features_bf16_.data());
+    std::vector<float>().swap(features_);  // the searches read only the bf16 copy
   }
 }
 

@@ -124,8 +124,8 @@ class TemplateIndex {
   LocalSimilarityOptions options_;
   int num_templates_ = 0, channels_ = 0;
   std::vector<uint8_t> masks_;          // [N][G^2]
-  std::vector<float> features_;         // [total_valid][D], unit norm
-  std::vector<uint16_t> features_bf16_; // options_.bf16: features_ in bfloat16, then kBf16ColumnStep zero rows
+  std::vector<float> features_;         // [total_valid][D], unit norm (empty when the bf16 copy is used)
+  std::vector<uint16_t> features_bf16_; // options_.bf16: the same in bfloat16, then kBf16ColumnStep zero rows
   static constexpr int64_t kBf16RowStep = 16, kBf16ColumnStep = 256;  // bf16 GEMM shapes padded to these
   std::vector<int> patch_index_;        // [total_valid] template patch index s
   std::vector<int64_t> offsets_;        // [N + 1] first row of each template
