@@ -46,15 +46,7 @@ std::vector<float> NetworkBackend::IstFeatures(const std::vector<CropInput>& cro
 
 void NetworkBackend::Regress(const float* query_ist, const float* template_ist, std::vector<PatchMatch>* matches,
                              const RegressionContext&) {
-  const int dim = IstDim();
-  Features query, tmpl;
-  query.n = tmpl.n = 1;
-  query.c = tmpl.c = dim;
-  query.h = query.w = tmpl.h = tmpl.w = kPatchGrid;
-  const size_t size = static_cast<size_t>(dim) * kPatchCount;
-  query.data.assign(query_ist, query_ist + size);
-  tmpl.data.assign(template_ist, template_ist + size);
-  networks_->RegressInference(query, 0, tmpl, 0, matches);
+  networks_->RegressInferenceBatch({RegressionMaps{query_ist, template_ist, kPatchGrid, kPatchGrid, matches}});
 }
 
 void NetworkBackend::RegressBatch(const std::vector<RegressionJob>& jobs) {
