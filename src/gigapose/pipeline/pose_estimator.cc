@@ -13,6 +13,7 @@
 #include "gigapose/geometry/sim2.h"
 #include "gigapose/geometry/template_poses.h"
 #include "gigapose/nn/preprocess.h"
+#include "gigapose/pipeline/angle_search.h"
 #include "gigapose/pipeline/network_backend.h"
 #include "gigapose/pipeline/rotated_crop.h"
 #include "gigapose/util/check.h"
@@ -372,21 +373,8 @@ std::vector<double> PoseEstimator::SearchInplaneAngles(const Query& query, const
   for (int k = 0; k < n; ++k) {
     for (int v = 0; v < num_views; ++v) score[k] = std::max(score[k], search.template_scores[k * num_views + v]);
   }
-  std::vector<int> order(n);
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return score[a] > score[b]; });
-  std::vector<int> taken;
-  for (int k : order) {
-    if (static_cast<int>(taken.size()) == options_.angle_search_crops) break;
-    // Neighbours of a taken angle (one step either side) are the same peak.
-    const bool near = std::any_of(taken.begin(), taken.end(), [&](int t) {
-      const int d = std::abs(k - t);
-      return std::min(d, n - d) <= 1;
-    });
-    if (!near) taken.push_back(k);
-  }
   std::vector<double> angles;
-  for (int k : taken) angles.push_back(2.0 * M_PI * ((n - k) % n) / n);
+  for (int k : SelectAngleSearchPeaks(score, options_.angle_search_crops)) angles.push_back(2.0 * M_PI * ((n - k) % n) / n);
   return angles;
 }
 

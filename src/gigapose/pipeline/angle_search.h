@@ -1,0 +1,16 @@
+#pragma once
+
+// The choice of the angle search's query crops (PoseEstimatorOptions::angle_search, not in the reference) from
+// its scores per in-plane step.
+
+#include <vector>
+
+namespace gigapose {
+
+// score[k] (k = 0 .. n - 1): how well the query matches the templates rotated by k * 360 / n degrees (the best
+// rotated template's score). Returns the `peaks` best steps, best first (fewer when n is small): a step next to
+// one already taken (one step either side, cyclic) is part of its peak and skipped. Ties go to the lower step.
+// Throws when score is empty or peaks < 1.
+std::vector<int> SelectAngleSearchPeaks(const std::vector<float>& score, int peaks);
+
+}  // namespace gigapose

@@ -1,0 +1,43 @@
+#include "gigapose/pipeline/angle_search.h"
+
+#include <stdexcept>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+namespace gigapose {
+namespace {
+
+using ::testing::ElementsAre;
+
+TEST(SelectAngleSearchPeaks, OnePeakIsTheBestStep) {
+  EXPECT_THAT(SelectAngleSearchPeaks({0.1f, 0.5f, 0.9f, 0.2f}, 1), ElementsAre(2));
+}
+
+TEST(SelectAngleSearchPeaks, PeaksSkipTheNeighboursOfATakenStep) {
+  // Steps 3 and 4 are one peak (4 is next to 3), so the second peak is step 0.
+  const std::vector<float> score = {0.6f, 0.1f, 0.2f, 0.9f, 0.8f, 0.3f, 0.0f, 0.1f};
+  EXPECT_THAT(SelectAngleSearchPeaks(score, 2), ElementsAre(3, 0));
+}
+
+TEST(SelectAngleSearchPeaks, NeighboursAreCyclic) {
+  // Step 7 is next to step 0, so the second peak is step 2.
+  const std::vector<float> score = {0.9f, 0.1f, 0.3f, 0.1f, 0.1f, 0.1f, 0.1f, 0.8f};
+  EXPECT_THAT(SelectAngleSearchPeaks(score, 2), ElementsAre(0, 2));
+}
+
+TEST(SelectAngleSearchPeaks, FewerPeaksThanAskedWhenEveryStepIsNearOne) {
+  EXPECT_THAT(SelectAngleSearchPeaks({0.2f, 0.9f, 0.4f}, 2), ElementsAre(1));
+}
+
+TEST(SelectAngleSearchPeaks, TiesGoToTheLowerStep) {
+  EXPECT_THAT(SelectAngleSearchPeaks({0.5f, 0.5f, 0.5f, 0.5f, 0.5f}, 2), ElementsAre(0, 2));
+}
+
+TEST(SelectAngleSearchPeaks, RefusesBadArguments) {
+  EXPECT_THROW(SelectAngleSearchPeaks({}, 1), std::exception);
+  EXPECT_THROW(SelectAngleSearchPeaks({0.5f}, 0), std::exception);
+}
+
+}  // namespace
+}  // namespace gigapose
