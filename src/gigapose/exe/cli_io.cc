@@ -1,10 +1,12 @@
 #include "gigapose/exe/cli_io.h"
 
-#include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 #include "gigapose/bop/bop_dataset.h"
 #include "gigapose/util/check.h"
@@ -98,14 +100,18 @@ void AddPrecisionFlags(CLI::App* app, NetworkOptions* network) {
                 "comparison)");
 }
 
-void AddRegistryFlags(CLI::App* app, OptionRegistry* registry, const std::vector<std::string>& prefixes) {
+void AddRegistryFlags(CLI::App* app, OptionRegistry* registry, const std::vector<std::string>& prefixes,
+                      bool dashed_aliases) {
   for (const OptionRegistry::Entry& entry : registry->entries()) {
     bool wanted = prefixes.empty();
     for (const std::string& p : prefixes) wanted = wanted || entry.name.rfind(p, 0) == 0;
     if (!wanted) continue;
     const std::string name = entry.name;
+    std::string dashed = name;
+    std::replace(dashed.begin(), dashed.end(), '_', '-');
+    const std::string flags = dashed_aliases && dashed != name ? "--" + dashed + ",--" + name : "--" + name;
     app->add_option_function<std::string>(
-           "--" + name, [registry, name](const std::string& value) { registry->Set(name, value); },
+           flags, [registry, name](const std::string& value) { registry->Set(name, value); },
            entry.help + " (default: " + entry.get().dump() + ")")
         ->type_name(entry.type == "bool" ? "BOOL" : entry.type == "int" ? "INT" : entry.type == "float" ? "NUMBER"
                                                                                                           : "TEXT");

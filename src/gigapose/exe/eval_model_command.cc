@@ -10,6 +10,7 @@
 #include "gigapose/exe/cli_io.h"
 #include "gigapose/exe/model_defaults.h"
 #include "gigapose/model_eval/model_evaluation.h"
+#include "gigapose/pipeline/estimator_options.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 
@@ -30,54 +31,27 @@ void AddSymmetryOptions(CLI::App* app, ModelEvaluationOptions* options, bool* no
       ->capture_default_str();
 }
 
-// The inference settings of the estimator under evaluation (-1 / 0 = the weight file's recommendation). Each also
-// takes the spelling of estimate and bop-infer (--query_rotations, the registry key).
-void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options) {
-  app->add_option("--query-rotations,--query_rotations", options->query_rotations,
-                  "in-plane rotated query crops (1 = the reference; 0 = the weight file's recommendation)")
-      ->capture_default_str();
-  app->add_option("--canonical-inplane,--canonical_inplane", options->canonical_inplane,
-                  "a second pass on the query cropped rotated back by the first N distinct in-plane angles of the "
-                  "hypotheses, best first (not in the reference): N = 1..5 canonical crops, 0 = off, -1 = the weight "
-                  "file's recommendation")
-      ->capture_default_str();
-  app->add_option("--coarse-improvements,--coarse_improvements", options->coarse_improvements,
-                  "--refine-translation and --correct-off-axis together (not in the reference): 1 = on, 0 = off, -1 = "
-                  "the weight file's recommendation")
-      ->capture_default_str();
-  app->add_option("--angle-search,--angle_search", options->angle_search,
-                  "a coarse in-plane angle search among the templates rotated by N angles, at a reduced resolution, "
-                  "that replaces the ring of query crops (not in the reference; 0 = off, -1 = the weight file's "
-                  "recommendation)")
-      ->capture_default_str();
-  app->add_option("--angle-search-crops,--angle_search_crops", options->angle_search_crops,
-                  "with --angle-search: the best angles cropped at full resolution")
-      ->capture_default_str();
-  app->add_option("--angle-search-grid,--angle_search_grid", options->angle_search_grid,
-                  "with --angle-search: the F_ae cells per side of the search (16 = full resolution)")
-      ->capture_default_str();
-  app->add_option("--angle-search-views,--angle_search_views", options->angle_search_views,
-                  "with --angle-search: the templates rotated for the search, farthest apart in viewing direction (0 = "
-                  "all)")
-      ->capture_default_str();
-  app->add_option("--canonical-reuse-deg,--canonical_reuse_deg", options->canonical_reuse_deg,
-                  "with --canonical-inplane: a canonical angle within this many degrees of its hypothesis's own crop "
-                  "adds no crop (0 = always a crop)")
-      ->capture_default_str();
-  app->add_option("--similarity-bf16,--similarity_bf16", options->similarity_bf16,
-                  "the patch similarities of the retrieval and the angle search in bfloat16 (not in the reference; "
-                  "faster, slightly less accurate): 0 = fp32, 1 = bf16, -1 = as the networks run")
-      ->capture_default_str();
-  app->add_option("--inplane-smoothing-deg", options->onboarding.inplane_smoothing_deg,
+// The inference settings of the estimator under evaluation (-1 / 0 = the weight file's recommendation): the
+// estimator's registry entries (pipeline/estimator_options.h), each in eval-model's dashed spelling and in the
+// registry's, which estimate and bop-infer take (--query-rotations = --query_rotations). `registry` must outlive
+// parsing.
+void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options, OptionRegistry* registry) {
+  RegisterOptions(&options->estimator, registry);
+  AddRegistryFlags(app, registry,
+                   {"query_rotations", "canonical_", "coarse_improvements", "angle_search", "similarity_bf16"},
+                   /*dashed_aliases=*/true);
+  OnboardingOptions* onboarding = &options->estimator.onboarding;
+  CoarsePoseOptions* coarse = &options->estimator.coarse;
+  app->add_option("--inplane-smoothing-deg", onboarding->inplane_smoothing_deg,
                   "average each template's F_ae features with copies rotated in-plane by -+ this angle (degrees; not "
                   "in the reference; 0 = off)")
       ->capture_default_str();
-  app->add_option("--inplane-smoothing-copies", options->onboarding.inplane_smoothing_copies,
+  app->add_option("--inplane-smoothing-copies", onboarding->inplane_smoothing_copies,
                   "with --inplane-smoothing-deg: rotated copies per side, at k / n x the angle")
       ->capture_default_str();
-  app->add_flag("--refine-translation", options->coarse.ransac.refine_translation,
+  app->add_flag("--refine-translation", coarse->ransac.refine_translation,
                 "least-squares translation over the RANSAC winner's inliers (not in the reference)");
-  app->add_flag("--correct-off-axis", options->coarse.recovery.correct_off_axis,
+  app->add_flag("--correct-off-axis", coarse->recovery.correct_off_axis,
                 "rotate the recovered pose by the ray to the object (not in the reference)");
   app->add_option("--refine", options->refine.iterations,
                   "render-and-match refinement iterations of every synthetic query (not in the reference; 0 = off)")
@@ -101,7 +75,7 @@ int RunEvalModel(int argc, char** argv) {
       "per-detection times. Writes <out>/report.md, report.json, queries.csv, inplane.png and mask_iou.png."};
   ModelEvaluationOptions options;
   std::string sets = "ycbv,tless,lmo", ious = "0.9,0.7,0.5", distributions = "uniform,upright";
-  app.add_option("--weights", options.weights, "weight file (default: " + DefaultWeightsDescription() + ")");
+  app.add_option("--weights", options.estimator.weights, "weight file (default: " + DefaultWeightsDescription() + ")");
   app.add_option("--models", options.models_root,
                  "folder with ycbv/<name>/textured.obj and tless/obj_*.stl (default: ../shared/data/models of the repo)");
   app.add_option("--sets", sets,
@@ -113,7 +87,8 @@ int RunEvalModel(int argc, char** argv) {
   app.add_option("--sweep-scenes", options.sweep_scenes_per_object,
                  "scenes per object of the in-plane sweep (each at 0, 22.5, ..., 180 deg; 0 = none)")
       ->capture_default_str();
-  AddEstimatorOptions(&app, &options);
+  OptionRegistry registry;
+  AddEstimatorOptions(&app, &options, &registry);
   app.add_option("--max-objects", options.max_objects_per_set, "objects per set (0 = all)")->capture_default_str();
   bool no_detect_symmetries = false;
   AddSymmetryOptions(&app, &options, &no_detect_symmetries);
@@ -125,8 +100,8 @@ int RunEvalModel(int argc, char** argv) {
   app.add_option("--example", options.example_dir,
                  "real-image example folder (example.json + image, mask, mesh; default: examples/lmo_obj5); 'none' skips");
   app.add_option("--speed-detections", options.speed_detections, "GT-mask detections timed")->capture_default_str();
-  AddPrecisionFlags(&app, &options.network);
-  app.add_option("--threads", options.network.num_threads, "torch threads (0 = all cores)")->capture_default_str();
+  AddPrecisionFlags(&app, &options.estimator.network);
+  app.add_option("--threads", options.estimator.network.num_threads, "torch threads (0 = all cores)")->capture_default_str();
   app.add_option("--out", options.out_dir, "output folder (report.md, report.json, queries.csv, inplane.png, mask_iou.png)")
       ->required();
   bool no_progress = false;
@@ -134,7 +109,7 @@ int RunEvalModel(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   options.detect_symmetries = !no_detect_symmetries;
 
-  if (options.weights.empty()) options.weights = DefaultWeightsPath();
+  if (options.estimator.weights.empty()) options.estimator.weights = DefaultWeightsPath();
   if (options.example_dir.empty()) options.example_dir = FindInRepository("examples/lmo_obj5");
   if (options.example_dir == "none") options.example_dir.clear();
   options.progress_bar = !no_progress;

@@ -1,13 +1,17 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <string>
 #include <vector>
+
+#include <CLI/CLI.hpp>
 
 #include "gigapose/exe/cli_io.h"
 #include "gigapose/exe/cli_test_util.h"
 #include "gigapose/exe/commands.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
+#include "gigapose/util/option_registry.h"
 #include "gigapose/util/testing.h"
 
 namespace gigapose {
@@ -57,6 +61,35 @@ TEST(Cli, EvalModelTakesTheEstimatorFlagsInBothSpellings) {
   EXPECT_EQ(RunCli({"gigapose", "eval-model", "--weights", "/nonexistent/w.gpw", "--out", "/nonexistent/out",
                     "--no_such_flag", "1"}),
             109);
+}
+
+// AddRegistryFlags binds each entry's flag to its field; with dashed aliases, both spellings set it, and the
+// prefixes keep other entries out.
+TEST(Cli, RegistryFlagsSetTheirFieldInEitherSpelling) {
+  for (const bool dashed_aliases : {false, true}) {
+    int angle_grid = 12, other = 1;
+    OptionRegistry registry;
+    registry.Add("angle_grid", &angle_grid, "cells per side");
+    registry.Add("other_option", &other, "not wanted");
+    CLI::App app;
+    AddRegistryFlags(&app, &registry, {"angle_"}, dashed_aliases);
+    std::vector<std::string> args = {"--angle_grid", "14"};
+    std::reverse(args.begin(), args.end());  // CLI11 parses a reversed vector
+    app.parse(args);
+    EXPECT_EQ(angle_grid, 14);
+    args = {"--angle-grid", "9"};
+    std::reverse(args.begin(), args.end());
+    if (dashed_aliases) {
+      app.parse(args);
+      EXPECT_EQ(angle_grid, 9);
+    } else {
+      EXPECT_THROW(app.parse(args), CLI::ParseError);
+    }
+    args = {"--other_option", "2"};
+    std::reverse(args.begin(), args.end());
+    EXPECT_THROW(app.parse(args), CLI::ParseError);
+    EXPECT_EQ(other, 1);
+  }
 }
 
 TEST(ParseCamera, ReadsTheFourForms) {

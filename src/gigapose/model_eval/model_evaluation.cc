@@ -218,10 +218,10 @@ ModelEvaluationOptions::ModelEvaluationOptions() {
 }
 
 void ModelEvaluationOptions::Check() const {
-  GP_CHECK(!weights.empty()) << "ModelEvaluationOptions.weights is empty";
-  GP_CHECK(FileExists(weights)) << "weight file '" << weights << "' does not exist";
+  GP_CHECK(!estimator.weights.empty()) << "ModelEvaluationOptions.estimator.weights is empty";
+  GP_CHECK(FileExists(estimator.weights)) << "weight file '" << estimator.weights << "' does not exist";
   GP_CHECK(!object_sets.empty()) << "ModelEvaluationOptions.object_sets is empty";
-  coarse.Check();
+  estimator.Check();
   for (const std::string& spec : object_sets) {
     const ObjectSetSpec s = ParseObjectSetSpec(spec, models_root);
     GP_CHECK(DirExists(s.dir)) << "models directory '" << s.dir << "' of object set '" << s.name << "' does not exist";
@@ -235,14 +235,12 @@ void ModelEvaluationOptions::Check() const {
   GP_CHECK(queries_per_object > 0 || sweep_scenes_per_object > 0) << "nothing to evaluate: no query and no sweep";
   for (double iou : mask_ious) GP_CHECK(iou > 0 && iou < 1) << "mask IoU " << iou << " must be in (0, 1)";
   GP_CHECK(speed_detections >= 1) << "speed_detections must be >= 1, got " << speed_detections;
-  GP_CHECK(query_rotations >= 0) << "query_rotations must be >= 0, got " << query_rotations;
   if (!example_dir.empty()) {
     GP_CHECK(FileExists(JoinPaths(example_dir, "example.json")))
         << "example folder '" << example_dir << "' has no example.json";
   }
   symmetry_detection.Check();
   scene.Check();
-  network.Check();
   refine.Check();
 }
 
@@ -367,23 +365,10 @@ std::vector<EvalObject> LoadEvaluationSet(const ObjectSetSpec& spec, const Model
   return objects;
 }
 
-// The estimator an evaluation runs: its weights, networks, templates and inference settings.
+// The estimator an evaluation runs: options.estimator without its own progress bar.
 PoseEstimatorOptions EstimatorOptions(const ModelEvaluationOptions& options) {
-  PoseEstimatorOptions estimator;
-  estimator.weights = options.weights;
-  estimator.network = options.network;
-  estimator.onboarding = options.onboarding;
+  PoseEstimatorOptions estimator = options.estimator;
   estimator.onboarding.show_progress = false;  // one bar for the whole evaluation
-  estimator.query_rotations = options.query_rotations;
-  estimator.canonical_inplane = options.canonical_inplane;
-  estimator.angle_search = options.angle_search;
-  estimator.angle_search_crops = options.angle_search_crops;
-  estimator.angle_search_grid = options.angle_search_grid;
-  estimator.angle_search_views = options.angle_search_views;
-  estimator.canonical_reuse_deg = options.canonical_reuse_deg;
-  estimator.similarity_bf16 = options.similarity_bf16;
-  estimator.coarse = options.coarse;
-  estimator.coarse_improvements = options.coarse_improvements;
   return estimator;
 }
 
@@ -393,9 +378,9 @@ void RecordEstimatorSettings(const PoseEstimator& estimator, const ModelEvaluati
   report->query_rotations = estimator.query_rotations();
   report->canonical_crops = estimator.canonical_crops();
   report->angle_search = estimator.angle_search();
-  report->angle_search_grid = options.angle_search_grid;
-  report->angle_search_views = options.angle_search_views;
-  report->canonical_reuse_deg = options.canonical_reuse_deg;
+  report->angle_search_grid = options.estimator.angle_search_grid;
+  report->angle_search_views = options.estimator.angle_search_views;
+  report->canonical_reuse_deg = options.estimator.canonical_reuse_deg;
   report->similarity_bf16 = estimator.similarity_options().bf16;
   report->refine_translation = estimator.coarse_options().ransac.refine_translation;
   report->correct_off_axis = estimator.coarse_options().recovery.correct_off_axis;
@@ -406,10 +391,10 @@ void RecordEstimatorSettings(const PoseEstimator& estimator, const ModelEvaluati
 ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
   options.Check();
   ModelEvaluationReport report;
-  report.weights_info = WeightsInfo(options.weights);
+  report.weights_info = WeightsInfo(options.estimator.weights);
   std::unique_ptr<PoseEstimator> estimator = PoseEstimator::Create(EstimatorOptions(options));
   RecordEstimatorSettings(*estimator, options, &report);
-  const std::vector<Rigid3d> templates = TemplatePoses(options.onboarding.render.level, 400.0);
+  const std::vector<Rigid3d> templates = TemplatePoses(options.estimator.onboarding.render.level, 400.0);
 
   std::vector<double> onboard_total, onboard_render, onboard_ae, onboard_ist, onboard_index;
   std::vector<EstimateTimings> speed_samples;
@@ -419,7 +404,7 @@ ModelEvaluationReport EvaluateModel(const ModelEvaluationOptions& options) {
     std::vector<TriangleMesh> meshes;
     for (const EvalObject& o : objects) meshes.push_back(o.mesh);
     PairSamplerOptions scene_options = options.scene;
-    scene_options.template_level = options.onboarding.render.level;  // "nearest template" = one of the bank's
+    scene_options.template_level = options.estimator.onboarding.render.level;  // "nearest template" = one of the bank's
     PairSampler sampler(std::make_shared<InMemoryMeshSource>(std::move(meshes)), scene_options);
     const int per_object = options.queries_per_object * static_cast<int>(options.distributions.size()) +
                            options.sweep_scenes_per_object;

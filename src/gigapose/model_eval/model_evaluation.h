@@ -51,7 +51,10 @@
 namespace gigapose {
 
 struct ModelEvaluationOptions {
-  std::string weights;                                // weight file (required)
+  // The estimator under evaluation (pose_estimator.h): its weight file (required), networks (device, bf16,
+  // threads), templates (onboarding: level 1 = 162 views, the reference) and inference settings (-1 / 0 = the
+  // weight file's recommendations). Its onboarding.show_progress is ignored: the evaluation shows one bar.
+  PoseEstimatorOptions estimator;
   std::string models_root;                            // holds ycbv/<name>/textured.obj and tless/obj_*.stl
   // Set specs (evaluation_objects.h): "ycbv", "tless" or "NAME=DIR" (a BOP models folder).
   std::vector<std::string> object_sets = {"ycbv", "tless"};
@@ -61,16 +64,6 @@ struct ModelEvaluationOptions {
   double upright_scale_deg = 16.0;                    // Laplace scale of "upright"
   int sweep_scenes_per_object = 2;                    // in-plane sweep scenes (0 = no sweep)
   std::vector<double> sweep_angles_deg = {0, 22.5, 45, 67.5, 90, 112.5, 135, 157.5, 180};
-  int query_rotations = 0;                            // PoseEstimatorOptions::query_rotations (0 = the file's)
-  int canonical_inplane = -1;                         // PoseEstimatorOptions::canonical_inplane (-1 = the file's)
-  CoarsePoseOptions coarse;                           // PoseEstimatorOptions::coarse (the reference's by default)
-  int coarse_improvements = -1;                       // PoseEstimatorOptions::coarse_improvements (-1 = the file's)
-  int angle_search = -1;                              // PoseEstimatorOptions::angle_search (-1 = the file's)
-  int angle_search_crops = 1;                         // PoseEstimatorOptions::angle_search_crops
-  int angle_search_grid = 12;                         // PoseEstimatorOptions::angle_search_grid
-  int angle_search_views = 42;                        // PoseEstimatorOptions::angle_search_views
-  double canonical_reuse_deg = 0;                     // PoseEstimatorOptions::canonical_reuse_deg
-  int similarity_bf16 = 0;                            // PoseEstimatorOptions::similarity_bf16
   // Symmetries of one-colour objects of a set that declares none, from their geometry (evaluation_objects.h).
   bool detect_symmetries = true;
   SymmetryDetectionOptions symmetry_detection;
@@ -81,8 +74,6 @@ struct ModelEvaluationOptions {
   std::vector<double> mask_ious = {0.9, 0.7, 0.5};    // degraded-mask conditions (the GT mask is always run)
   uint64_t seed = 20261214;                           // scenes and mask degradations
   PairSamplerOptions scene;                           // query rendering (constructor: BOP-like 640x480, no colour aug.)
-  NetworkOptions network;                             // device, bf16, threads
-  OnboardingOptions onboarding;                       // templates (reference: level 1, 162 views)
   int speed_detections = 50;                          // detections timed for the speed figures
   std::string example_dir;                            // real-image example (example.json, ...); empty = skip
   std::string out_dir;                                // queries.csv, report.json, mask_iou.png; empty = none

@@ -59,7 +59,7 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
   GIGAPOSE_SKIP_WITHOUT_SHARED("data/lmo-mini/models");
   const std::string dir = testing::CreateTestDir();
   ModelEvaluationOptions options;
-  options.weights = testing::WriteTinyRandomWeights(JoinPaths(dir, "tiny.gpw"));
+  options.estimator.weights = testing::WriteTinyRandomWeights(JoinPaths(dir, "tiny.gpw"));
   options.models_root = testing::SharedPath("data/models");
   options.object_sets = {"ycbv", "lmo=" + testing::SharedPath("data/lmo-mini/models")};
   options.max_objects_per_set = 1;
@@ -68,13 +68,13 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
   options.sweep_scenes_per_object = 1;
   options.sweep_angles_deg = {0, 90};
   options.mask_ious = {0.7};
-  options.onboarding.render.level = 0;
+  options.estimator.onboarding.render.level = 0;
   options.example_dir = JoinPaths(testing::SourceDir(), "examples/lmo_obj5");
   options.out_dir = JoinPaths(dir, "eval");
   options.progress_bar = false;
-  options.query_rotations = 2;  // the estimator's settings reach it and the report names them
-  options.canonical_inplane = 1;
-  options.coarse.recovery.correct_off_axis = true;
+  options.estimator.query_rotations = 2;  // the estimator's settings reach it and the report names them
+  options.estimator.canonical_inplane = 1;
+  options.estimator.coarse.recovery.correct_off_axis = true;
   const ModelEvaluationReport report = EvaluateModel(options);
   EXPECT_EQ(report.query_rotations, 2);
   EXPECT_EQ(report.canonical_crops, 1);
@@ -280,10 +280,10 @@ TEST(EvaluationObjects, OneColourMeansNoTextureAndOneColour) {
 
 TEST(EvaluateModel, RejectsMissingInputsBeforeAnyWork) {
   ModelEvaluationOptions options;
-  options.weights = "/nonexistent.gpw";
+  options.estimator.weights = "/nonexistent.gpw";
   options.models_root = "/tmp";
   EXPECT_THROW(EvaluateModel(options), gigapose::Error);
-  options.weights = "";
+  options.estimator.weights = "";
   EXPECT_THROW(options.Check(), gigapose::Error);
 }
 
