@@ -75,7 +75,8 @@ int RunEvalModel(int argc, char** argv) {
       "per-detection times. Writes <out>/report.md, report.json, queries.csv, inplane.png and mask_iou.png."};
   ModelEvaluationOptions options;
   std::string sets = "ycbv,tless,lmo", ious = "0.9,0.7,0.5", distributions = "uniform,upright";
-  app.add_option("--weights", options.estimator.weights, "weight file (default: " + DefaultWeightsDescription() + ")");
+  app.add_option("--weights", options.estimator.weights,
+                 "weight file (default: " + DefaultWeightsDescription() + ")");
   app.add_option("--models", options.models_root,
                  "folder with ycbv/<name>/textured.obj and tless/obj_*.stl (default: ../shared/data/models of the repo)");
   app.add_option("--sets", sets,
@@ -101,7 +102,8 @@ int RunEvalModel(int argc, char** argv) {
                  "real-image example folder (example.json + image, mask, mesh; default: examples/lmo_obj5); 'none' skips");
   app.add_option("--speed-detections", options.speed_detections, "GT-mask detections timed")->capture_default_str();
   AddPrecisionFlags(&app, &options.estimator.network);
-  app.add_option("--threads", options.estimator.network.num_threads, "torch threads (0 = all cores)")->capture_default_str();
+  app.add_option("--threads", options.estimator.network.num_threads, "torch threads (0 = all cores)")
+      ->capture_default_str();
   app.add_option("--out", options.out_dir, "output folder (report.md, report.json, queries.csv, inplane.png, mask_iou.png)")
       ->required();
   bool no_progress = false;
