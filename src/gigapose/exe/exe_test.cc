@@ -1,6 +1,5 @@
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -73,21 +72,15 @@ TEST(Cli, RegistryFlagsSetTheirFieldInEitherSpelling) {
     registry.Add("other_option", &other, "not wanted");
     CLI::App app;
     AddRegistryFlags(&app, &registry, {"angle_"}, dashed_aliases);
-    std::vector<std::string> args = {"--angle_grid", "14"};
-    std::reverse(args.begin(), args.end());  // CLI11 parses a reversed vector
-    app.parse(args);
+    app.parse("--angle_grid 14");
     EXPECT_EQ(angle_grid, 14);
-    args = {"--angle-grid", "9"};
-    std::reverse(args.begin(), args.end());
     if (dashed_aliases) {
-      app.parse(args);
+      app.parse("--angle-grid 9");
       EXPECT_EQ(angle_grid, 9);
     } else {
-      EXPECT_THROW(app.parse(args), CLI::ParseError);
+      EXPECT_THROW(app.parse("--angle-grid 9"), CLI::ParseError);
     }
-    args = {"--other_option", "2"};
-    std::reverse(args.begin(), args.end());
-    EXPECT_THROW(app.parse(args), CLI::ParseError);
+    EXPECT_THROW(app.parse("--other_option 2"), CLI::ParseError);
     EXPECT_EQ(other, 1);
   }
 }
