@@ -107,14 +107,22 @@ void AddRegistryFlags(CLI::App* app, OptionRegistry* registry, const std::vector
     for (const std::string& p : prefixes) wanted = wanted || entry.name.rfind(p, 0) == 0;
     if (!wanted) continue;
     const std::string name = entry.name;
-    std::string dashed = name;
+    const size_t dot = name.rfind('.');
+    std::string dashed = dot == std::string::npos ? name : name.substr(dot + 1);
     std::replace(dashed.begin(), dashed.end(), '_', '-');
     const std::string flags = dashed_aliases && dashed != name ? "--" + dashed + ",--" + name : "--" + name;
-    app->add_option_function<std::string>(
-           flags, [registry, name](const std::string& value) { registry->Set(name, value); },
-           entry.help + " (default: " + entry.get().dump() + ")")
-        ->type_name(entry.type == "bool" ? "BOOL" : entry.type == "int" ? "INT" : entry.type == "float" ? "NUMBER"
-                                                                                                          : "TEXT");
+    const bool is_bool = entry.type == "bool";
+    CLI::Option* option = app->add_option_function<std::string>(
+        flags,
+        [registry, name, is_bool](const std::string& value) {
+          registry->Set(name, is_bool && value.empty() ? "true" : value);
+        },
+        entry.help + " (default: " + entry.get().dump() + ")");
+    option->type_name(is_bool                 ? "BOOL"
+                      : entry.type == "int"   ? "INT"
+                      : entry.type == "float" ? "NUMBER"
+                                              : "TEXT");
+    if (is_bool) option->expected(0, 1);  // a bare flag: an empty value, "true" above
   }
 }
 

@@ -36,8 +36,10 @@ void AddPrecisionFlags(CLI::App* app, NetworkOptions* network);
 
 // Every entry of `registry` whose name starts with one of `prefixes` (all when empty) as a flag
 // `--<name> VALUE`, the help ending with the current value as the default; with `dashed_aliases`, also as
-// `--<name with '-' for '_'>` (eval-model's spelling: --angle-search-grid = --angle_search_grid). The registry
-// (and its fields) must outlive parsing; a bad value is an error naming the flag.
+// `--<name with '-' for '_'>` (eval-model's spelling: --angle-search-grid = --angle_search_grid), and a dotted
+// name as its last part's dashed spelling (--refine-translation = --ransac.refine_translation). A bool entry's
+// value may be left out (`--refine-translation` = `--refine-translation true`). The registry (and its fields)
+// must outlive parsing; a bad value is an error naming the flag.
 void AddRegistryFlags(CLI::App* app, OptionRegistry* registry, const std::vector<std::string>& prefixes = {},
                       bool dashed_aliases = false);
 

@@ -38,21 +38,9 @@ void AddSymmetryOptions(CLI::App* app, ModelEvaluationOptions* options, bool* no
 void AddEstimatorOptions(CLI::App* app, ModelEvaluationOptions* options, OptionRegistry* registry) {
   RegisterOptions(&options->estimator, registry);
   AddRegistryFlags(app, registry,
-                   {"query_rotations", "canonical_", "coarse_improvements", "angle_search", "similarity_bf16"},
+                   {"query_rotations", "canonical_", "coarse_improvements", "angle_search", "similarity_bf16",
+                    "onboarding.inplane_smoothing_", "ransac.refine_translation", "recovery.correct_off_axis"},
                    /*dashed_aliases=*/true);
-  OnboardingOptions* onboarding = &options->estimator.onboarding;
-  CoarsePoseOptions* coarse = &options->estimator.coarse;
-  app->add_option("--inplane-smoothing-deg", onboarding->inplane_smoothing_deg,
-                  "average each template's F_ae features with copies rotated in-plane by -+ this angle (degrees; not "
-                  "in the reference; 0 = off)")
-      ->capture_default_str();
-  app->add_option("--inplane-smoothing-copies", onboarding->inplane_smoothing_copies,
-                  "with --inplane-smoothing-deg: rotated copies per side, at k / n x the angle")
-      ->capture_default_str();
-  app->add_flag("--refine-translation", coarse->ransac.refine_translation,
-                "least-squares translation over the RANSAC winner's inliers (not in the reference)");
-  app->add_flag("--correct-off-axis", coarse->recovery.correct_off_axis,
-                "rotate the recovered pose by the ray to the object (not in the reference)");
   app->add_option("--refine", options->refine.iterations,
                   "render-and-match refinement iterations of every synthetic query (not in the reference; 0 = off)")
       ->capture_default_str();

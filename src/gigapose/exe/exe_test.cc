@@ -85,6 +85,26 @@ TEST(Cli, RegistryFlagsSetTheirFieldInEitherSpelling) {
   }
 }
 
+// A dotted entry's dashed alias is its last part; a bool entry may be given without a value.
+TEST(Cli, DottedAndBoolRegistryFlags) {
+  bool refine_translation = false;
+  double smoothing_deg = 0;
+  OptionRegistry registry;
+  registry.Add("ransac.refine_translation", &refine_translation, "least-squares translation");
+  registry.Add("onboarding.inplane_smoothing_deg", &smoothing_deg, "degrees");
+  CLI::App app;
+  AddRegistryFlags(&app, &registry, {}, /*dashed_aliases=*/true);
+  app.parse("--refine-translation --inplane-smoothing-deg 22.5");
+  EXPECT_TRUE(refine_translation);
+  EXPECT_EQ(smoothing_deg, 22.5);
+  app.parse("--ransac.refine_translation false --onboarding.inplane_smoothing_deg 5");
+  EXPECT_FALSE(refine_translation);
+  EXPECT_EQ(smoothing_deg, 5);
+  app.parse("--refine-translation true");
+  EXPECT_TRUE(refine_translation);
+  EXPECT_THROW(app.parse("--refine-translation 2"), gigapose::Error) << "a bool takes true or false";
+}
+
 TEST(ParseCamera, ReadsTheFourForms) {
   const std::string dir = gigapose::testing::CreateTestDir();
   EXPECT_DOUBLE_EQ(ParseCamera("572.4,573.5,325.2,242.0").fy, 573.5);
