@@ -31,6 +31,16 @@ struct LossOptions {
   // model's F_ae invariant (docs/MODEL.md); this term asks for the invariance directly, on the templates'
   // own renders.
   double rotation_weight = 0.0;
+  // Not in the reference (0 = off): weight of AngleRankLoss. The angle search (PoseEstimatorOptions::
+  // angle_search) picks the in-plane angle whose rotated template the query's coarse F_ae cells match best; it
+  // misses when a template rotated by another angle scores higher (docs/MODEL.md "Session 15"). This term ranks,
+  // for each pair, its template rotated to the GT angle above copies rotated `angle_rank_step_deg` either side of
+  // it and copies at random angles farther away.
+  double angle_rank_weight = 0.0;
+  double angle_rank_tau = 0.05;         // softmax temperature over a pair's copy scores (scores are in [-1, 1])
+  int angle_rank_copies = 4;            // copies per pair: GT, +step, -step, then random angles >= 2 steps off
+  double angle_rank_step_deg = 22.5;    // the search's step (360 / angle_search)
+  int angle_rank_grid = 12;             // the search's cells (PoseEstimatorOptions::angle_search_grid)
   void Check() const;
 };
 
@@ -58,6 +68,22 @@ torch::Tensor CosSin(const torch::Tensor& angles);
 
 // mean((||raw_cos_sin_i|| - 1)^2); raw_cos_sin: N x 2, N >= 1 (LossOptions.inplane_norm_weight).
 torch::Tensor InplaneNormPenalty(const torch::Tensor& raw_cos_sin);
+
+// The angle-ranking loss (LossOptions::angle_rank_weight). Each pair's score for copy k is the angle search's
+// image similarity without its threshold and cycle test: the mean, over the query's object cells, of the best
+// cosine over copy k's object cells. Loss = mean over pairs of the cross-entropy of softmax(scores / tau) with
+// copy 0 as the target.
+//   query: B x D x g x g (L2-normalised over D), query_cells: B x g*g bool (object cells);
+//   copies: B x K x D x g x g (normalised), copy_cells: B x K x g*g bool; K >= 2.
+// Pairs without an object cell in the query or in any copy are left out; with none left the loss is 0.
+struct AngleRankResult {
+  torch::Tensor loss;     // scalar
+  torch::Tensor scores;   // B x K (detached)
+  double accuracy = 0;    // fraction of the used pairs whose copy 0 scores highest
+  int64_t num_pairs = 0;  // pairs used
+};
+AngleRankResult AngleRankLoss(const torch::Tensor& query, const torch::Tensor& query_cells, const torch::Tensor& copies,
+                              const torch::Tensor& copy_cells, double tau);
 
 struct RegressionLosses {
   torch::Tensor scale;    // 0-d

@@ -116,6 +116,14 @@ TEST(Losses, OptionsCheckRejectsImpossibleValues) {
   options.inplane_norm_weight = -0.1;
   EXPECT_THROW(options.Check(), gigapose::Error);
   EXPECT_EQ(LossOptions().inplane_norm_weight, 0.0);  // off by default: the reference has no such term
+  for (auto bad : {+[](LossOptions* o) { o->angle_rank_weight = -1; }, +[](LossOptions* o) { o->angle_rank_tau = 0; },
+                   +[](LossOptions* o) { o->angle_rank_copies = 1; }, +[](LossOptions* o) { o->angle_rank_step_deg = 90; },
+                   +[](LossOptions* o) { o->angle_rank_grid = 17; }}) {
+    options = LossOptions();
+    bad(&options);
+    EXPECT_THROW(options.Check(), gigapose::Error);
+  }
+  EXPECT_EQ(LossOptions().angle_rank_weight, 0.0);  // off by default: not in the reference
 }
 
 // The penalty is 0 on the unit circle, (|v| - 1)^2 elsewhere, and pulls two saturated tanh units, (1, 1),
@@ -131,6 +139,44 @@ TEST(Losses, InplaneNormPenaltyIsZeroOnTheUnitCircleAndPullsSaturatedOutputsBack
   EXPECT_GT(v.grad()[1][1].item<double>(), 0);
   EXPECT_THROW(InplaneNormPenalty(torch::zeros({0, 2})), gigapose::Error);
   EXPECT_THROW(InplaneNormPenalty(torch::zeros({3, 3})), gigapose::Error);
+}
+
+// AngleRankLoss on hand-made cells (D = 2, a 2 x 2 grid). Pair 0: the query's two object cells are the unit
+// vectors e0 and e1; copy 0 holds both (score 1), copy 1 only e0 (score (1 + 0) / 2 = 0.5). Pair 1 has no query
+// object cell and is left out. The loss is the cross-entropy of softmax((1, 0.5) / tau) with copy 0 the target.
+TEST(Losses, AngleRankLossScoresEachCopyAsTheSearchAndRanksTheGtCopyFirst) {
+  const torch::Tensor e0 = torch::tensor({1.0f, 0.0f}), e1 = torch::tensor({0.0f, 1.0f});
+  torch::Tensor query = torch::zeros({2, 2, 2, 2});
+  query.index_put_({0, torch::indexing::Slice(), 0, 0}, e0);
+  query.index_put_({0, torch::indexing::Slice(), 0, 1}, e1);
+  query.index_put_({1, torch::indexing::Slice(), 0, 0}, e0);
+  const torch::Tensor query_cells = torch::tensor({{1, 1, 0, 0}, {0, 0, 0, 0}}).to(torch::kBool);
+  torch::Tensor copies = torch::zeros({2, 2, 2, 2, 2});
+  copies.index_put_({0, 0, torch::indexing::Slice(), 1, 0}, e0);
+  copies.index_put_({0, 0, torch::indexing::Slice(), 1, 1}, e1);
+  copies.index_put_({0, 1, torch::indexing::Slice(), 0, 0}, e0);
+  copies.index_put_({0, 1, torch::indexing::Slice(), 1, 1}, e1);  // a background cell: not matched
+  copies.index_put_({1, torch::indexing::Slice(), 0, 0, 0}, 1.0f);
+  const torch::Tensor copy_cells =
+      torch::tensor({{{0, 0, 1, 1}, {1, 0, 0, 0}}, {{1, 0, 0, 0}, {1, 0, 0, 0}}}).to(torch::kBool);
+  copies.requires_grad_(true);
+  const double tau = 0.1;
+  const AngleRankResult r = AngleRankLoss(query, query_cells, copies, copy_cells, tau);
+  EXPECT_NEAR(r.scores[0][0].item<float>(), 1.0, 1e-6);
+  EXPECT_NEAR(r.scores[0][1].item<float>(), 0.5, 1e-6);
+  EXPECT_EQ(r.num_pairs, 1);
+  EXPECT_DOUBLE_EQ(r.accuracy, 1.0);
+  EXPECT_NEAR(r.loss.item<double>(), std::log(1 + std::exp(-0.5 / tau)), 1e-5);
+  r.loss.backward();
+  EXPECT_GT(copies.grad().abs().sum().item<double>(), 0) << "the loss reaches the copies' features";
+  // The GT copy ranked second: accuracy 0, loss log(1 + e^{0.5 / tau}).
+  const AngleRankResult swapped = AngleRankLoss(query, query_cells, copies.detach().flip(1), copy_cells.flip(1), tau);
+  EXPECT_DOUBLE_EQ(swapped.accuracy, 0.0);
+  EXPECT_NEAR(swapped.loss.item<double>(), std::log(1 + std::exp(0.5 / tau)), 1e-4);
+  // Nothing usable: a zero loss, not a NaN.
+  EXPECT_EQ(AngleRankLoss(query, torch::zeros_like(query_cells), copies, copy_cells, tau).loss.item<double>(), 0.0);
+  EXPECT_THROW(AngleRankLoss(query, query_cells, copies.select(1, 0), copy_cells, tau), gigapose::Error);
+  EXPECT_THROW(AngleRankLoss(query, query_cells, copies, copy_cells, 0.0), gigapose::Error);
 }
 
 }  // namespace

@@ -88,6 +88,11 @@ void RegisterOptions(TrainOptions* o, OptionRegistry* r) {
   r->Add("loss.warmup_steps", &o->loss.warmup_steps, "");
   r->Add("loss.inplane_norm_weight", &o->loss.inplane_norm_weight, "");
   r->Add("loss.rotation_weight", &o->loss.rotation_weight, "");
+  r->Add("loss.angle_rank_weight", &o->loss.angle_rank_weight, "");
+  r->Add("loss.angle_rank_tau", &o->loss.angle_rank_tau, "");
+  r->Add("loss.angle_rank_copies", &o->loss.angle_rank_copies, "");
+  r->Add("loss.angle_rank_step_deg", &o->loss.angle_rank_step_deg, "");
+  r->Add("loss.angle_rank_grid", &o->loss.angle_rank_grid, "");
   r->Add("validation.source", &o->validation.source, "");
   r->Add("validation.models_dir", &o->validation.models_dir, "");
   r->Add("validation.max_objects", &o->validation.max_objects, "");

@@ -70,6 +70,7 @@ TEST(TrainOptions, ToJsonWritesEveryFieldAndOmitsANullArchitecture) {
   o.corpus.excluded_categories = {"Lights"};
   o.validation.seed = 99;
   o.loss.rotation_weight = 0.75;
+  o.loss.angle_rank_weight = 0.5;
   const json j = ToJson(o);
   EXPECT_FALSE(j.contains("architecture"));
   EXPECT_EQ(j.at("seed"), 7);
@@ -77,7 +78,8 @@ TEST(TrainOptions, ToJsonWritesEveryFieldAndOmitsANullArchitecture) {
   EXPECT_EQ(j.at("corpus").at("excluded_categories"), json({"Lights"}));
   EXPECT_EQ(j.at("validation").at("seed"), 99);
   EXPECT_EQ(j.at("queue").size(), 3u);
-  EXPECT_EQ(j.at("loss").size(), 6u);
+  EXPECT_EQ(j.at("loss").size(), 11u);
+  EXPECT_EQ(j.at("loss").at("angle_rank_weight"), 0.5);
   EXPECT_EQ(j.at("loss").at("rotation_weight"), 0.75);
   EXPECT_EQ(j.at("corpus").size(), 9u);
   EXPECT_EQ(j.at("sampler").size(), 22u);

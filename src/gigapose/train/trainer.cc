@@ -15,7 +15,6 @@
 #include <ATen/autocast_mode.h>
 
 #include "gigapose/nn/weight_file.h"
-#include "gigapose/pipeline/rotated_crop.h"
 #include "gigapose/train/training_plot.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
@@ -37,74 +36,6 @@ std::string StepDirName(int64_t step) {
   return s.str();
 }
 
-// CLIP normalisation (configs/data/transform.yaml) of 224 x 224 RGB crops, already masked (black background).
-torch::Tensor CropsToTensor(const std::vector<const cv::Mat*>& crops) {
-  static const float kMean[3] = {0.48145466f, 0.4578275f, 0.40821073f};
-  static const float kStd[3] = {0.26862954f, 0.26130258f, 0.27577711f};
-  const int64_t b = static_cast<int64_t>(crops.size());
-  torch::Tensor out = torch::empty({b, 3, 224, 224}, torch::kFloat32);
-  float* data = out.data_ptr<float>();
-  for (int64_t i = 0; i < b; ++i) {
-    const cv::Mat& rgb = *crops[i];
-    GP_CHECK(rgb.rows == 224 && rgb.cols == 224 && rgb.type() == CV_8UC3) << "CollateBatch: crops must be 224x224 RGB";
-    for (int c = 0; c < 3; ++c) {
-      float* plane = data + (i * 3 + c) * 224 * 224;
-      for (int y = 0; y < 224; ++y) {
-        const cv::Vec3b* row = rgb.ptr<cv::Vec3b>(y);
-        for (int x = 0; x < 224; ++x) plane[y * 224 + x] = (row[x][c] / 255.0f - kMean[c]) / kStd[c];
-      }
-    }
-  }
-  return out;
-}
-
-torch::Tensor ImagesToTensor(const std::vector<TrainingPair>& pairs, bool query) {
-  std::vector<const cv::Mat*> crops;
-  for (const TrainingPair& pair : pairs) crops.push_back(query ? &pair.query_rgb : &pair.template_rgb);
-  return CropsToTensor(crops);
-}
-
-// The reference's layout of a batch's patch pairs: grid^2 slots per pair (slot = the query patch's index), the
-// (x, y) cells of each side, (-1, -1) where there is no match. templ_points, query_points: B x 256 x 2 int64.
-void PointLayout(const std::vector<const std::vector<PatchMatch>*>& matches, torch::Tensor* templ_points,
-                 torch::Tensor* query_points) {
-  const int64_t b = static_cast<int64_t>(matches.size());
-  *templ_points = torch::full({b, kPatchCount, 2}, -1, torch::kInt64);
-  *query_points = torch::full({b, kPatchCount, 2}, -1, torch::kInt64);
-  auto tp = templ_points->accessor<int64_t, 3>();
-  auto qp = query_points->accessor<int64_t, 3>();
-  for (int64_t i = 0; i < b; ++i) {
-    for (const PatchMatch& m : *matches[i]) {
-      const int64_t k = m.query.index();
-      GP_CHECK(k >= 0 && k < kPatchCount) << "CollateBatch: query patch (" << m.query.x << ", " << m.query.y
-                                          << ") off the grid";
-      tp[i][k][0] = m.templ.x;
-      tp[i][k][1] = m.templ.y;
-      qp[i][k][0] = m.query.x;
-      qp[i][k][1] = m.query.y;
-    }
-  }
-}
-
-// The rotated template copies of a batch (TrainingBatch::rotated_*): the angle is drawn from the pair's seed, so a
-// pair read back from the cache gets the same copy.
-void AddRotatedTemplates(const std::vector<TrainingPair>& pairs, TrainingBatch* batch) {
-  std::vector<RotatedCrop> copies;
-  for (const TrainingPair& pair : pairs) {
-    std::mt19937_64 rng(pair.seed ^ 0x9e3779b97f4a7c15ULL);
-    const double angle = std::uniform_real_distribution<double>(0, 2 * M_PI)(rng);
-    copies.push_back(RotateCrop(pair.template_rgb, pair.template_mask, angle));
-  }
-  std::vector<const cv::Mat*> crops;
-  std::vector<const std::vector<PatchMatch>*> matches;
-  for (const RotatedCrop& copy : copies) {
-    crops.push_back(&copy.rgb);
-    matches.push_back(&copy.matches);
-  }
-  batch->rotated_images = CropsToTensor(crops);
-  PointLayout(matches, &batch->rotated_source_points, &batch->rotated_points);
-}
-
 // The features of the valid slots of a (B x 256 x 2) point layout: B x D x g x g features -> N x D.
 torch::Tensor GatherPatchFeatures(const torch::Tensor& features, const torch::Tensor& points,
                                   const torch::Tensor& valid) {
@@ -122,25 +53,6 @@ void InstallTrainingSignalHandlers() {
 }
 bool TrainingStopRequested() { return g_stop_requested.load(); }
 void ResetTrainingStopRequest() { g_stop_requested.store(false); }
-
-TrainingBatch CollateBatch(const std::vector<TrainingPair>& pairs, bool rotated_templates) {
-  GP_CHECK(!pairs.empty()) << "CollateBatch: empty batch";
-  const int64_t b = static_cast<int64_t>(pairs.size());
-  TrainingBatch batch;
-  batch.template_images = ImagesToTensor(pairs, false);
-  batch.query_images = ImagesToTensor(pairs, true);
-  std::vector<const std::vector<PatchMatch>*> matches;
-  for (const TrainingPair& pair : pairs) matches.push_back(&pair.correspondences.matches);
-  PointLayout(matches, &batch.template_points, &batch.query_points);
-  batch.gt_scale = torch::empty({b}, torch::kFloat32);
-  batch.gt_inplane = torch::empty({b}, torch::kFloat32);
-  for (int64_t i = 0; i < b; ++i) {
-    batch.gt_scale[i] = static_cast<float>(pairs[i].relative_scale);
-    batch.gt_inplane[i] = static_cast<float>(pairs[i].inplane_angle);
-  }
-  if (rotated_templates) AddRotatedTemplates(pairs, &batch);
-  return batch;
-}
 
 std::shared_ptr<const MeshSource> MakeMeshSource(const TrainOptions& options) {
   if (options.mesh_source == "boxes") {
@@ -349,6 +261,20 @@ StepStats Trainer::Forward(const TrainingBatch& batch, bool backward) {
           total = total + options_.loss.rotation_weight * rotation;
         }
       }
+      if (options_.loss.angle_rank_weight > 0) {
+        GP_CHECK(batch.angle_copy_images.defined())
+            << "loss.angle_rank_weight > 0 needs the batch's angle copies (CollateBatch's AngleCopies)";
+        const int grid = options_.loss.angle_rank_grid;
+        const int64_t k = batch.angle_copy_cells.size(1);
+        const torch::Tensor f_q = ae_->AeFeaturesOnGrid(batch.query_images, grid);
+        const torch::Tensor f_c = ae_->AeFeaturesOnGrid(batch.angle_copy_images, grid);
+        const AngleRankResult rank =
+            AngleRankLoss(f_q, batch.query_cells, f_c.reshape({b, k, f_c.size(1), grid, grid}),
+                          batch.angle_copy_cells, options_.loss.angle_rank_tau);
+        stats.angle_rank = rank.loss.item<double>();
+        stats.angle_rank_accuracy = rank.accuracy;
+        total = total + options_.loss.angle_rank_weight * rank.loss;
+      }
     }
     if (options_.train_ist) {
       const IstForwardOutput out =
@@ -449,7 +375,13 @@ TrainingBatch Trainer::NextBatch() {
   std::vector<TrainingPair> pairs;
   for (int i = 0; i < options_.batch_size; ++i) pairs.push_back(queue_->Next());
   next_sample_ += options_.batch_size;
-  return CollateBatch(pairs, options_.train_ae && options_.loss.rotation_weight > 0);
+  AngleCopies copies;
+  if (options_.train_ae && options_.loss.angle_rank_weight > 0) {
+    copies.count = options_.loss.angle_rank_copies;
+    copies.step_deg = options_.loss.angle_rank_step_deg;
+    copies.grid = options_.loss.angle_rank_grid;
+  }
+  return CollateBatch(pairs, options_.train_ae && options_.loss.rotation_weight > 0, copies);
 }
 
 void Trainer::SaveCheckpoint() {
@@ -539,7 +471,7 @@ int64_t Trainer::Run() {
   GP_CHECK(csv.good()) << "cannot write '" << csv_path << "'";
   const std::string header =
       "step,loss,infonce,scale,inplane,inplane_error_deg,num_pairs,lr_ae,lr_ist,samples_per_s,seconds,inplane_norm,"
-      "rotation_infonce";
+      "rotation_infonce,angle_rank,angle_rank_accuracy";
   if (!new_csv) {
     std::ifstream in(csv_path);
     std::string first;
@@ -564,12 +496,13 @@ int64_t Trainer::Run() {
     if (step_ % options_.log_every == 0 || step_ == options_.steps) {
       csv << step_ << "," << s.loss << "," << s.infonce << "," << s.scale << "," << s.inplane << ","
           << s.inplane_error_deg << "," << s.num_pairs << "," << s.lr_ae << "," << s.lr_ist << "," << rate << ","
-          << elapsed << "," << s.inplane_norm << "," << s.rotation_infonce << "\n";
+          << elapsed << "," << s.inplane_norm << "," << s.rotation_infonce << "," << s.angle_rank << ","
+          << s.angle_rank_accuracy << "\n";
       csv.flush();
     }
     std::ostringstream suffix;
     suffix << std::setprecision(4) << "loss " << s.loss << " (nce " << s.infonce << ", rotation " << s.rotation_infonce
-           << ", scale " << s.scale << ", inplane " << s.inplane << ") " << std::setprecision(3) << rate << " pairs/s";
+           << ", angle rank " << s.angle_rank << ", scale " << s.scale << ", inplane " << s.inplane << ") " << std::setprecision(3) << rate << " pairs/s";
     bar.Tick(1, suffix.str());
     if (step_ % options_.checkpoint_every == 0) SaveCheckpoint();
     if (options_.validation.enabled() && options_.validation.every > 0 &&

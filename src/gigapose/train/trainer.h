@@ -34,6 +34,7 @@
 #include "gigapose/nn/network_architecture.h"
 #include "gigapose/train/losses.h"
 #include "gigapose/train/pair_sampler.h"
+#include "gigapose/train/training_batch.h"
 #include "gigapose/train/training_data.h"
 #include "gigapose/train/validation.h"
 
@@ -93,6 +94,8 @@ struct StepStats {
   int64_t step = 0;
   double loss = 0, infonce = 0, scale = 0, inplane = 0;
   double rotation_infonce = 0;   // LossOptions::rotation_weight's InfoNCE (unweighted); 0 when off
+  double angle_rank = 0;         // LossOptions::angle_rank_weight's AngleRankLoss (unweighted); 0 when off
+  double angle_rank_accuracy = 0;  // fraction of the pairs whose GT-angle copy scores highest (AngleRankLoss)
   double inplane_error_deg = 0;  // geodesic_distance metric of the batch, degrees
   double inplane_norm = 0;       // mean length of the raw tanh (cos, sin): sqrt(2) = both units saturated
   int64_t num_pairs = 0;         // valid correspondences
@@ -104,19 +107,6 @@ struct WeightRecommendations {
   std::string inference_dtype;  // "bf16" / "fp32" (NetworkOptions::force_fp32 overrides); empty = none
   int query_rotations = 0;      // PoseEstimatorOptions::query_rotations = 0 follows it; 0 = none (1 crop)
 };
-
-// A collated batch: tensors on CPU, float32 CLIP-normalised images.
-struct TrainingBatch {
-  torch::Tensor template_images, query_images;  // B x 3 x 224 x 224
-  torch::Tensor template_points, query_points;  // B x 256 x 2 int64 (x, y) patch coordinates, -1 = invalid
-  torch::Tensor gt_scale, gt_inplane;           // B, B (radians)
-  // With rotated_templates only (LossOptions::rotation_weight): each template crop rotated in-plane by an angle
-  // drawn from its pair's seed (rotated_crop.h), and the patch pairs between the two, in the layout above
-  // (slot = the rotated copy's patch index).
-  torch::Tensor rotated_images;                      // B x 3 x 224 x 224
-  torch::Tensor rotated_points, rotated_source_points;  // B x 256 x 2 int64: copy's cell, template's cell; -1
-};
-TrainingBatch CollateBatch(const std::vector<TrainingPair>& pairs, bool rotated_templates = false);
 
 class Trainer {
  public:

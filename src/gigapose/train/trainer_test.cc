@@ -184,6 +184,33 @@ TEST(Trainer, RotationWeightAddsTheRotatedTemplatesInfoNce) {
   EXPECT_THROW(rotating.Evaluate(plain_batch), gigapose::Error) << "a batch without the copies is refused";
 }
 
+TEST(Trainer, AngleRankWeightAddsTheAngleRankLoss) {
+  TrainOptions o = TinyOptions();
+  NetworkArchitecture arch = testing::TinyNetworkArchitecture();
+  arch.ae.type = "resnet";  // the one F_ae with features on a coarser grid, as the angle search
+  arch.ae.embed_dim = 48;
+  arch.ae.initial_dim = 16;
+  arch.ae.block_dims = {16, 24, 32, 48};
+  o.architecture = ToJson(arch);
+  const std::string dir = testing::CreateTestDir();
+  PairSampler sampler(MakeMeshSource(o), o.sampler);
+  const std::vector<TrainingPair> pairs = {sampler.Sample(33), sampler.Sample(34)};
+  AngleCopies copies;
+  copies.count = 3;
+  copies.grid = 8;
+  const TrainingBatch batch = CollateBatch(pairs, false, copies);
+  Trainer plain(o, JoinPaths(dir, "plain"));
+  o.loss.angle_rank_weight = 2.0;
+  o.loss.angle_rank_grid = 8;
+  Trainer ranking(o, JoinPaths(dir, "ranking"));
+  const StepStats a = plain.Evaluate(batch), b = ranking.Evaluate(batch);
+  EXPECT_EQ(a.angle_rank, 0.0) << "off by default";
+  EXPECT_GT(b.angle_rank, 0.0);
+  EXPECT_DOUBLE_EQ(a.infonce, b.infonce);
+  EXPECT_NEAR(b.loss - a.loss, 2.0 * b.angle_rank, 1e-4 * b.loss);
+  EXPECT_THROW(ranking.Evaluate(CollateBatch(pairs)), gigapose::Error) << "a batch without the copies is refused";
+}
+
 TEST(Trainer, OneStepChangesTheWeightsAndLowersTheLossOnAFixedBatch) {
   const TrainOptions o = TinyOptions();
   Trainer trainer(o, JoinPaths(testing::CreateTestDir(), "run"));
