@@ -2,8 +2,8 @@
 # Sits above nn, render, retrieval, pipeline and visualization, below model_eval; links LibTorch for the losses
 # and the trainer.
 gigapose_add_library(NAME gigapose_train
-  SRCS augmentation.cc keypoint_sampler.cc losses.cc pair_sampler.cc train_options.cc trainer.cc training_batch.cc training_data.cc
-       training_plot.cc validation.cc
+  SRCS augmentation.cc keypoint_sampler.cc losses.cc pair_sampler.cc train_options.cc trainer.cc training_batch.cc
+       training_data.cc training_plot.cc validation.cc
   PUBLIC_LINK_LIBS gigapose_visualization gigapose_pipeline gigapose_eval gigapose_retrieval gigapose_nn gigapose_render gigapose_mesh opencv_imgcodecs gigapose_geometry gigapose_util ${TORCH_LIBRARIES})
 
 gigapose_add_test(NAME losses_test SRCS losses_test.cc LINK_LIBS gigapose_train)

@@ -134,8 +134,7 @@ AngleRankResult AngleRankLoss(const torch::Tensor& query, const torch::Tensor& q
     return out;
   }
   const torch::Tensor logits = scores.index({used}) / tau;
-  out.loss = torch::nn::functional::cross_entropy(
-      logits, torch::zeros({out.num_pairs}, torch::kInt64));
+  out.loss = torch::nn::functional::cross_entropy(logits, torch::zeros({out.num_pairs}, torch::kInt64));
   out.accuracy = logits.detach().argmax(1).eq(0).to(torch::kFloat64).mean().item<double>();
   return out;
 }

@@ -116,8 +116,10 @@ TEST(Losses, OptionsCheckRejectsImpossibleValues) {
   options.inplane_norm_weight = -0.1;
   EXPECT_THROW(options.Check(), gigapose::Error);
   EXPECT_EQ(LossOptions().inplane_norm_weight, 0.0);  // off by default: the reference has no such term
-  for (auto bad : {+[](LossOptions* o) { o->angle_rank_weight = -1; }, +[](LossOptions* o) { o->angle_rank_tau = 0; },
-                   +[](LossOptions* o) { o->angle_rank_copies = 1; }, +[](LossOptions* o) { o->angle_rank_step_deg = 90; },
+  for (auto bad : {+[](LossOptions* o) { o->angle_rank_weight = -1; },
+                   +[](LossOptions* o) { o->angle_rank_tau = 0; },
+                   +[](LossOptions* o) { o->angle_rank_copies = 1; },
+                   +[](LossOptions* o) { o->angle_rank_step_deg = 90; },
                    +[](LossOptions* o) { o->angle_rank_grid = 17; }}) {
     options = LossOptions();
     bad(&options);

@@ -502,7 +502,8 @@ int64_t Trainer::Run() {
     }
     std::ostringstream suffix;
     suffix << std::setprecision(4) << "loss " << s.loss << " (nce " << s.infonce << ", rotation " << s.rotation_infonce
-           << ", angle rank " << s.angle_rank << ", scale " << s.scale << ", inplane " << s.inplane << ") " << std::setprecision(3) << rate << " pairs/s";
+           << ", angle rank " << s.angle_rank << ", scale " << s.scale << ", inplane " << s.inplane << ") "
+           << std::setprecision(3) << rate << " pairs/s";
     bar.Tick(1, suffix.str());
     if (step_ % options_.checkpoint_every == 0) SaveCheckpoint();
     if (options_.validation.enabled() && options_.validation.every > 0 &&

@@ -30,6 +30,7 @@ struct TrainingBatch {
   torch::Tensor angle_copy_cells;   // B x K x g*g bool: the copy's object cells on the search's g x g grid
   torch::Tensor query_cells;        // B x g*g bool: the query's object cells on that grid
 };
+// Which angle copies CollateBatch adds (LossOptions::angle_rank_copies, _step_deg, _grid).
 struct AngleCopies {
   int count = 0;          // K per pair (0 = none)
   double step_deg = 22.5;
