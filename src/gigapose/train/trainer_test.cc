@@ -11,6 +11,7 @@
 #include "gigapose/nn/random_weights_testing.h"
 #include "gigapose/nn/weight_file.h"
 #include "gigapose/retrieval/local_similarity.h"
+#include "gigapose/train/train_testing.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
@@ -20,7 +21,7 @@ namespace {
 
 // Tiny networks, small renders and procedural boxes: seconds per step on 2 cores.
 TrainOptions TinyOptions() {
-  TrainOptions o;
+  TrainOptions o = testing::SmallBoxPairsOptions();
   o.architecture = ToJson(testing::TinyNetworkArchitecture());
   o.batch_size = 2;
   o.steps = 4;
@@ -31,17 +32,8 @@ TrainOptions TinyOptions() {
   o.checkpoint_every = 2;
   o.log_every = 1;
   o.progress_bar = false;
-  o.mesh_source = "boxes";
-  o.sampler.width = 320;
-  o.sampler.height = 240;
-  o.sampler.fx_min = 250;
-  o.sampler.fx_max = 500;
-  o.sampler.object_size_min_px = 70;
-  o.sampler.object_size_max_px = 140;
-  o.sampler.max_offset_px = 40;
   o.queue.num_workers = 1;
   o.queue.capacity = 4;
-  o.seed = 3;
   return o;
 }
 

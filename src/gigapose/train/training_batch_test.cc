@@ -8,25 +8,11 @@
 #include <gtest/gtest.h>
 
 #include "gigapose/pipeline/rotated_crop.h"
+#include "gigapose/train/train_testing.h"
 #include "gigapose/train/trainer.h"
 
 namespace gigapose {
 namespace {
-
-// Procedural boxes in small renders (trainer_test.cc's TinyOptions without the networks).
-TrainOptions BoxOptions() {
-  TrainOptions o;
-  o.mesh_source = "boxes";
-  o.sampler.width = 320;
-  o.sampler.height = 240;
-  o.sampler.fx_min = 250;
-  o.sampler.fx_max = 500;
-  o.sampler.object_size_min_px = 70;
-  o.sampler.object_size_max_px = 140;
-  o.sampler.max_offset_px = 40;
-  o.seed = 3;
-  return o;
-}
 
 // The angle of the least-squares 2D rotation taking the centred points `from` onto the centred points `to`.
 double FittedRotation(const std::vector<Eigen::Vector2d>& from, const std::vector<Eigen::Vector2d>& to) {
@@ -48,7 +34,8 @@ double FittedRotation(const std::vector<Eigen::Vector2d>& from, const std::vecto
 // rotation under half a step plus the GT's and the renders' own error. A copy turned the other way (-theta)
 // would not.
 TEST(TrainingBatch, AngleCopyZeroIsTurnedLikeTheQuery) {
-  PairSampler sampler(MakeMeshSource(BoxOptions()), BoxOptions().sampler);
+  const TrainOptions o = testing::SmallBoxPairsOptions();
+  PairSampler sampler(MakeMeshSource(o), o.sampler);
   std::vector<TrainingPair> pairs;
   for (uint64_t seed = 41; seed <= 56; ++seed) pairs.push_back(sampler.Sample(seed));
   AngleCopies copies;
