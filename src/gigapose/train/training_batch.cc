@@ -88,6 +88,9 @@ void AddAngleCopies(const std::vector<TrainingPair>& pairs, const AngleCopies& o
   batch->angle_copy_angles = torch::empty({b, k}, torch::kFloat64);
   batch->angle_copy_cells = torch::empty({b, k, g * g}, torch::kBool);
   batch->query_cells = torch::empty({b, g * g}, torch::kBool);
+  auto angles = batch->angle_copy_angles.accessor<double, 2>();
+  auto copy_cells = batch->angle_copy_cells.accessor<bool, 3>();
+  auto query_cells = batch->query_cells.accessor<bool, 2>();
   std::vector<cv::Mat> rgbs;
   for (int64_t i = 0; i < b; ++i) {
     const TrainingPair& pair = pairs[i];
@@ -99,14 +102,14 @@ void AddAngleCopies(const std::vector<TrainingPair>& pairs, const AngleCopies& o
       if (j == 1) angle = first + step;
       if (j == 2) angle = first - step;
       if (j >= 3) angle = first + 2 * step + u(rng) * (2 * M_PI - 4 * step);
-      batch->angle_copy_angles[i][j] = angle;
+      angles[i][j] = angle;
       RotatedCrop copy = RotateCrop(pair.template_rgb, pair.template_mask, angle);
       const std::vector<uint8_t> cells = PatchMaskFromImageMask(copy.mask, static_cast<int>(g));
-      for (int64_t c = 0; c < g * g; ++c) batch->angle_copy_cells[i][j][c] = cells[c] != 0;
+      for (int64_t c = 0; c < g * g; ++c) copy_cells[i][j][c] = cells[c] != 0;
       rgbs.push_back(std::move(copy.rgb));
     }
     const std::vector<uint8_t> cells = PatchMaskFromImageMask(pair.query_mask, static_cast<int>(g));
-    for (int64_t c = 0; c < g * g; ++c) batch->query_cells[i][c] = cells[c] != 0;
+    for (int64_t c = 0; c < g * g; ++c) query_cells[i][c] = cells[c] != 0;
   }
   std::vector<const cv::Mat*> crops;
   for (const cv::Mat& rgb : rgbs) crops.push_back(&rgb);

@@ -7,27 +7,14 @@
 #include <Eigen/Core>
 #include <gtest/gtest.h>
 
+#include "gigapose/estimators/ransac.h"
 #include "gigapose/pipeline/rotated_crop.h"
+#include "gigapose/retrieval/local_similarity.h"
 #include "gigapose/train/train_testing.h"
 #include "gigapose/train/trainer.h"
 
 namespace gigapose {
 namespace {
-
-// The angle of the least-squares 2D rotation taking the centred points `from` onto the centred points `to`.
-double FittedRotation(const std::vector<Eigen::Vector2d>& from, const std::vector<Eigen::Vector2d>& to) {
-  Eigen::Vector2d mf = Eigen::Vector2d::Zero(), mt = Eigen::Vector2d::Zero();
-  for (size_t i = 0; i < from.size(); ++i) mf += from[i], mt += to[i];
-  mf /= static_cast<double>(from.size());
-  mt /= static_cast<double>(to.size());
-  double dot = 0, cross = 0;
-  for (size_t i = 0; i < from.size(); ++i) {
-    const Eigen::Vector2d a = from[i] - mf, b = to[i] - mt;
-    dot += a.dot(b);
-    cross += a.x() * b.y() - a.y() * b.x();
-  }
-  return std::atan2(cross, dot);
-}
 
 // Copy 0 of the angle copies is turned like the query: through the pair's GT patch pairs (template cell -> query
 // cell) and the copy's own (template cell -> copy cell), the copy's cells map onto the query's cells by a
@@ -49,6 +36,8 @@ TEST(TrainingBatch, AngleCopyZeroIsTurnedLikeTheQuery) {
   const double step = 22.5 * M_PI / 180;
   int turned_like_query = 0, measured = 0, opposite_measured = 0, opposite_turned_like_query = 0;
   for (size_t i = 0; i < pairs.size(); ++i) {
+    const std::vector<uint8_t> query_cells = PatchMaskFromImageMask(pairs[i].query_mask, 12);
+    for (int c = 0; c < 144; ++c) ASSERT_EQ(batch.query_cells[i][c].item<bool>(), query_cells[c] != 0);
     const double first = batch.angle_copy_angles[i][0].item<double>();
     EXPECT_LE(std::abs(std::remainder(first - pairs[i].inplane_angle, 2 * M_PI)), step / 2 + 1e-9);
     EXPECT_NEAR(std::remainder(batch.angle_copy_angles[i][1].item<double>() - first, 2 * M_PI), step, 1e-9);
@@ -68,7 +57,9 @@ TEST(TrainingBatch, AngleCopyZeroIsTurnedLikeTheQuery) {
         from.emplace_back(it->second.x, it->second.y);
         to.emplace_back(m.query.x, m.query.y);
       }
-      return from.size() < 6 ? std::nan("") : FittedRotation(from, to);
+      Eigen::Matrix3d query_from_copy;
+      if (from.size() < 6 || !FitSimilarity2d(from, to, &query_from_copy)) return std::nan("");
+      return std::atan2(query_from_copy(1, 0), query_from_copy(0, 0));
     };
     const double residual = residual_rotation(first);
     if (std::isnan(residual)) continue;
