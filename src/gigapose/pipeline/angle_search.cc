@@ -1,6 +1,7 @@
 #include "gigapose/pipeline/angle_search.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <numeric>
 
@@ -25,6 +26,19 @@ std::vector<int> SelectAngleSearchPeaks(const std::vector<float>& score, int pea
     if (!near) taken.push_back(k);
   }
   return taken;
+}
+
+std::vector<double> AngleSearchCropAngles(const std::vector<float>& entry_scores, int angles, int peaks) {
+  GP_CHECK(angles > 0 && !entry_scores.empty() && entry_scores.size() % angles == 0)
+      << "the angle search has " << entry_scores.size() << " scores for " << angles << " angles";
+  const int views = static_cast<int>(entry_scores.size()) / angles;
+  std::vector<float> score(angles);
+  for (int k = 0; k < angles; ++k) {
+    score[k] = *std::max_element(entry_scores.begin() + k * views, entry_scores.begin() + (k + 1) * views);
+  }
+  std::vector<double> out;
+  for (int k : SelectAngleSearchPeaks(score, peaks)) out.push_back(2.0 * M_PI * ((angles - k) % angles) / angles);
+  return out;
 }
 
 }  // namespace gigapose

@@ -13,4 +13,11 @@ namespace gigapose {
 // Throws when score is empty or peaks < 1.
 std::vector<int> SelectAngleSearchPeaks(const std::vector<float>& score, int peaks);
 
+// The in-plane angles (rad, [0, 2 pi)) of the query crops the search chooses, best first, from the scores of its
+// index's entries (entry k * views + v: view v rotated by k * 360 / angles degrees; views = size / angles):
+// each step scores as its best view, SelectAngleSearchPeaks picks `peaks` steps, and a query that looks like a
+// template rotated by k steps is turned back by -k steps, (angles - k) * 360 / angles degrees. Throws when the
+// size is not a positive multiple of `angles`.
+std::vector<double> AngleSearchCropAngles(const std::vector<float>& entry_scores, int angles, int peaks);
+
 }  // namespace gigapose

@@ -61,6 +61,9 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
          "with angle_search: F_ae cells per side of the search (16 = full resolution)");
   r->Add("angle_search_views", &o->angle_search_views,
          "with angle_search: the templates rotated for the search, farthest apart in viewing direction (0 = all)");
+  r->Add("angle_search_keep_crop0", &o->angle_search_keep_crop0,
+         "with angle_search: crop 0 (the detection's crop as it is) is searched beside the search's crop (false: only "
+         "when the search chose angle 0; faster, a flat in-plane curve, worse on upright queries)");
   r->Add("similarity_bf16", &o->similarity_bf16,
          "patch similarities of the retrieval and the angle search in bfloat16 (not in the reference; faster, "
          "slightly less accurate): 0 = fp32, 1 = bf16, -1 = as the networks run");

@@ -228,25 +228,72 @@ void ExpectSameVerification(const Verification& a, const Verification& b, const 
   EXPECT_EQ(a.score, b.score) << what;
 }
 
+// A coarse estimate (the reference's options) of the 80 x 50 x 30 mm box in synthetic scene `seed`, with the
+// oracle backend: what the refiner tests below refine.
+struct BoxCoarseEstimate {
+  explicit BoxCoarseEstimate(int seed)
+      : mesh(MakeBoxMesh(Eigen::Vector3f(80, 50, 30))),
+        backend(std::make_shared<OracleBackend>(MeshDiameter(mesh.vertices))),
+        scene(RenderSyntheticScene(mesh, MeshDiameter(mesh.vertices), SyntheticSceneOptions(), seed)) {
+    PoseEstimatorOptions options;
+    options.onboarding.show_progress = false;
+    auto estimator = PoseEstimator::Create(options, backend);
+    const TemplateBank bank = estimator->Onboard(mesh, "box");
+    detection.mask = scene.mask;
+    backend->SetQuery(scene.xyz, scene.cam_from_obj);
+    coarse = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
+  }
+  TriangleMesh mesh;
+  std::shared_ptr<OracleBackend> backend;
+  SyntheticScene scene;
+  Detection detection;
+  EstimateReport coarse;
+};
+
+// A report without crop 0's F_ae (the estimator skipped crop 0: PoseEstimatorOptions::angle_search_keep_crop0)
+// is refined and verified as the same report with them: the refiner computes them from the report's query crop.
+// A report with neither fails, naming what is missing.
+TEST(PoseRefiner, ComputesTheQueryFeaturesAReportLacks) {
+  const BoxCoarseEstimate box(3);
+  const EstimateReport& coarse = box.coarse;
+  ASSERT_TRUE(coarse.success) << coarse.failure_reason;
+  EstimateReport without = coarse;
+  without.query_ae_features.clear();
+  const cv::Mat mask = RefinementMask(box.detection, box.scene.rgb.size());
+  const Rigid3d& pose = coarse.hypotheses[0].cam_from_obj;
+  const RefinementReport with_features = PoseRefiner(box.mesh, *box.backend).Refine(coarse, box.scene.camera, pose);
+  PoseRefiner refiner(box.mesh, *box.backend);
+  const RefinementReport computed = refiner.Refine(without, box.scene.camera, pose);
+  ASSERT_TRUE(with_features.refined) << with_features.stop_reason;
+  ExpectSamePose(computed.cam_from_obj, with_features.cam_from_obj, "refined");
+  ASSERT_EQ(computed.iterations.size(), with_features.iterations.size());
+  for (size_t i = 0; i < computed.iterations.size(); ++i) {
+    EXPECT_EQ(computed.iterations[i].matches, with_features.iterations[i].matches) << "iteration " << i;
+    EXPECT_EQ(computed.iterations[i].inliers, with_features.iterations[i].inliers) << "iteration " << i;
+  }
+  const int inliers = coarse.hypotheses[0].num_inliers;
+  const Verification verified =
+      PoseRefiner(box.mesh, *box.backend).Verify(coarse, mask, box.scene.camera, pose, inliers);
+  ExpectSameVerification(refiner.Verify(without, mask, box.scene.camera, pose, inliers), verified, "verified");
+  without.query_crop_rgb = cv::Mat();
+  try {
+    PoseRefiner(box.mesh, *box.backend).Refine(without, box.scene.camera, pose);
+    FAIL() << "no error for a report without query features or crop";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("neither query features nor a 224x224 query crop"), std::string::npos)
+        << e.what();
+  }
+}
+
 // The speed paths do not change the results: F_ae calls of 1, 4 (the unshifted crop in a middle pass, a last pass
 // of one) or 25 crops, and the render (and unshifted-crop F_ae) shared by the verification of a coarse pose and
 // the first iteration of its refinement, give bit-identical refined poses, iterations and verification terms.
 TEST(PoseRefiner, CropsPerPassAndSharedRendersGiveIdenticalResults) {
-  const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
-  const double diameter = MeshDiameter(mesh.vertices);
-  auto backend = std::make_shared<OracleBackend>(diameter);
-  PoseEstimatorOptions options;
-  options.onboarding.show_progress = false;
-  auto estimator = PoseEstimator::Create(options, backend);
-  const TemplateBank bank = estimator->Onboard(mesh, "box");
-  const SyntheticScene scene = RenderSyntheticScene(mesh, diameter, SyntheticSceneOptions(), 7);
-  Detection detection;
-  detection.mask = scene.mask;
-  backend->SetQuery(scene.xyz, scene.cam_from_obj);
-  const EstimateReport coarse = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
+  const BoxCoarseEstimate box(7);
+  const EstimateReport& coarse = box.coarse;
   ASSERT_TRUE(coarse.success) << coarse.failure_reason;
   ASSERT_GE(coarse.hypotheses.size(), 2u);
-  const cv::Mat mask = RefinementMask(detection, scene.rgb.size());
+  const cv::Mat mask = RefinementMask(box.detection, box.scene.rgb.size());
 
   RefinementOptions refine;
   refine.hypotheses = 2;
@@ -256,15 +303,15 @@ TEST(PoseRefiner, CropsPerPassAndSharedRendersGiveIdenticalResults) {
   std::vector<Verification> coarse_alone;
   for (int h = 0; h < 2; ++h) {
     const Rigid3d& pose = coarse.hypotheses[h].cam_from_obj;
-    alone.push_back(PoseRefiner(mesh, *backend, refine).Refine(coarse, scene.camera, pose));
-    coarse_alone.push_back(PoseRefiner(mesh, *backend, refine)
-                               .Verify(coarse, mask, scene.camera, pose, coarse.hypotheses[h].num_inliers));
+    alone.push_back(PoseRefiner(box.mesh, *box.backend, refine).Refine(coarse, box.scene.camera, pose));
+    coarse_alone.push_back(PoseRefiner(box.mesh, *box.backend, refine)
+                               .Verify(coarse, mask, box.scene.camera, pose, coarse.hypotheses[h].num_inliers));
   }
   ASSERT_TRUE(alone[0].refined) << alone[0].stop_reason;
   for (int per_pass : {1, 4, 25}) {
     refine.crops_per_pass = per_pass;
-    PoseRefiner refiner(mesh, *backend, refine);
-    const MultiHypothesisReport multi = refiner.RefineHypotheses(coarse, mask, scene.camera);
+    PoseRefiner refiner(box.mesh, *box.backend, refine);
+    const MultiHypothesisReport multi = refiner.RefineHypotheses(coarse, mask, box.scene.camera);
     ASSERT_EQ(multi.candidates.size(), 2u);
     for (int h = 0; h < 2; ++h) {
       const std::string what = "crops_per_pass " + std::to_string(per_pass) + ", hypothesis " + std::to_string(h);
@@ -279,13 +326,13 @@ TEST(PoseRefiner, CropsPerPassAndSharedRendersGiveIdenticalResults) {
       ExpectSameVerification(multi.candidates[h].coarse_verification, coarse_alone[h], what + " (coarse)");
       if (!r.refined || multi.candidates[h].rejected) continue;
       // The refined pose verified again by a refiner that shares nothing.
-      const Verification refined = PoseRefiner(mesh, *backend, refine)
-          .Verify(coarse, mask, scene.camera, r.cam_from_obj, r.iterations.back().inliers);
+      const Verification refined = PoseRefiner(box.mesh, *box.backend, refine)
+          .Verify(coarse, mask, box.scene.camera, r.cam_from_obj, r.iterations.back().inliers);
       ExpectSameVerification(multi.candidates[h].verification, refined, what);
     }
   }
   refine.crops_per_pass = 0;
-  EXPECT_THROW(PoseRefiner(mesh, *backend, refine), gigapose::Error);
+  EXPECT_THROW(PoseRefiner(box.mesh, *box.backend, refine), gigapose::Error);
 }
 
 }  // namespace

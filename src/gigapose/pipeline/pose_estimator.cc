@@ -95,6 +95,9 @@ struct PoseEstimator::Query {
   std::vector<Eigen::Matrix3d> crop_from_image;
   std::vector<Eigen::Matrix3d> detection_crop_from_crop;  // crop k pixels -> crop 0 pixels
   std::vector<std::vector<uint8_t>> patch_masks;
+  // Crop 0 stays the detection's frame but is not searched (angle_search_keep_crop0 off and the search chose
+  // another angle): its F_ae is not computed and its search holds no scores.
+  bool skip_crop0 = false;
   // What the passes computed per crop, so that a second pass (canonical_inplane) computes only the crops it adds.
   std::vector<float> ae;                       // [crops searched][D][16][16] F_ae
   std::vector<LocalSimilarityReport> searches;  // the patch-level search of each crop searched
@@ -287,10 +290,14 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
   query.detection_crop_from_crop.push_back(Eigen::Matrix3d::Identity());
   query.patch_masks.push_back(PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), crop.mask.rows, crop.mask.cols, kPatchGrid));
   if (angle_search() > 0) {
+    bool chose_crop0 = false;
     for (double angle : SearchInplaneAngles(query, bank)) {
       report->angle_search_deg.push_back(angle * 180.0 / M_PI);
-      if (std::abs(std::remainder(angle, 2.0 * M_PI)) > 1e-9) AddRotatedCrop(angle, &query);
+      const bool crop0 = std::abs(std::remainder(angle, 2.0 * M_PI)) < 1e-9;
+      if (!crop0) AddRotatedCrop(angle, &query);
+      chose_crop0 |= crop0;
     }
+    query.skip_crop0 = !options_.angle_search_keep_crop0 && !chose_crop0;
   } else {
     const int n = query_rotations();
     for (int k = 1; k < n; ++k) AddRotatedCrop(2.0 * M_PI * k / n, &query);
@@ -361,21 +368,12 @@ const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank
 
 std::vector<double> PoseEstimator::SearchInplaneAngles(const Query& query, const TemplateBank& bank) {
   const TemplateIndex& index = AngleSearchIndexFor(bank);
-  const int n = angle_search(), grid = options_.angle_search_grid;
-  const int num_views = index.num_templates() / n;
+  const int grid = options_.angle_search_grid;
   const std::vector<float> features = backend_->AeFeaturesOnGrid({query.crops[0]}, grid);
   const std::vector<uint8_t> mask =
       PatchMaskFromImageMask(query.crops[0].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
   const LocalSimilarityReport search = index.Search(MapsView(features.data(), 1, bank.ae_dim, grid), mask);
-  // score[k]: the best template rotated by k steps. The query looks like a template rotated by k steps, so the
-  // query rotated by -k steps looks like the template.
-  std::vector<float> score(n, 0.f);
-  for (int k = 0; k < n; ++k) {
-    for (int v = 0; v < num_views; ++v) score[k] = std::max(score[k], search.template_scores[k * num_views + v]);
-  }
-  std::vector<double> angles;
-  for (int k : SelectAngleSearchPeaks(score, options_.angle_search_crops)) angles.push_back(2.0 * M_PI * ((n - k) % n) / n);
-  return angles;
+  return AngleSearchCropAngles(search.template_scores, angle_search(), options_.angle_search_crops);
 }
 
 // F_ae of every query crop, the patch-level search (reference §6) of each, merged: each template keeps its
@@ -387,14 +385,20 @@ PoseEstimator::Retrieval PoseEstimator::Retrieve(Query* query, const TemplateBan
   const size_t ae_stride = static_cast<size_t>(bank.ae_dim) * kPatchCount;
   if (done < query->crops.size()) {
     Timer timer;
-    const std::vector<CropInput> added(query->crops.begin() + done, query->crops.end());
+    // A skipped crop 0 keeps its place in ae (zeros) and searches (no scores), so that both stay indexed by crop.
+    const size_t first = done == 0 && query->skip_crop0 ? 1 : done;
+    if (first > done) {
+      query->ae.resize(query->ae.size() + ae_stride, 0.f);
+      query->searches.emplace_back();
+    }
+    const std::vector<CropInput> added(query->crops.begin() + first, query->crops.end());
     const std::vector<float> ae = backend_->AeFeatures(added);
     query->ae.insert(query->ae.end(), ae.begin(), ae.end());
     report->timings.ae_ms += timer.ElapsedMs();
     timer.Restart();
     const FeatureMapsView view =
-        MapsView(query->ae.data() + done * ae_stride, static_cast<int>(added.size()), bank.ae_dim, kPatchGrid);
-    const std::vector<std::vector<uint8_t>> masks(query->patch_masks.begin() + done, query->patch_masks.end());
+        MapsView(query->ae.data() + first * ae_stride, static_cast<int>(added.size()), bank.ae_dim, kPatchGrid);
+    const std::vector<std::vector<uint8_t>> masks(query->patch_masks.begin() + first, query->patch_masks.end());
     for (LocalSimilarityReport& search : IndexFor(bank).SearchBatch(view, masks)) {
       query->searches.push_back(std::move(search));
     }
@@ -405,8 +409,9 @@ PoseEstimator::Retrieval PoseEstimator::Retrieve(Query* query, const TemplateBan
   const std::vector<LocalSimilarityReport>& searches = query->searches;
   const int num_templates = bank.num_templates;
   std::vector<float> best(num_templates, -1.f);
-  std::vector<int> best_crop(num_templates, 0);
+  std::vector<int> best_crop(num_templates, query->skip_crop0 ? 1 : 0);
   for (size_t k = 0; k < searches.size(); ++k) {
+    if (searches[k].template_scores.empty()) continue;  // a skipped crop 0
     for (int n = 0; n < num_templates; ++n) {
       if (searches[k].template_scores[n] > best[n]) best[n] = searches[k].template_scores[n], best_crop[n] = k;
     }
@@ -426,7 +431,7 @@ PoseEstimator::Retrieval PoseEstimator::Retrieve(Query* query, const TemplateBan
     out.crop_of.push_back(best_crop[n]);
   }
   report->timings.retrieval_ms += timer.ElapsedMs();
-  report->query_ae_features.assign(query->ae.begin(), query->ae.begin() + ae_stride);
+  if (!query->skip_crop0) report->query_ae_features.assign(query->ae.begin(), query->ae.begin() + ae_stride);
   return out;
 }
 

@@ -94,6 +94,12 @@ struct PoseEstimatorOptions {
   int angle_search_crops = 1;
   int angle_search_grid = 12;
   int angle_search_views = 42;
+  // With angle_search: whether the first pass also searches crop 0 (the detection's crop as it is) when the search
+  // chose other angles. Crop 0 always stays the detection's frame (M_Q, the report's query crop); not searched, it
+  // costs no F_ae, and EstimateReport::query_ae_features stays empty (PoseRefiner computes them). A crop 0 searched
+  // at every angle is a second chance only for queries that sit upright, which makes the in-plane curve peak at
+  // 0 degrees (docs/MODEL.md "Session 17").
+  bool angle_search_keep_crop0 = true;
   // The patch similarities of the retrieval and the angle search in bfloat16 (LocalSimilarityOptions::bf16; not
   // in the reference): 0 = fp32 (the reference), 1 = bf16, -1 = as the networks run (bf16 when
   // NetworkOptions::bf16 or the weight file's "inference_dtype" makes them bf16). similarity.bf16 is ignored. Off by
@@ -146,7 +152,8 @@ struct EstimateReport {
   BoxXyxy query_box;                          // the crop box in the image
   Eigen::Matrix3d query_crop_from_image = Eigen::Matrix3d::Identity();  // M_Q
   cv::Mat query_crop_rgb;                     // 224 x 224 CV_8UC3, the masked letterboxed query (visualisation)
-  std::vector<float> query_ae_features;       // [ae_dim, 16, 16] F_ae of the query crop (PoseRefiner reuses it)
+  std::vector<float> query_ae_features;       // [ae_dim, 16, 16] F_ae of the query crop (PoseRefiner reuses it);
+                                              // empty when crop 0 was not searched (angle_search_keep_crop0)
   std::vector<uint8_t> query_patch_mask;      // 256, 1 = the query patch is inside the mask
   cv::Mat query_crop_mask;                    // 224 x 224 CV_8U 0/1, the mask of the query crop
   int query_rotations = 1;                    // query crops used (PoseEstimatorOptions::query_rotations)

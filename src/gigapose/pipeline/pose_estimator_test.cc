@@ -296,6 +296,68 @@ TEST(PoseEstimator, AngleSearchIndexIsBuiltAtOnboardingAndADetectionSearchesOneC
   EXPECT_EQ(backend->grid_crops, (n + 1) * 10 * 8);
 }
 
+// GridCountingOracle whose coarse grid makes one entry of the angle search's index (in the order it encodes them,
+// angle-major: entry k * views + v is view v rotated by k steps) the query's match: that entry and every crop
+// encoded after the index (the queries) get unit features along one axis, the other entries along another.
+class PickingGridOracle : public GridCountingOracle {
+ public:
+  PickingGridOracle(double diameter_mm, int index_entries, int winner)
+      : GridCountingOracle(diameter_mm), index_entries_(index_entries), winner_(winner) {}
+  std::vector<float> AeFeaturesOnGrid(const std::vector<CropInput>& crops, int grid) override {
+    GridCountingOracle::AeFeaturesOnGrid(crops, grid);
+    const size_t map = static_cast<size_t>(AeDim()) * grid * grid;
+    std::vector<float> out(crops.size() * map, 0.f);
+    for (size_t i = 0; i < crops.size(); ++i, ++encoded_) {
+      const int axis = encoded_ == winner_ || encoded_ >= index_entries_ ? 0 : 1;
+      std::fill_n(out.begin() + i * map + axis * grid * grid, grid * grid, 1.f);
+    }
+    return out;
+  }
+
+ private:
+  int index_entries_, winner_, encoded_ = 0;
+};
+
+// angle_search_keep_crop0 = false: when the search chooses another angle, crop 0 stays the detection's frame but is
+// neither encoded nor searched, so no hypothesis comes from it and the report holds no crop-0 features; true (the
+// default) searches it beside the chosen crop. When the search chooses angle 0, crop 0 is the chosen crop either way.
+TEST(PoseEstimator, AngleSearchWithoutCropZeroSearchesOnlyTheChosenCrops) {
+  const TriangleMesh mesh = MakeBoxMesh(Eigen::Vector3f(80, 50, 30));
+  const double diameter = MeshDiameter(mesh.vertices);
+  const SyntheticScene scene = RenderSyntheticScene(mesh, diameter, SyntheticSceneOptions(), 7);
+  Detection detection;
+  detection.mask = scene.mask;
+  // 8 angles x 10 views; entry 3 * 10 + 4 (view 4 rotated by 3 steps of 45 degrees) wins: the query is turned back
+  // by 5 steps, 225 degrees.
+  for (const auto& [winner, keep] : std::vector<std::pair<int, bool>>{{34, false}, {34, true}, {4, false}}) {
+    const std::string what = "winner " + std::to_string(winner) + ", keep_crop0 " + std::to_string(keep);
+    auto backend = std::make_shared<PickingGridOracle>(diameter, 80, winner);
+    PoseEstimatorOptions options = QuickOnboardingOptions();
+    options.angle_search = 8;
+    options.angle_search_views = 10;
+    options.angle_search_grid = 10;
+    options.angle_search_keep_crop0 = keep;
+    options.canonical_inplane = 1;
+    auto estimator = PoseEstimator::Create(options, backend);
+    const TemplateBank bank = estimator->Onboard(mesh);
+    backend->SetQuery(scene.xyz, scene.cam_from_obj);
+    backend->ae_crops = 0;
+    const EstimateReport report = estimator->Estimate(scene.rgb, detection, scene.camera, bank);
+    ASSERT_FALSE(report.hypotheses.empty()) << what;
+    const bool chose_crop0 = winner < 10;
+    EXPECT_EQ(report.angle_search_deg, std::vector<double>{chose_crop0 ? 0.0 : 225.0}) << what;
+    const bool searched_crop0 = keep || chose_crop0;
+    EXPECT_EQ(backend->ae_crops, report.query_rotations - (searched_crop0 ? 0 : 1)) << what;
+    EXPECT_EQ(report.query_ae_features.size(), searched_crop0 ? static_cast<size_t>(backend->AeDim()) * 256 : 0u)
+        << what;
+    if (!searched_crop0) {
+      for (const PoseHypothesis& h : report.hypotheses) {
+        EXPECT_FALSE(h.detection_crop_from_query_crop.isIdentity()) << what << ": a hypothesis from crop 0";
+      }
+    }
+  }
+}
+
 // The oracle, recommending what a weight file may (the canonical pass, the coarse improvements) and running as
 // bf16 networks would.
 class RecommendingOracle : public OracleBackend {

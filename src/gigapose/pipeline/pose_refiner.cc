@@ -8,10 +8,12 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "gigapose/geometry/crop.h"
 #include "gigapose/geometry/rotation.h"
 #include "gigapose/geometry/sim2.h"
 #include "gigapose/mesh/mesh_io.h"
 #include "gigapose/mesh/model_info.h"
+#include "gigapose/nn/preprocess.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/timer.h"
 
@@ -109,13 +111,17 @@ namespace {
 void CheckCoarse(const EstimateReport& coarse, int dim, const CameraIntrinsics& camera) {
   camera.Check();
   GP_CHECK(camera.width > 0 && camera.height > 0) << "PoseRefiner: the camera needs the image size";
-  GP_CHECK(coarse.query_ae_features.size() == static_cast<size_t>(dim) * kPatchCount &&
+  const size_t features = coarse.query_ae_features.size();
+  GP_CHECK((features == 0 || features == static_cast<size_t>(dim) * kPatchCount) &&
            coarse.query_patch_mask.size() == static_cast<size_t>(kPatchCount))
       << "PoseRefiner: the coarse report holds no query features of dimension " << dim
       << " (was it made by an estimator with this backend?)";
   GP_CHECK(coarse.query_crop_mask.type() == CV_8U && coarse.query_crop_mask.rows == kCropSize &&
            coarse.query_crop_mask.cols == kCropSize)
       << "PoseRefiner: the coarse report holds no 224x224 query crop mask";
+  GP_CHECK(!coarse.query_ae_features.empty() || (coarse.query_crop_rgb.type() == CV_8UC3 &&
+                                                 coarse.query_crop_rgb.size() == coarse.query_crop_mask.size()))
+      << "PoseRefiner: the coarse report holds neither query features nor a 224x224 query crop";
 }
 
 // The render cropped with `crop_from_image` (image pixels -> 224^2 crop pixels): RGB (bilinear, black off the
@@ -167,6 +173,22 @@ const std::vector<float>& PoseRefiner::CentreFeatures(PoseRender& render, const 
     render.centre_crop_from_image = crop_from_image;
   }
   return render.centre_features;
+}
+
+const std::vector<float>& PoseRefiner::QueryFeatures(const EstimateReport& coarse) {
+  if (!coarse.query_ae_features.empty()) return coarse.query_ae_features;
+  // Crop 0 as the estimator made it: its [0, 1] floats were 8-bit / 255 (MaskedRgba's division), so the 8-bit
+  // copy in the report gives them back exactly, and its transforms follow from the box.
+  CropInput crop = CropInputFromRgba(MaskedRgba(coarse.query_crop_rgb, coarse.query_crop_mask));
+  crop.crop_from_image = coarse.query_crop_from_image;
+  crop.reference_crop = ComputeCropResizePad(coarse.query_box, kCropSize);
+  const bool same = !query_crop_.rgb.empty() && cv::norm(query_crop_.rgb, crop.rgb, cv::NORM_INF) == 0 &&
+                    cv::norm(query_crop_.mask, crop.mask, cv::NORM_INF) == 0 &&
+                    query_crop_.crop_from_image == crop.crop_from_image;
+  if (same) return query_features_;
+  query_features_ = backend_.AeFeatures({crop});
+  query_crop_ = crop;
+  return query_features_;
 }
 
 PoseRefiner::RenderedCrops PoseRefiner::RenderCrops(const EstimateReport& coarse, const CameraIntrinsics& camera,
@@ -259,7 +281,9 @@ void DotProducts(const float* query, const std::vector<const float*>& rows, int 
 }  // namespace
 
 // Each valid query patch -> the most similar rendered patches nearby -> a 2D (image) - 3D (object) match.
-PoseRefiner::Matches PoseRefiner::MatchQueryPatches(const EstimateReport& coarse, const RenderedCrops& crops) const {
+PoseRefiner::Matches PoseRefiner::MatchQueryPatches(const EstimateReport& coarse,
+                                                    const std::vector<float>& query_features,
+                                                    const RenderedCrops& crops) const {
   const int dim = backend_.AeDim();
   const double radius_px = kPatchSize * (options_.search_radius + 0.5);
   const Eigen::Matrix3d image_from_crop = InverseCropTransform(coarse.query_crop_from_image);
@@ -274,7 +298,7 @@ PoseRefiner::Matches PoseRefiner::MatchQueryPatches(const EstimateReport& coarse
     Eigen::Vector2d centre;
     Eigen::Vector3d unused;
     if (!PatchSurfacePoint(coarse.query_crop_mask, nullptr, q / kPatchGrid, q % kPatchGrid, &centre, &unused)) continue;
-    for (int c = 0; c < dim; ++c) query[c] = coarse.query_ae_features[c * kPatchCount + q];
+    for (int c = 0; c < dim; ++c) query[c] = query_features[c * kPatchCount + q];
     candidates.clear();
     rows.clear();
     for (size_t i = 0; i < crops.patches.size(); ++i) {
@@ -345,6 +369,7 @@ RefinementReport PoseRefiner::Refine(const EstimateReport& coarse, const CameraI
                                      const Rigid3d& initial) {
   Timer total;
   CheckCoarse(coarse, backend_.AeDim(), camera);
+  const std::vector<float>& query_features = QueryFeatures(coarse);
   RefinementReport report;
   report.cam_from_obj = initial;
   for (int iteration = 0; iteration < options_.iterations; ++iteration) {
@@ -357,7 +382,7 @@ RefinementReport PoseRefiner::Refine(const EstimateReport& coarse, const CameraI
       break;
     }
     Timer stage;
-    const Matches matches = MatchQueryPatches(coarse, crops);
+    const Matches matches = MatchQueryPatches(coarse, query_features, crops);
     step.match_ms = stage.ElapsedMs();
     step.matches = static_cast<int>(matches.object_points.size());
     Rigid3d next;
@@ -420,7 +445,7 @@ Verification PoseRefiner::Verify(const EstimateReport& coarse, const cv::Mat& de
     v.features_ms = stage.ElapsedMs();
     const std::vector<uint8_t> rendered_mask = PatchMaskFromImageMask(crop.mask, kPatchGrid);
     double sum = 0;
-    const float* query = coarse.query_ae_features.data();
+    const float* query = QueryFeatures(coarse).data();
     for (int q = 0; q < kPatchCount; ++q) {
       if (!coarse.query_patch_mask[q] || !rendered_mask[q]) continue;
       double similarity = 0;

@@ -195,7 +195,12 @@ class PoseRefiner {
                                            const CropInput& crop);
   RenderedCrops RenderCrops(const EstimateReport& coarse, const CameraIntrinsics& camera, const Rigid3d& pose,
                             RefinementIteration* timing);
-  Matches MatchQueryPatches(const EstimateReport& coarse, const RenderedCrops& crops) const;
+  // F_ae of the query crop: coarse.query_ae_features, or, when the estimator did not compute them (crop 0 was not
+  // searched: PoseEstimatorOptions::angle_search_keep_crop0), F_ae of coarse.query_crop_rgb / query_crop_mask,
+  // computed once per query crop.
+  const std::vector<float>& QueryFeatures(const EstimateReport& coarse);
+  Matches MatchQueryPatches(const EstimateReport& coarse, const std::vector<float>& query_features,
+                            const RenderedCrops& crops) const;
   bool SolvePnp(const Matches& matches, const CameraIntrinsics& camera, const Rigid3d& pose, Rigid3d* next,
                 RefinementIteration* step) const;
 
@@ -205,6 +210,8 @@ class PoseRefiner {
   std::unique_ptr<Renderer> renderer_;
   std::unique_ptr<PoseRender> last_render_;
   std::vector<CropInput> pass_;  // the crops of one F_ae call (their buffers are reused)
+  CropInput query_crop_;               // the query crop whose F_ae QueryFeatures computed last, and those features
+  std::vector<float> query_features_;
 };
 
 }  // namespace gigapose
