@@ -99,7 +99,7 @@ struct PoseEstimator::Query {
   // another angle): its F_ae is not computed and its search holds no scores.
   bool skip_crop0 = false;
   // What the passes computed per crop, so that a second pass (canonical_inplane) computes only the crops it adds.
-  std::vector<float> ae;                       // [crops searched][D][16][16] F_ae
+  std::vector<float> ae;                       // [crops searched][D][16][16] F_ae (zeros for a skipped crop 0)
   std::vector<LocalSimilarityReport> searches;  // the patch-level search of each crop searched
   std::map<int, std::vector<float>> ist;        // crop -> [D_ist][16][16] F_ist, for the crops a candidate used
   std::map<std::pair<int, int>, std::vector<PatchMatch>> regressed;  // (crop, template) -> matches with the heads

@@ -96,9 +96,10 @@ struct PoseEstimatorOptions {
   int angle_search_views = 42;
   // With angle_search: whether the first pass also searches crop 0 (the detection's crop as it is) when the search
   // chose other angles. Crop 0 always stays the detection's frame (M_Q, the report's query crop); not searched, it
-  // costs no F_ae, and EstimateReport::query_ae_features stays empty (PoseRefiner computes them). A crop 0 searched
-  // at every angle is a second chance only for queries that sit upright, which makes the in-plane curve peak at
-  // 0 degrees (docs/MODEL.md "Session 17").
+  // costs no F_ae, and EstimateReport::query_ae_features stays empty (PoseRefiner computes them). Not in the
+  // reference. A crop 0 searched at every angle is a second chance only for queries that sit upright, which makes
+  // the in-plane curve peak at 0 degrees: false flattens it and a detection takes 0.79-0.87 x the time, but upright
+  // queries lose 2-5 points of top-1 and real LM-O images lose AR (docs/MODEL.md "Session 17"), so true by default.
   bool angle_search_keep_crop0 = true;
   // The patch similarities of the retrieval and the angle search in bfloat16 (LocalSimilarityOptions::bf16; not
   // in the reference): 0 = fp32 (the reference), 1 = bf16, -1 = as the networks run (bf16 when
