@@ -31,6 +31,8 @@ target_link_libraries(gigapose_dnnl INTERFACE ${DNNL_LIBRARY})
 
 # LibTorch: only the nn layer (and tests that read .pt fixtures) may link it.
 find_package(Torch REQUIRED)
+# OpenMP (libgomp, LibTorch's threading): the nn layer gives its inference workers one intra-op thread each.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
 
 if(GIGAPOSE_TESTS_ENABLED)
   find_package(GTest REQUIRED)

@@ -98,6 +98,9 @@ void AddPrecisionFlags(CLI::App* app, NetworkOptions* network) {
   app->add_flag("--torch-linear", [network](int64_t) { network->dnnl_linear = false; },
                 "run float32 linear layers through LibTorch's BLAS (OpenBLAS) instead of oneDNN's sgemm (for "
                 "comparison)");
+  app->add_flag("--no-inter-op", [network](int64_t) { network->inter_op = false; },
+                "run every network forward on the calling thread over all threads, instead of small forwards side by "
+                "side on single-threaded workers (the same results, slower on small CPUs; for comparison)");
 }
 
 void AddRegistryFlags(CLI::App* app, OptionRegistry* registry, const std::vector<std::string>& prefixes,

@@ -5,7 +5,7 @@ gigapose_add_library(NAME gigapose_nn
   SRCS ae_net.cc ae_network.cc dnnl_linear.cc gemm_peak.cc gigapose_networks.cc ist_net.cc mobilenet_v2.cc network_architecture.cc preprocess.cc
        pretrained_init.cc tfjs_mobilenet_v2.cc weight_file.cc
   PUBLIC_LINK_LIBS gigapose_geometry gigapose_util nlohmann_json::nlohmann_json opencv_core opencv_imgproc
-  PRIVATE_LINK_LIBS ${TORCH_LIBRARIES} gigapose_dnnl)
+  PRIVATE_LINK_LIBS ${TORCH_LIBRARIES} gigapose_dnnl OpenMP::OpenMP_CXX)
 
 # Test-only: reads the reference .pt fixtures into plain arrays (torch-free header).
 add_library(gigapose_pt_fixture STATIC pt_fixture.cc)

@@ -5,6 +5,8 @@
 #include <sstream>
 #include <thread>
 
+#include <omp.h>
+
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
@@ -15,6 +17,7 @@
 #include "gigapose/nn/weight_file.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/logging.h"
+#include "gigapose/util/worker_pool.h"
 
 namespace gigapose {
 
@@ -87,7 +90,24 @@ struct GigaPoseNetworks::Impl {
   torch::ScalarType dtype = torch::kFloat32;
   std::shared_ptr<AeNetworkImpl> ae;  // DINOv2 ViT or ResNet (ae_network.h)
   IstNet ist{nullptr};
-  std::mutex mutex;
+  std::mutex mutex;  // serialises the calls (a RunConcurrently holds it for its tasks)
+  // NetworkOptions::inter_op: one worker per intra-op thread, each running its forwards on one intra-op thread.
+  std::unique_ptr<WorkerPool> workers;
+
+  void StartWorkers() {
+    const int threads = at::get_num_threads();
+    if (!options.inter_op || options.device != "cpu" || threads < 2) return;
+    workers = std::make_unique<WorkerPool>(threads, [] {
+      at::internal::lazy_init_num_threads();  // LibTorch's per-thread set-up first (it sets the process's count)
+      omp_set_num_threads(1);                 // then one intra-op thread for this worker
+    });
+  }
+
+  // The lock a call takes: none inside a RunConcurrently task, whose caller holds it.
+  std::unique_lock<std::mutex> Lock() {
+    if (workers && workers->IsWorkerThread()) return std::unique_lock<std::mutex>();
+    return std::unique_lock<std::mutex>(mutex);
+  }
 
   void Build() {
     if (architecture.has_ae) ae = MakeAeNetwork(architecture.ae);
@@ -130,18 +150,33 @@ struct GigaPoseNetworks::Impl {
     Features out;
     out.n = n, out.c = channels, out.h = grid, out.w = grid;
     out.data.resize(static_cast<size_t>(n) * out.map_size());
-    std::lock_guard<std::mutex> lock(mutex);
-    c10::InferenceMode guard;
+    const std::unique_lock<std::mutex> lock = Lock();
     const size_t image_floats = 3 * static_cast<size_t>(kCropSize) * kCropSize;
     const int batch = preferred_batch > 0 ? std::min(options.batch_size, preferred_batch) : options.batch_size;
-    for (int start = 0; start < n; start += batch) {
-      const int count = std::min(batch, n - start);
-      const torch::Tensor f = net(Input(chw + start * image_floats, count)).to(torch::kCPU, torch::kFloat32).contiguous();
-      GP_CHECK(f.dim() == 4 && f.size(1) == channels && f.size(2) == grid && f.size(3) == grid)
-          << what << ": the network produced " << f.sizes() << ", expected " << count << " x " << channels << " x "
-          << grid << " x " << grid;
-      std::copy_n(f.data_ptr<float>(), f.numel(), out.data.data() + start * out.map_size());
+    // Images [first, first + count) in forwards of up to `batch`.
+    const auto forward = [&](int first, int count) {
+      c10::InferenceMode guard;
+      for (int start = first; start < first + count; start += batch) {
+        const int size = std::min(batch, first + count - start);
+        const torch::Tensor f = net(Input(chw + start * image_floats, size)).to(torch::kCPU, torch::kFloat32).contiguous();
+        GP_CHECK(f.dim() == 4 && f.size(1) == channels && f.size(2) == grid && f.size(3) == grid)
+            << what << ": the network produced " << f.sizes() << ", expected " << size << " x " << channels << " x "
+            << grid << " x " << grid;
+        std::copy_n(f.data_ptr<float>(), f.numel(), out.data.data() + start * out.map_size());
+      }
+    };
+    if (n < 2 || !workers || workers->IsWorkerThread()) {
+      forward(0, n);
+      return out;
     }
+    // Inter-op: the images split into one contiguous share per worker.
+    const int parts = std::min(workers->size(), n);
+    std::vector<std::function<void()>> tasks;
+    for (int p = 0; p < parts; ++p) {
+      const int first = n * p / parts, last = n * (p + 1) / parts;
+      tasks.push_back([&forward, first, last] { forward(first, last - first); });
+    }
+    workers->Run(tasks);
     return out;
   }
 };
@@ -206,6 +241,7 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::Load(const std::string& weig
   }
   weights.tensors.clear();  // free the file's copy before converting
   impl->Place();
+  impl->StartWorkers();
   auto nets = std::unique_ptr<GigaPoseNetworks>(new GigaPoseNetworks(std::move(impl)));
   GP_LOG(INFO) << "loaded networks from '" << weights_path << "': " << nets->Description();
   return nets;
@@ -225,8 +261,20 @@ std::unique_ptr<GigaPoseNetworks> GigaPoseNetworks::CreateRandom(const NetworkAr
   if (impl->ae) impl->ae->InitRandom();
   if (impl->ist) impl->ist->InitRandom();
   impl->Place();
+  impl->StartWorkers();
   return std::unique_ptr<GigaPoseNetworks>(new GigaPoseNetworks(std::move(impl)));
 }
+
+void GigaPoseNetworks::RunConcurrently(const std::vector<std::function<void()>>& tasks) const {
+  if (!impl_->workers || impl_->workers->IsWorkerThread()) {
+    for (const std::function<void()>& task : tasks) task();  // each call takes the lock itself
+    return;
+  }
+  const std::unique_lock<std::mutex> lock = impl_->Lock();  // the tasks' calls run without it
+  impl_->workers->Run(tasks);
+}
+
+int GigaPoseNetworks::inter_op_workers() const { return impl_->workers ? impl_->workers->size() : 0; }
 
 Features GigaPoseNetworks::AeFeatures(const float* chw, int n) const {
   GP_CHECK(impl_->ae) << "these weights have no F_ae network";
@@ -314,7 +362,7 @@ void GigaPoseNetworks::RegressInferenceBatch(const std::vector<RegressionMaps>& 
       row += 2 * c;
     }
   }
-  std::lock_guard<std::mutex> lock(impl_->mutex);
+  const std::unique_lock<std::mutex> lock = impl_->Lock();
   c10::InferenceMode guard;
   const RegressorOutput r = impl_->ist->regressor->forward(input.to(impl_->device, impl_->dtype), false);
   const torch::Tensor scale = r.scale.to(torch::kCPU, torch::kFloat32).contiguous();
@@ -333,7 +381,7 @@ void GigaPoseNetworks::RegressInferenceBatch(const std::vector<RegressionMaps>& 
 }
 
 std::string GigaPoseNetworks::Save(const std::string& path, const nlohmann::json& provenance) const {
-  std::lock_guard<std::mutex> lock(impl_->mutex);
+  const std::unique_lock<std::mutex> lock = impl_->Lock();
   WeightFile weights;
   weights.architecture = impl_->architecture;
   weights.provenance = provenance;
@@ -377,6 +425,7 @@ std::string GigaPoseNetworks::Description() const {
   }
   s << "; " << impl_->options.device << (impl_->options.bf16 ? " bf16" : " fp32") << ", " << at::get_num_threads()
     << " threads";
+  if (impl_->workers) s << " (inter-op: " << impl_->workers->size() << " single-threaded workers)";
   return s.str();
 }
 

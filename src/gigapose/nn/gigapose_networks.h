@@ -16,10 +16,11 @@
 //   nets->RegressInference(q_ist, 0, template_ist, k, &matches);   // matches[i].scale / cos / sin
 //
 // Inputs are CLIP-normalised RGB crops of exactly kCropSize^2 pixels (geometry/patch_grid.h), either as contiguous float
-// CHW arrays (n x 3 x 224 x 224) or as CV_32FC3 HWC cv::Mats. A call is not thread-safe against another
-// call on the same object (calls are serialised internally).
+// CHW arrays (n x 3 x 224 x 224) or as CV_32FC3 HWC cv::Mats. Calls from several threads are serialised
+// internally; RunConcurrently runs several calls side by side.
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -44,6 +45,13 @@ struct NetworkOptions {
   // (AeNetworkImpl::PreferredBatchSize: MobileNetV2's depthwise layers get slower per image in larger batches).
   int batch_size = 8;
   int num_threads = 0;         // intra-op threads (at::set_num_threads); 0 = all cores (torch starts with 1 here)
+  // Inter-op parallelism on the CPU with num_threads >= 2 (not in the reference; the outputs are the same): one
+  // worker thread per intra-op thread, each with one intra-op thread. A call of n >= 2 images gives each worker
+  // a contiguous share of them, and RunConcurrently runs independent calls side by side. These small networks'
+  // forwards of one or two images do not get faster with more intra-op threads; two single-threaded ones at
+  // once take the time of one (docs/BENCHMARKS.md "Session 18"). false: every forward on the calling thread
+  // over all num_threads.
+  bool inter_op = true;
   // Convolution weights and inputs in channels-last (NHWC) memory, oneDNN's own layout on the CPU, instead of
   // PyTorch's default NCHW: the same kernels without a layout reorder around every convolution (measured 1.5-1.8x
   // faster for the default model's F_ae / F_ist with identical outputs, docs/BENCHMARKS.md). Outputs are NCHW
@@ -85,6 +93,13 @@ class GigaPoseNetworks {
   static std::unique_ptr<GigaPoseNetworks> CreateRandom(const NetworkArchitecture& architecture,
                                                         const NetworkOptions& options, uint64_t seed = 0);
   ~GigaPoseNetworks();
+
+  // Runs the tasks side by side on the inter-op workers (in order on this thread without them) and returns when
+  // all are done, rethrowing the first task's exception. Network calls inside a task run on its worker's one
+  // intra-op thread. A task must not call RunConcurrently.
+  void RunConcurrently(const std::vector<std::function<void()>>& tasks) const;
+  // The inter-op workers (NetworkOptions::inter_op on the CPU with >= 2 threads: one per thread); 0 = none.
+  int inter_op_workers() const;
 
   // F_ae features of n crops: n x D x 16 x 16, unit L2 norm per patch.
   Features AeFeatures(const float* chw, int n) const;

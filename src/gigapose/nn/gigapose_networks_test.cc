@@ -413,6 +413,78 @@ TEST(GigaPoseNetworks, ChannelsLastGivesTheNchwFeaturesOfTheShippedModel) {
   }
 }
 
+// NetworkOptions::inter_op (the default) splits a call's images over single-threaded workers and runs
+// RunConcurrently's calls side by side. The shipped model's F_ae (on the 16 x 16 and the angle search's 12 x 12
+// grid), F_ist and heads give, in fp32 and bf16, the features of one forward over all images on two intra-op
+// threads, up to float rounding. Measured here (AMD EPYC, AVX512-BF16): bf16 bitwise equal; fp32 within
+// 1.2e-6 (F_ist, whose values are unnormalised) once the batch differs, as oneDNN blocks its GEMMs by batch.
+// Tolerances: 1e-5 for fp32, 1e-2 for bf16 (one bf16 rounding step, for CPUs whose kernels block otherwise);
+// the test prints the measured differences.
+TEST(GigaPoseNetworks, InterOpGivesTheFeaturesOfOneForward) {
+  const std::string weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
+  ASSERT_TRUE(FileExists(weights)) << weights;
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> uniform(0.0f, 1.0f);
+  const int n = 3;
+  std::vector<float> images(static_cast<size_t>(n) * 3 * 224 * 224);
+  for (float& v : images) v = uniform(rng);
+  for (const bool bf16 : {false, true}) {
+    NetworkOptions serial, inter;
+    serial.bf16 = inter.bf16 = bf16;
+    serial.force_fp32 = inter.force_fp32 = !bf16;
+    serial.num_threads = inter.num_threads = 2;
+    serial.inter_op = false;
+    const auto a = GigaPoseNetworks::Load(weights, serial);
+    const auto b = GigaPoseNetworks::Load(weights, inter);
+    EXPECT_EQ(a->inter_op_workers(), 0);
+    EXPECT_EQ(b->inter_op_workers(), 2);
+    const double tolerance = bf16 ? 1e-2 : 1e-5;
+    for (int count : {1, 2, 3}) {
+      const double ae = MaxAbsDiff(a->AeFeatures(images.data(), count).data, b->AeFeatures(images.data(), count).data);
+      const double grid = MaxAbsDiff(a->AeFeaturesOnGrid(images.data(), count, 12).data,
+                                     b->AeFeaturesOnGrid(images.data(), count, 12).data);
+      const double ist = MaxAbsDiff(a->IstFeatures(images.data(), count).data, b->IstFeatures(images.data(), count).data);
+      std::printf("%s, %d images: max |diff| F_ae %.3g, F_ae 12 x 12 %.3g, F_ist %.3g\n", bf16 ? "bf16" : "fp32", count,
+                  ae, grid, ist);
+      EXPECT_LE(ae, tolerance);
+      EXPECT_LE(grid, tolerance);
+      EXPECT_LE(ist, tolerance);
+    }
+    // Two calls side by side (and the heads inside a task) give what they give one after the other.
+    const Features ist = a->IstFeatures(images.data(), 2);
+    std::vector<PatchMatch> expected(5), side(5);
+    for (int i = 0; i < 5; ++i) expected[i].query = expected[i].templ = PatchCell{i, 2 * i};
+    side = expected;
+    a->RegressInference(ist, 0, ist, 1, &expected);
+    Features ae_side, grid_side;
+    b->RunConcurrently({[&] { ae_side = b->AeFeatures(images.data(), 2); },
+                        [&] {
+                          grid_side = b->AeFeaturesOnGrid(images.data() + 3 * 224 * 224, 2, 12);
+                          b->RegressInference(ist, 0, ist, 1, &side);
+                        }});
+    EXPECT_LE(MaxAbsDiff(ae_side.data, a->AeFeatures(images.data(), 2).data), tolerance);
+    EXPECT_LE(MaxAbsDiff(grid_side.data, a->AeFeaturesOnGrid(images.data() + 3 * 224 * 224, 2, 12).data), tolerance);
+    for (int i = 0; i < 5; ++i) {
+      EXPECT_NEAR(side[i].scale, expected[i].scale, tolerance);
+      EXPECT_NEAR(side[i].cos, expected[i].cos, tolerance);
+      EXPECT_NEAR(side[i].sin, expected[i].sin, tolerance);
+    }
+  }
+  // Without a second thread there are no workers, and RunConcurrently runs the tasks in order (network calls
+  // among them).
+  NetworkOptions one;
+  one.num_threads = 1;
+  const auto c = GigaPoseNetworks::Load(weights, one);
+  EXPECT_EQ(c->inter_op_workers(), 0);
+  std::vector<int> order;
+  c->RunConcurrently({[&] { order.push_back(1); },
+                      [&] {
+                        EXPECT_EQ(c->AeFeatures(images.data(), 1).n, 1);
+                        order.push_back(2);
+                      }});
+  EXPECT_EQ(order, (std::vector<int>{1, 2}));
+}
+
 TEST(GigaPoseNetworks, CreateRandomIsDeterministicPerSeed) {
   NetworkArchitecture a;
   a.ae = AeNetArchitecture::Preset("vit_tiny");

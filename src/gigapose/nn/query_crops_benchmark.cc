@@ -6,6 +6,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <random>
@@ -27,16 +28,18 @@ std::vector<float> RandomCrops(int n) {
   return chw;
 }
 
-void Register(const std::string& weights) {
+void Register(const std::string& weights, int threads, bool inter_op) {
   for (const char* net : {"ae", "ist"}) {
-    for (int crops : {1, 8}) {
-      for (int batch : {1, 8}) {
+    for (int crops : {1, 2, 8}) {
+      for (int batch : {1, 2, 8}) {
         if (batch > crops) continue;
         const std::string name = std::string("QueryCrops/") + net + "/" + std::to_string(crops) + "/" +
                                  std::to_string(batch);
         benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& state) {
-          NetworkOptions options;  // the file's recommendation (bf16 for the shipped model), all cores
+          NetworkOptions options;  // the file's recommendation (bf16 for the shipped model)
           options.batch_size = batch;
+          options.num_threads = threads;
+          options.inter_op = inter_op;
           const std::unique_ptr<GigaPoseNetworks> networks = GigaPoseNetworks::Load(weights, options);
           const std::vector<float> chw = RandomCrops(crops);
           const bool ae = std::strcmp(net, "ae") == 0;
@@ -59,15 +62,21 @@ int main(int argc, char** argv) {
   using namespace gigapose;
   EnsureRuntimeEnvironment(argc, argv);
   std::string weights = JoinPaths(GIGAPOSE_SOURCE_DIR_PATH, "models/gigapose-lite.gpw");
+  int threads = 0;
+  bool inter_op = true;
   std::vector<char*> rest;
   for (int i = 0; i < argc; ++i) {
     if (std::strcmp(argv[i], "--weights") == 0 && i + 1 < argc) {
       weights = argv[++i];
+    } else if (std::strcmp(argv[i], "--threads") == 0 && i + 1 < argc) {
+      threads = std::atoi(argv[++i]);
+    } else if (std::strcmp(argv[i], "--inter-op") == 0 && i + 1 < argc) {
+      inter_op = std::atoi(argv[++i]) != 0;
     } else {
       rest.push_back(argv[i]);
     }
   }
-  Register(weights);
+  Register(weights, threads, inter_op);
   int rest_argc = static_cast<int>(rest.size());
   benchmark::Initialize(&rest_argc, rest.data());
   benchmark::RunSpecifiedBenchmarks();

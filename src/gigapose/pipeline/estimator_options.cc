@@ -18,6 +18,36 @@ CorrespondenceMethod ParseCorrespondenceMethod(const std::string& name) {
   GP_THROW() << "unknown correspondence method '" << name << "' (one, kabsch, pnp)";
 }
 
+void PoseEstimatorOptions::Check() const {
+  network.Check();
+  onboarding.Check();
+  similarity.Check();
+  coarse.Check();
+  GP_CHECK(min_correspondences >= 1) << "min_correspondences must be >= 1, got " << min_correspondences;
+  GP_CHECK(query_rotations >= 0 && query_rotations <= 64)
+      << "query_rotations must be in [0, 64] (0 = the weight file's recommendation), got " << query_rotations;
+  GP_CHECK(canonical_inplane >= -1 && canonical_inplane <= similarity.k)
+      << "canonical_inplane must be -1 (the weight file's), 0 (off) or a number of canonical crops up to the top-K ("
+      << similarity.k << "), got " << canonical_inplane;
+  GP_CHECK(coarse_improvements >= -1 && coarse_improvements <= 1)
+      << "coarse_improvements must be -1 (the weight file's), 0 (off) or 1 (on), got " << coarse_improvements;
+  GP_CHECK(angle_search == -1 || angle_search == 0 || (angle_search >= 2 && angle_search <= 64))
+      << "angle_search must be -1 (the weight file's), 0 (off) or a number of angles in [2, 64], got "
+      << angle_search;
+  GP_CHECK(canonical_reuse_deg >= 0 && canonical_reuse_deg <= 180)
+      << "canonical_reuse_deg must be in [0, 180] degrees, got " << canonical_reuse_deg;
+  GP_CHECK(angle_search_crops >= 1 && angle_search_crops <= 8)
+      << "angle_search_crops must be in [1, 8], got " << angle_search_crops;
+  GP_CHECK(angle_search_grid >= 4 && angle_search_grid <= 16)
+      << "angle_search_grid must be in [4, 16], got " << angle_search_grid;
+  GP_CHECK(similarity_bf16 >= -1 && similarity_bf16 <= 1)
+      << "similarity_bf16 must be -1 (as the networks), 0 (fp32) or 1 (bf16), got " << similarity_bf16;
+  GP_CHECK(angle_search_views >= 0)
+      << "angle_search_views must be >= 0 (0 = every template), got " << angle_search_views;
+  GP_CHECK(query_rotations <= 1 || coarse.method != CoarsePoseMethod::kPnp)
+      << "query_rotations > 1 is not supported with the PnP correspondence method";
+}
+
 void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
   r->Add("similarity.k", &o->similarity.k, "templates kept by the retrieval (top-K)");
   r->Add("similarity.sim_threshold", &o->similarity.sim_threshold, "patch similarities below are set to 0");
@@ -77,6 +107,9 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
          "with onboarding.inplane_smoothing_deg: rotated copies per side, at k / n x the angle");
   r->Add("network.batch_size", &o->network.batch_size, "images per forward pass");
   r->Add("network.threads", &o->network.num_threads, "torch threads (0 = all cores)");
+  r->Add("network.inter_op", &o->network.inter_op,
+         "small forwards side by side on single-threaded workers, one per thread (the same results; false: every "
+         "forward over all threads)");
 }
 
 void RegisterOptions(RefinementOptions* o, OptionRegistry* r, const std::string& p) {

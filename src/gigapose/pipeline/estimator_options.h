@@ -7,9 +7,9 @@
 //   ransac.*      RansacOptions (pixel_threshold, method one|kabsch|pnp, refine_translation, ...)
 //   recovery.*    PoseRecoveryOptions (correct_off_axis)
 //   query_rotations, canonical_inplane, coarse_improvements, min_correspondences, onboarding.level, onboarding.batch_size, network.batch_size,
-//   network.threads
+//   network.threads, network.inter_op
 //   refine.*      RefinementOptions (iterations, hypotheses, subdivisions, ...)
-// Defaults are the reference's (see each struct).
+// Defaults are the reference's (see each struct). PoseEstimatorOptions::Check is defined here too.
 
 #include "gigapose/pipeline/pose_estimator.h"
 #include "gigapose/pipeline/pose_refiner.h"

@@ -24,6 +24,10 @@ void FeatureBackend::RegressBatch(const std::vector<RegressionJob>& jobs) {
   for (const RegressionJob& job : jobs) Regress(job.query_ist, job.template_ist, job.matches, job.context);
 }
 
+void FeatureBackend::RunConcurrently(const std::vector<std::function<void()>>& tasks) {
+  for (const std::function<void()>& task : tasks) task();
+}
+
 bool PatchSurfacePoint(const cv::Mat& mask, const cv::Mat* xyz, int row, int col, Eigen::Vector2d* pixel,
                        Eigen::Vector3d* point) {
   const int cy = kPatchSize * row + kPatchSize / 2, cx = kPatchSize * col + kPatchSize / 2;

@@ -10,6 +10,7 @@
 //
 // Shapes: features are float32 [N, dim, 16, 16] row-major (channel-major per image, patch (row, col)).
 
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -103,6 +104,13 @@ class FeatureBackend {
   // Regress for every job; a backend may run them in one pass (the same predictions). The default calls Regress
   // once per job.
   virtual void RegressBatch(const std::vector<RegressionJob>& jobs);
+
+  // How many tasks RunConcurrently runs side by side (the network backend with NetworkOptions::inter_op: its
+  // workers); 1 = one after the other (the default).
+  virtual int ConcurrentTasks() const { return 1; }
+  // Runs the tasks (which may call this backend) side by side when ConcurrentTasks() > 1, else in order, and
+  // returns when all are done; rethrows the first failing task's exception.
+  virtual void RunConcurrently(const std::vector<std::function<void()>>& tasks);
 };
 
 }  // namespace gigapose

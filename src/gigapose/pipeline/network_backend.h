@@ -3,6 +3,7 @@
 // The trained networks (nn/gigapose_networks.h) as a FeatureBackend: CLIP normalisation of the crops, F_ae,
 // F_ist and the regression heads (inference path: raw (cos, sin)).
 
+#include <algorithm>
 #include <memory>
 #include <string>
 
@@ -34,6 +35,8 @@ class NetworkBackend : public FeatureBackend {
   void Regress(const float* query_ist, const float* template_ist, std::vector<PatchMatch>* matches,
                const RegressionContext& context) override;
   void RegressBatch(const std::vector<RegressionJob>& jobs) override;
+  int ConcurrentTasks() const override { return std::max(1, networks_->inter_op_workers()); }
+  void RunConcurrently(const std::vector<std::function<void()>>& tasks) override { networks_->RunConcurrently(tasks); }
 
   const GigaPoseNetworks& networks() const { return *networks_; }
 

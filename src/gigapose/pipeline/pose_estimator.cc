@@ -99,9 +99,10 @@ struct PoseEstimator::Query {
   // another angle): its F_ae is not computed and its search holds no scores.
   bool skip_crop0 = false;
   // What the passes computed per crop, so that a second pass (canonical_inplane) computes only the crops it adds.
-  std::vector<float> ae;                       // [crops searched][D][16][16] F_ae (zeros for a skipped crop 0)
+  int encoded = 0;                             // crops 0 .. encoded - 1 have their F_ae in ae
+  std::vector<float> ae;                       // [encoded][D][16][16] F_ae (zeros for a skipped crop 0)
   std::vector<LocalSimilarityReport> searches;  // the patch-level search of each crop searched
-  std::map<int, std::vector<float>> ist;        // crop -> [D_ist][16][16] F_ist, for the crops a candidate used
+  std::map<int, std::vector<float>> ist;        // crop -> [D_ist][16][16] F_ist (EncodeCrops, RegressCandidates)
   std::map<std::pair<int, int>, std::vector<PatchMatch>> regressed;  // (crop, template) -> matches with the heads
 };
 
@@ -110,36 +111,6 @@ struct PoseEstimator::Retrieval {
   std::vector<RetrievalCandidate> candidates;
   std::vector<int> crop_of;
 };
-
-void PoseEstimatorOptions::Check() const {
-  network.Check();
-  onboarding.Check();
-  similarity.Check();
-  coarse.Check();
-  GP_CHECK(min_correspondences >= 1) << "min_correspondences must be >= 1, got " << min_correspondences;
-  GP_CHECK(query_rotations >= 0 && query_rotations <= 64)
-      << "query_rotations must be in [0, 64] (0 = the weight file's recommendation), got " << query_rotations;
-  GP_CHECK(canonical_inplane >= -1 && canonical_inplane <= similarity.k)
-      << "canonical_inplane must be -1 (the weight file's), 0 (off) or a number of canonical crops up to the top-K ("
-      << similarity.k << "), got " << canonical_inplane;
-  GP_CHECK(coarse_improvements >= -1 && coarse_improvements <= 1)
-      << "coarse_improvements must be -1 (the weight file's), 0 (off) or 1 (on), got " << coarse_improvements;
-  GP_CHECK(angle_search == -1 || angle_search == 0 || (angle_search >= 2 && angle_search <= 64))
-      << "angle_search must be -1 (the weight file's), 0 (off) or a number of angles in [2, 64], got "
-      << angle_search;
-  GP_CHECK(canonical_reuse_deg >= 0 && canonical_reuse_deg <= 180)
-      << "canonical_reuse_deg must be in [0, 180] degrees, got " << canonical_reuse_deg;
-  GP_CHECK(angle_search_crops >= 1 && angle_search_crops <= 8)
-      << "angle_search_crops must be in [1, 8], got " << angle_search_crops;
-  GP_CHECK(angle_search_grid >= 4 && angle_search_grid <= 16)
-      << "angle_search_grid must be in [4, 16], got " << angle_search_grid;
-  GP_CHECK(similarity_bf16 >= -1 && similarity_bf16 <= 1)
-      << "similarity_bf16 must be -1 (as the networks), 0 (fp32) or 1 (bf16), got " << similarity_bf16;
-  GP_CHECK(angle_search_views >= 0)
-      << "angle_search_views must be >= 0 (0 = every template), got " << angle_search_views;
-  GP_CHECK(query_rotations <= 1 || coarse.method != CoarsePoseMethod::kPnp)
-      << "query_rotations > 1 is not supported with the PnP correspondence method";
-}
 
 PoseEstimator::PoseEstimator(const PoseEstimatorOptions& options, std::shared_ptr<FeatureBackend> backend)
     : options_(options), backend_(std::move(backend)) {
@@ -291,7 +262,7 @@ PoseEstimator::Query PoseEstimator::PrepareQuery(const cv::Mat& rgb, const Detec
   query.patch_masks.push_back(PatchMaskFromImageMask(crop.mask.ptr<uint8_t>(), crop.mask.rows, crop.mask.cols, kPatchGrid));
   if (angle_search() > 0) {
     bool chose_crop0 = false;
-    for (double angle : SearchInplaneAngles(query, bank)) {
+    for (double angle : SearchInplaneAngles(&query, bank)) {
       report->angle_search_deg.push_back(angle * 180.0 / M_PI);
       const bool crop0 = std::abs(std::remainder(angle, 2.0 * M_PI)) < 1e-9;
       if (!crop0) AddRotatedCrop(angle, &query);
@@ -366,38 +337,70 @@ const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank
   });
 }
 
-std::vector<double> PoseEstimator::SearchInplaneAngles(const Query& query, const TemplateBank& bank) {
+std::vector<double> PoseEstimator::SearchInplaneAngles(Query* query, const TemplateBank& bank) {
   const TemplateIndex& index = AngleSearchIndexFor(bank);
   const int grid = options_.angle_search_grid;
-  const std::vector<float> features = backend_->AeFeaturesOnGrid({query.crops[0]}, grid);
-  const std::vector<uint8_t> mask =
-      PatchMaskFromImageMask(query.crops[0].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
-  const LocalSimilarityReport search = index.Search(MapsView(features.data(), 1, bank.ae_dim, grid), mask);
-  return AngleSearchCropAngles(search.template_scores, angle_search(), options_.angle_search_crops);
+  std::vector<float> scores;
+  const auto search = [&] {
+    const std::vector<float> features = backend_->AeFeaturesOnGrid({query->crops[0]}, grid);
+    const std::vector<uint8_t> mask =
+        PatchMaskFromImageMask(query->crops[0].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
+    scores = index.Search(MapsView(features.data(), 1, bank.ae_dim, grid), mask).template_scores;
+  };
+  // Crop 0's F_ae beside the search, when the backend runs two tasks at once and crop 0 is searched whatever the
+  // angle.
+  if (options_.angle_search_keep_crop0 && backend_->ConcurrentTasks() > 1) {
+    EncodeCrops(query, /*with_ist=*/true, search);
+  } else {
+    search();
+  }
+  return AngleSearchCropAngles(scores, angle_search(), options_.angle_search_crops);
+}
+
+void PoseEstimator::EncodeCrops(Query* query, bool with_ist, const std::function<void()>& beside) {
+  const int n = static_cast<int>(query->crops.size());
+  if (query->encoded == 0 && query->skip_crop0) {
+    query->ae.assign(static_cast<size_t>(backend_->AeDim()) * kPatchCount, 0.f);
+    query->encoded = 1;
+  }
+  std::vector<std::function<void()>> tasks;
+  if (beside) tasks.push_back(beside);
+  const std::vector<CropInput> added(query->crops.begin() + query->encoded, query->crops.end());
+  std::vector<float> ae, ist;
+  if (!added.empty()) tasks.push_back([&] { ae = backend_->AeFeatures(added); });
+  std::vector<int> missing;
+  std::vector<CropInput> missing_crops;
+  for (int k = query->skip_crop0 ? 1 : 0; with_ist && k < n; ++k) {
+    if (!query->ist.count(k)) missing.push_back(k), missing_crops.push_back(query->crops[k]);
+  }
+  if (!missing.empty()) tasks.push_back([&] { ist = backend_->IstFeatures(missing_crops); });
+  backend_->RunConcurrently(tasks);
+  query->ae.insert(query->ae.end(), ae.begin(), ae.end());
+  query->encoded = n;
+  const size_t ist_stride = static_cast<size_t>(backend_->IstDim()) * kPatchCount;
+  for (size_t i = 0; i < missing.size(); ++i) {
+    query->ist[missing[i]].assign(ist.begin() + i * ist_stride, ist.begin() + (i + 1) * ist_stride);
+  }
 }
 
 // F_ae of every query crop, the patch-level search (reference §6) of each, merged: each template keeps its
 // best score over the crops (the first crop on ties), the top-K by that score (ties: lower template id) carry
 // the correspondences of their best crop. One crop = the reference's retrieval.
 PoseEstimator::Retrieval PoseEstimator::Retrieve(Query* query, const TemplateBank& bank, EstimateReport* report) {
-  // F_ae and the search of the crops no earlier pass searched.
+  // F_ae (and, with a backend that runs tasks side by side, F_ist beside it) and the search of the crops no
+  // earlier pass searched.
   const size_t done = query->searches.size();
   const size_t ae_stride = static_cast<size_t>(bank.ae_dim) * kPatchCount;
   if (done < query->crops.size()) {
     Timer timer;
-    // A skipped crop 0 keeps its place in ae (zeros) and searches (no scores), so that both stay indexed by crop.
-    const size_t first = done == 0 && query->skip_crop0 ? 1 : done;
-    if (first > done) {
-      query->ae.resize(query->ae.size() + ae_stride, 0.f);
-      query->searches.emplace_back();
-    }
-    const std::vector<CropInput> added(query->crops.begin() + first, query->crops.end());
-    const std::vector<float> ae = backend_->AeFeatures(added);
-    query->ae.insert(query->ae.end(), ae.begin(), ae.end());
+    EncodeCrops(query, /*with_ist=*/backend_->ConcurrentTasks() > 1);
     report->timings.ae_ms += timer.ElapsedMs();
     timer.Restart();
-    const FeatureMapsView view =
-        MapsView(query->ae.data() + first * ae_stride, static_cast<int>(added.size()), bank.ae_dim, kPatchGrid);
+    // A skipped crop 0 keeps its place in searches (no scores), so that they stay indexed by crop.
+    const size_t first = done == 0 && query->skip_crop0 ? 1 : done;
+    if (first > done) query->searches.emplace_back();
+    const int count = static_cast<int>(query->crops.size() - first);
+    const FeatureMapsView view = MapsView(query->ae.data() + first * ae_stride, count, bank.ae_dim, kPatchGrid);
     const std::vector<std::vector<uint8_t>> masks(query->patch_masks.begin() + first, query->patch_masks.end());
     for (LocalSimilarityReport& search : IndexFor(bank).SearchBatch(view, masks)) {
       query->searches.push_back(std::move(search));

@@ -138,7 +138,9 @@ struct PoseHypothesis {
 };
 
 struct EstimateTimings {
-  double preprocess_ms = 0;    // masking, crop, normalisation
+  // With the network backend's inter-op workers (NetworkOptions::inter_op) some stages run side by side and count
+  // in the one they run beside: crop 0's F_ae in the angle search's preprocess_ms, F_ist in ae_ms.
+  double preprocess_ms = 0;    // masking, crop, normalisation, the angle search
   double ae_ms = 0;            // F_ae of the query
   double retrieval_ms = 0;     // patch similarity + top-K
   double ist_ms = 0;           // F_ist of the query + heads for every correspondence of the K candidates
@@ -222,11 +224,18 @@ class PoseEstimator {
   const TemplateIndex& AngleSearchIndexFor(const TemplateBank& bank);
   // angle_search: the in-plane angles (rad) of the angle_search_crops query crops that best undo the query's
   // rotation (the angles whose best rotated template scores highest, negated), best first.
-  std::vector<double> SearchInplaneAngles(const Query& query, const TemplateBank& bank);
+  // With a backend that runs tasks side by side, crop 0's F_ae is computed beside the search's (EncodeCrops).
+  std::vector<double> SearchInplaneAngles(Query* query, const TemplateBank& bank);
+  // F_ae of the crops not encoded yet (zeros for a skipped crop 0) and, with `with_ist`, the F_ist of every
+  // crop without it (RegressCandidates needs it for each crop a candidate uses, most of them), side by side
+  // with each other and with `beside` when the backend can (FeatureBackend::RunConcurrently); the same features
+  // either way.
+  void EncodeCrops(Query* query, bool with_ist, const std::function<void()>& beside = nullptr);
   Query PrepareQuery(const cv::Mat& rgb, const Detection& detection, const TemplateBank& bank, EstimateReport* report);
   // Appends the query cropped rotated in-plane by `angle` (rad, about the detection box centre).
   static void AddRotatedCrop(double angle, Query* query);
-  // Computes F_ae and the search of the crops not searched yet (kept in *query), and merges all crops' searches.
+  // Computes F_ae (EncodeCrops) and the search of the crops not searched yet (kept in *query), and merges all
+  // crops' searches.
   Retrieval Retrieve(Query* query, const TemplateBank& bank, EstimateReport* report);
   // F_ist (of the crops not encoded yet, kept in *query) and the heads of the candidates' correspondences.
   std::vector<CoarseCandidate> RegressCandidates(Query* query, const Retrieval& retrieval,

@@ -1,5 +1,5 @@
 gigapose_add_library(NAME gigapose_util
-  SRCS check.cc file.cc half.cc logging.cc option_registry.cc progress_bar.cc runtime_env.cc statistics.cc
+  SRCS check.cc file.cc half.cc logging.cc option_registry.cc progress_bar.cc runtime_env.cc statistics.cc worker_pool.cc
   PUBLIC_LINK_LIBS nlohmann_json::nlohmann_json Threads::Threads)
 
 if(GIGAPOSE_TESTS_ENABLED)
@@ -14,3 +14,4 @@ if(GIGAPOSE_BENCHMARKS_ENABLED)
 endif()
 
 gigapose_add_test(NAME util_test SRCS util_test.cc LINK_LIBS gigapose_util)
+gigapose_add_test(NAME worker_pool_test SRCS worker_pool_test.cc LINK_LIBS gigapose_util)
