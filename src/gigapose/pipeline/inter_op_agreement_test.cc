@@ -19,19 +19,13 @@
 
 #include "gigapose/bop/example_image.h"
 #include "gigapose/geometry/rotation.h"
+#include "gigapose/pipeline/example_queries_testing.h"
 #include "gigapose/pipeline/pose_estimator.h"
-#include "gigapose/render/synthetic_scene.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
 
 namespace gigapose {
 namespace {
-
-struct Query {
-  cv::Mat rgb;
-  Detection detection;
-  CameraIntrinsics camera;
-};
 
 std::unique_ptr<PoseEstimator> MakeEstimator(bool inter_op, const PoseEstimatorOptions& base) {
   PoseEstimatorOptions options = base;
@@ -52,13 +46,7 @@ double MaxAbsDiff(const std::vector<float>& a, const std::vector<float>& b) {
 
 TEST(InterOpAgreement, OnboardingAndEstimatesAreThoseOfOneForwardAtATime) {
   const ExampleImage example = LoadExampleImage(JoinPaths(testing::SourceDir(), "examples/lmo_obj5"));
-  std::vector<Query> queries;
-  queries.push_back({example.rgb, Detection{example.mask, std::nullopt}, example.camera});
-  for (unsigned seed = 1; seed <= 6; ++seed) {
-    const SyntheticScene scene = RenderSyntheticScene(example.mesh, example.diameter_mm, SyntheticSceneOptions(), seed);
-    if (cv::countNonZero(scene.mask) == 0) continue;
-    queries.push_back({scene.rgb, Detection{scene.mask, std::nullopt}, scene.camera});
-  }
+  const std::vector<testing::ExampleQuery> queries = testing::ExampleQueries(example, 6);
   PoseEstimatorOptions recommended, without_crop0, four_crops;
   without_crop0.angle_search_keep_crop0 = false;
   four_crops.angle_search = 0;
@@ -81,7 +69,7 @@ TEST(InterOpAgreement, OnboardingAndEstimatesAreThoseOfOneForwardAtATime) {
     ASSERT_EQ(inter->backend().ConcurrentTasks(), 2);
     double score = 0, rotation_deg = 0, translation_mm = 0;
     for (size_t q = 0; q < queries.size(); ++q) {
-      const Query& query = queries[q];
+      const testing::ExampleQuery& query = queries[q];
       const EstimateReport a = serial->Estimate(query.rgb, query.detection, query.camera, bank_serial);
       const EstimateReport b = inter->Estimate(query.rgb, query.detection, query.camera, bank_inter);
       EXPECT_EQ(a.angle_search_deg, b.angle_search_deg) << name << ", query " << q;

@@ -16,19 +16,13 @@
 #include <vector>
 
 #include "gigapose/bop/example_image.h"
+#include "gigapose/pipeline/example_queries_testing.h"
 #include "gigapose/pipeline/pose_estimator.h"
-#include "gigapose/render/synthetic_scene.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/runtime_env.h"
 
 namespace gigapose {
 namespace {
-
-struct Query {
-  cv::Mat rgb;
-  Detection detection;
-  CameraIntrinsics camera;
-};
 
 struct Setup {
   std::unique_ptr<PoseEstimator> estimator;
@@ -36,12 +30,7 @@ struct Setup {
 };
 
 void Register(const std::string& weights, const std::shared_ptr<const ExampleImage>& example) {
-  auto queries = std::make_shared<std::vector<Query>>();
-  queries->push_back({example->rgb, Detection{example->mask, std::nullopt}, example->camera});
-  for (unsigned seed = 1; queries->size() < 6; ++seed) {
-    const SyntheticScene scene = RenderSyntheticScene(example->mesh, example->diameter_mm, SyntheticSceneOptions(), seed);
-    if (cv::countNonZero(scene.mask) > 0) queries->push_back({scene.rgb, Detection{scene.mask, std::nullopt}, scene.camera});
-  }
+  const auto queries = std::make_shared<const std::vector<testing::ExampleQuery>>(testing::ExampleQueries(*example, 5));
   for (const bool inter_op : {true, false}) {
     const std::string name = std::string("Estimate/") + (inter_op ? "inter_op" : "one_forward_at_a_time");
     benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& state) {
@@ -54,11 +43,11 @@ void Register(const std::string& weights, const std::shared_ptr<const ExampleIma
         options.onboarding.show_progress = false;
         setup.estimator = PoseEstimator::Create(options);
         setup.bank = setup.estimator->Onboard(example->mesh, example->mesh_path);
-        for (const Query& q : *queries) setup.estimator->Estimate(q.rgb, q.detection, q.camera, setup.bank);  // warm-up
+        for (const testing::ExampleQuery& q : *queries) setup.estimator->Estimate(q.rgb, q.detection, q.camera, setup.bank);  // warm-up
       }
       EstimateTimings sum;
       for (auto _ : state) {
-        for (const Query& q : *queries) {
+        for (const testing::ExampleQuery& q : *queries) {
           const EstimateReport report = setup.estimator->Estimate(q.rgb, q.detection, q.camera, setup.bank);
           benchmark::DoNotOptimize(report.hypotheses.data());
           sum.preprocess_ms += report.timings.preprocess_ms;

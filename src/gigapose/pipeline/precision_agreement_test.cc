@@ -27,20 +27,13 @@
 
 #include "gigapose/bop/example_image.h"
 #include "gigapose/geometry/rotation.h"
+#include "gigapose/pipeline/example_queries_testing.h"
 #include "gigapose/pipeline/pose_estimator.h"
-#include "gigapose/render/synthetic_scene.h"
 #include "gigapose/util/file.h"
 #include "gigapose/util/testing.h"
 
 namespace gigapose {
 namespace {
-
-struct Query {
-  cv::Mat rgb;
-  Detection detection;
-  CameraIntrinsics camera;
-  Rigid3d cam_from_obj;  // ground truth (mm)
-};
 
 std::unique_ptr<PoseEstimator> MakeEstimator(bool bf16) {
   PoseEstimatorOptions options;
@@ -59,13 +52,7 @@ TEST(PrecisionAgreement, Bf16AgreesWithFp32OnTheShippedModel) {
   const std::string weights = JoinPaths(testing::SourceDir(), "models/gigapose-lite.gpw");
   ASSERT_TRUE(FileExists(weights)) << weights;
   const ExampleImage example = LoadExampleImage(JoinPaths(testing::SourceDir(), "examples/lmo_obj5"));
-  std::vector<Query> queries;
-  queries.push_back({example.rgb, Detection{example.mask, std::nullopt}, example.camera, example.cam_from_obj});
-  for (unsigned seed = 1; seed <= 16; ++seed) {
-    const SyntheticScene scene = RenderSyntheticScene(example.mesh, example.diameter_mm, SyntheticSceneOptions(), seed);
-    if (cv::countNonZero(scene.mask) == 0) continue;
-    queries.push_back({scene.rgb, Detection{scene.mask, std::nullopt}, scene.camera, scene.cam_from_obj});
-  }
+  const std::vector<testing::ExampleQuery> queries = testing::ExampleQueries(example, 16);
 
   std::unique_ptr<PoseEstimator> fp32 = MakeEstimator(false);
   std::unique_ptr<PoseEstimator> bf16 = MakeEstimator(true);
