@@ -100,7 +100,8 @@ void AddPrecisionFlags(CLI::App* app, NetworkOptions* network) {
                 "comparison)");
   app->add_flag("--no-inter-op", [network](int64_t) { network->inter_op = false; },
                 "run every network forward on the calling thread over all threads, instead of small forwards side by "
-                "side on single-threaded workers (the same results, slower on small CPUs; for comparison)");
+                "side on single-threaded workers (the same results; slower on quiet cores, faster on cores busy with other "
+                "work, such as a build)");
 }
 
 void AddRegistryFlags(CLI::App* app, OptionRegistry* registry, const std::vector<std::string>& prefixes,

@@ -49,8 +49,9 @@ struct NetworkOptions {
   // worker thread per intra-op thread, each with one intra-op thread. A call of n >= 2 images gives each worker
   // a contiguous share of them, and RunConcurrently runs independent calls side by side. These small networks'
   // forwards of one or two images do not get faster with more intra-op threads; two single-threaded ones at
-  // once take the time of one (docs/BENCHMARKS.md "Session 18"). false: every forward on the calling thread
-  // over all num_threads.
+  // once take the time of one (docs/BENCHMARKS.md "Session 18"). Each side-by-side section waits for its slowest
+  // worker, so on a machine busy with other work it gains less or loses. false: every forward on the calling
+  // thread over all num_threads.
   bool inter_op = true;
   // Convolution weights and inputs in channels-last (NHWC) memory, oneDNN's own layout on the CPU, instead of
   // PyTorch's default NCHW: the same kernels without a layout reorder around every convolution (measured 1.5-1.8x

@@ -109,7 +109,7 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
   r->Add("network.threads", &o->network.num_threads, "torch threads (0 = all cores)");
   r->Add("network.inter_op", &o->network.inter_op,
          "small forwards side by side on single-threaded workers, one per thread (the same results; false: every "
-         "forward over all threads)");
+         "forward over all threads, for a machine busy with other work)");
 }
 
 void RegisterOptions(RefinementOptions* o, OptionRegistry* r, const std::string& p) {
