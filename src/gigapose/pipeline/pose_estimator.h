@@ -139,7 +139,8 @@ struct PoseHypothesis {
 
 struct EstimateTimings {
   // With the network backend's inter-op workers (NetworkOptions::inter_op) some stages run side by side and count
-  // in the one they run beside: crop 0's F_ae in the angle search's preprocess_ms, F_ist in ae_ms.
+  // in the one they run beside: crop 0's F_ae and F_ist in preprocess_ms (the angle search), the other crops'
+  // F_ist in ae_ms.
   double preprocess_ms = 0;    // masking, crop, normalisation, the angle search
   double ae_ms = 0;            // F_ae of the query
   double retrieval_ms = 0;     // patch similarity + top-K
@@ -224,7 +225,8 @@ class PoseEstimator {
   const TemplateIndex& AngleSearchIndexFor(const TemplateBank& bank);
   // angle_search: the in-plane angles (rad) of the angle_search_crops query crops that best undo the query's
   // rotation (the angles whose best rotated template scores highest, negated), best first.
-  // With a backend that runs tasks side by side, crop 0's F_ae is computed beside the search's (EncodeCrops).
+  // With a backend that runs tasks side by side, crop 0's F_ae and F_ist are computed beside the search
+  // (EncodeCrops).
   std::vector<double> SearchInplaneAngles(Query* query, const TemplateBank& bank);
   // F_ae of the crops not encoded yet (zeros for a skipped crop 0) and, with `with_ist`, the F_ist of every
   // crop without it (RegressCandidates needs it for each crop a candidate uses, most of them), side by side
