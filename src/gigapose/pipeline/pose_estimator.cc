@@ -366,20 +366,27 @@ void PoseEstimator::EncodeCrops(Query* query, bool with_ist, const std::function
   std::vector<std::function<void()>> tasks;
   if (beside) tasks.push_back(beside);
   const std::vector<CropInput> added(query->crops.begin() + query->encoded, query->crops.end());
-  std::vector<float> ae, ist;
+  std::vector<float> ae;
   if (!added.empty()) tasks.push_back([&] { ae = backend_->AeFeatures(added); });
   std::vector<int> missing;
-  std::vector<CropInput> missing_crops;
   for (int k = query->skip_crop0 ? 1 : 0; with_ist && k < n; ++k) {
-    if (!query->ist.count(k)) missing.push_back(k), missing_crops.push_back(query->crops[k]);
+    if (!query->ist.count(k)) missing.push_back(k);
   }
-  if (!missing.empty()) tasks.push_back([&] { ist = backend_->IstFeatures(missing_crops); });
+  // The other tasks read query->crops only, so this one may fill query->ist.
+  if (!missing.empty()) tasks.push_back([&] { EncodeIst(query, missing); });
   backend_->RunConcurrently(tasks);
   query->ae.insert(query->ae.end(), ae.begin(), ae.end());
   query->encoded = n;
-  const size_t ist_stride = static_cast<size_t>(backend_->IstDim()) * kPatchCount;
-  for (size_t i = 0; i < missing.size(); ++i) {
-    query->ist[missing[i]].assign(ist.begin() + i * ist_stride, ist.begin() + (i + 1) * ist_stride);
+}
+
+void PoseEstimator::EncodeIst(Query* query, const std::vector<int>& crops) {
+  if (crops.empty()) return;
+  std::vector<CropInput> inputs;
+  for (int k : crops) inputs.push_back(query->crops[k]);
+  const std::vector<float> ist = backend_->IstFeatures(inputs);
+  const size_t stride = static_cast<size_t>(backend_->IstDim()) * kPatchCount;
+  for (size_t i = 0; i < crops.size(); ++i) {
+    query->ist[crops[i]].assign(ist.begin() + i * stride, ist.begin() + (i + 1) * stride);
   }
 }
 
@@ -447,15 +454,7 @@ std::vector<CoarseCandidate> PoseEstimator::RegressCandidates(Query* query, cons
   for (int k : retrieval.crop_of) {
     if (!query->ist.count(k) && std::find(missing.begin(), missing.end(), k) == missing.end()) missing.push_back(k);
   }
-  const size_t ist_stride = static_cast<size_t>(bank.ist_dim) * kPatchCount;
-  if (!missing.empty()) {
-    std::vector<CropInput> inputs;
-    for (int k : missing) inputs.push_back(query->crops[k]);
-    const std::vector<float> ist = backend_->IstFeatures(inputs);
-    for (size_t i = 0; i < missing.size(); ++i) {
-      query->ist[missing[i]].assign(ist.begin() + i * ist_stride, ist.begin() + (i + 1) * ist_stride);
-    }
-  }
+  EncodeIst(query, missing);
   std::vector<CoarseCandidate> candidates(retrieval.candidates.size());
   std::vector<RegressionJob> jobs;
   for (size_t i = 0; i < retrieval.candidates.size(); ++i) {

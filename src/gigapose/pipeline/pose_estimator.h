@@ -233,6 +233,8 @@ class PoseEstimator {
   // with each other and with `beside` when the backend can (FeatureBackend::RunConcurrently); the same features
   // either way.
   void EncodeCrops(Query* query, bool with_ist, const std::function<void()>& beside = nullptr);
+  // F_ist of the given crops (one backend call), into query->ist.
+  void EncodeIst(Query* query, const std::vector<int>& crops);
   Query PrepareQuery(const cv::Mat& rgb, const Detection& detection, const TemplateBank& bank, EstimateReport* report);
   // Appends the query cropped rotated in-plane by `angle` (rad, about the detection box centre).
   static void AddRotatedCrop(double angle, Query* query);
