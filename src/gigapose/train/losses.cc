@@ -13,6 +13,8 @@ void LossOptions::Check() const {
   GP_CHECK(rotation_weight >= 0) << "LossOptions.rotation_weight must be >= 0, got " << rotation_weight;
   GP_CHECK(angle_rank_weight >= 0) << "LossOptions.angle_rank_weight must be >= 0, got " << angle_rank_weight;
   GP_CHECK(angle_rank_tau > 0) << "LossOptions.angle_rank_tau must be > 0, got " << angle_rank_tau;
+  GP_CHECK(angle_rank_other_view_angles >= 0 && angle_rank_other_view_angles != 1)
+      << "LossOptions.angle_rank_other_view_angles must be 0 or >= 2, got " << angle_rank_other_view_angles;
   GP_CHECK(angle_rank_copies >= 2 && angle_rank_copies <= 16)
       << "LossOptions.angle_rank_copies must be in [2, 16], got " << angle_rank_copies;
   GP_CHECK(angle_rank_step_deg > 0 && angle_rank_step_deg * 2 < 180)
@@ -105,18 +107,17 @@ RegressionLosses ComputeRegressionLosses(const torch::Tensor& pred_scale, const 
   return out;
 }
 
-AngleRankResult AngleRankLoss(const torch::Tensor& query, const torch::Tensor& query_cells, const torch::Tensor& copies,
-                              const torch::Tensor& copy_cells, double tau) {
+torch::Tensor AngleSearchScores(const torch::Tensor& query, const torch::Tensor& query_cells,
+                                const torch::Tensor& copies, const torch::Tensor& copy_cells) {
   GP_CHECK(query.dim() == 4 && copies.dim() == 5) << "AngleRankLoss: query must be B x D x g x g and copies "
                                                   << "B x K x D x g x g, got " << query.sizes() << " and "
                                                   << copies.sizes();
   const int64_t b = query.size(0), d = query.size(1), cells = query.size(2) * query.size(3), k = copies.size(1);
-  GP_CHECK(copies.size(0) == b && copies.size(2) == d && copies.size(3) * copies.size(4) == cells && k >= 2)
+  GP_CHECK(copies.size(0) == b && copies.size(2) == d && copies.size(3) * copies.size(4) == cells && k >= 1)
       << "AngleRankLoss: copies " << copies.sizes() << " do not fit the query " << query.sizes();
   GP_CHECK(query_cells.sizes() == torch::IntArrayRef({b, cells}) &&
            copy_cells.sizes() == torch::IntArrayRef({b, k, cells}))
       << "AngleRankLoss: cell masks " << query_cells.sizes() << ", " << copy_cells.sizes() << " do not fit";
-  GP_CHECK(tau > 0) << "AngleRankLoss: tau must be > 0, got " << tau;
   const torch::Tensor q = query.reshape({b, d, cells}).to(torch::kFloat32);                  // B x D x P
   const torch::Tensor c = copies.reshape({b, k, d, cells}).to(torch::kFloat32);              // B x K x D x P
   const torch::Tensor sim = torch::einsum("bdp,bkdq->bkpq", {q, c});                         // B x K x P x P
@@ -125,7 +126,19 @@ AngleRankResult AngleRankLoss(const torch::Tensor& query, const torch::Tensor& q
   const torch::Tensor query_mask = query_cells.to(torch::kFloat32).unsqueeze(1);             // B x 1 x P
   const torch::Tensor count = query_mask.sum(2);                                             // B x 1
   const torch::Tensor scores = (best * query_mask).sum(2) / count.clamp_min(1);              // B x K
-  const torch::Tensor used = count.squeeze(1).gt(0).logical_and(copy_cells.to(torch::kBool).any(2).all(1));
+  return scores.masked_fill(copy_cells.to(torch::kBool).any(2).logical_not(), -2.0);
+}
+
+AngleRankResult AngleRankLoss(const torch::Tensor& query, const torch::Tensor& query_cells, const torch::Tensor& copies,
+                              const torch::Tensor& copy_cells, double tau) {
+  GP_CHECK(copies.dim() == 5 && copies.size(1) >= 2) << "AngleRankLoss: copies must be B x K x D x g x g with K >= 2, "
+                                                     << "got " << copies.sizes();
+  GP_CHECK(tau > 0) << "AngleRankLoss: tau must be > 0, got " << tau;
+  const torch::Tensor scores = AngleSearchScores(query, query_cells, copies, copy_cells);  // B x K
+  const torch::Tensor has_cells = copy_cells.to(torch::kBool).any(2);                       // B x K
+  const torch::Tensor used = query_cells.to(torch::kBool).any(1)
+                                 .logical_and(has_cells.select(1, 0))
+                                 .logical_and(has_cells.slice(1, 1).any(1));
   AngleRankResult out;
   out.scores = scores.detach();
   out.num_pairs = used.sum().item<int64_t>();
@@ -133,7 +146,8 @@ AngleRankResult AngleRankLoss(const torch::Tensor& query, const torch::Tensor& q
     out.loss = scores.sum() * 0;
     return out;
   }
-  const torch::Tensor logits = scores.index({used}) / tau;
+  // Copies without a cell: a logit far below any other (scores lie in [-1, 1]), so that softmax leaves them out.
+  const torch::Tensor logits = (scores / tau).masked_fill(has_cells.logical_not(), -1e4).index({used});
   out.loss = torch::nn::functional::cross_entropy(logits, torch::zeros({out.num_pairs}, torch::kInt64));
   out.accuracy = logits.detach().argmax(1).eq(0).to(torch::kFloat64).mean().item<double>();
   return out;

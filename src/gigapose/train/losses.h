@@ -41,6 +41,9 @@ struct LossOptions {
   int angle_rank_copies = 4;            // copies per pair: GT, +step, -step, then random angles >= 2 steps off
   double angle_rank_step_deg = 22.5;    // the search's step (360 / angle_search)
   int angle_rank_grid = 12;             // the search's cells (PoseEstimatorOptions::angle_search_grid)
+  // With sampler.other_views: the candidate angles per other view, of which the loss keeps the one F_ae scores
+  // highest (AngleCopies::other_view_angles; 0 = all 15 of the search's other angles).
+  int angle_rank_other_view_angles = 0;
   void Check() const;
 };
 
@@ -75,7 +78,8 @@ torch::Tensor InplaneNormPenalty(const torch::Tensor& raw_cos_sin);
 // copy 0 as the target.
 //   query: B x D x g x g (L2-normalised over D), query_cells: B x g*g bool (object cells);
 //   copies: B x K x D x g x g (normalised), copy_cells: B x K x g*g bool; K >= 2.
-// Pairs without an object cell in the query or in any copy are left out; with none left the loss is 0.
+// A copy without an object cell is left out of its pair's softmax. Pairs without an object cell in the query or
+// in copy 0, or with no other copy left, are left out; with none left the loss is 0.
 struct AngleRankResult {
   torch::Tensor loss;     // scalar
   torch::Tensor scores;   // B x K (detached)
@@ -84,6 +88,11 @@ struct AngleRankResult {
 };
 AngleRankResult AngleRankLoss(const torch::Tensor& query, const torch::Tensor& query_cells, const torch::Tensor& copies,
                               const torch::Tensor& copy_cells, double tau);
+
+// The scores of AngleRankLoss alone (B x K float32; a copy without an object cell scores -2, below any other),
+// for the same inputs. The trainer picks each other view's hardest angle with it (AngleCopies::other_views).
+torch::Tensor AngleSearchScores(const torch::Tensor& query, const torch::Tensor& query_cells,
+                                const torch::Tensor& copies, const torch::Tensor& copy_cells);
 
 struct RegressionLosses {
   torch::Tensor scale;    // 0-d

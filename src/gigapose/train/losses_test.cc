@@ -177,6 +177,18 @@ TEST(Losses, AngleRankLossScoresEachCopyAsTheSearchAndRanksTheGtCopyFirst) {
   EXPECT_NEAR(swapped.loss.item<double>(), std::log(1 + std::exp(0.5 / tau)), 1e-4);
   // Nothing usable: a zero loss, not a NaN.
   EXPECT_EQ(AngleRankLoss(query, torch::zeros_like(query_cells), copies, copy_cells, tau).loss.item<double>(), 0.0);
+  // A copy without an object cell is left out of the softmax: the loss is that of the other copies alone.
+  const torch::Tensor three = torch::cat({copies.detach(), copies.detach().select(1, 1).unsqueeze(1)}, 1);
+  torch::Tensor three_cells = torch::cat({copy_cells, copy_cells.select(1, 1).unsqueeze(1)}, 1);
+  three_cells.select(1, 2).fill_(false);
+  const AngleRankResult left_out = AngleRankLoss(query, query_cells, three, three_cells, tau);
+  EXPECT_EQ(left_out.num_pairs, 1);
+  EXPECT_NEAR(left_out.loss.item<double>(), r.loss.item<double>(), 1e-6);
+  EXPECT_EQ(AngleSearchScores(query, query_cells, three, three_cells)[0][2].item<float>(), -2.0f);
+  // Copy 0 without a cell: the pair is left out.
+  torch::Tensor no_first = copy_cells.clone();
+  no_first.select(1, 0).fill_(false);
+  EXPECT_EQ(AngleRankLoss(query, query_cells, copies.detach(), no_first, tau).num_pairs, 0);
   EXPECT_THROW(AngleRankLoss(query, query_cells, copies.select(1, 0), copy_cells, tau), gigapose::Error);
   EXPECT_THROW(AngleRankLoss(query, query_cells, copies, copy_cells, 0.0), gigapose::Error);
 }

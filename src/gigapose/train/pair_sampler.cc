@@ -63,6 +63,9 @@ std::string CorpusMeshSource::Name(int index) const { return entries_.at(index).
 void PairSamplerOptions::Check() const {
   GP_CHECK(inplane_mode == "uniform" || inplane_mode == "upright" || inplane_mode == "fixed")
       << "PairSamplerOptions.inplane_mode must be uniform, upright or fixed, got '" << inplane_mode << "'";
+  GP_CHECK(other_views >= 0) << "PairSamplerOptions.other_views must be >= 0, got " << other_views;
+  GP_CHECK(other_view_min_deg >= 0 && other_view_min_deg < 180)
+      << "PairSamplerOptions.other_view_min_deg must be in [0, 180), got " << other_view_min_deg;
   GP_CHECK(upright_scale_deg > 0) << "PairSamplerOptions.upright_scale_deg must be > 0, got " << upright_scale_deg;
   GP_CHECK(flat_light_probability >= 0 && flat_light_probability <= 1)
       << "PairSamplerOptions.flat_light_probability must be in [0, 1], got " << flat_light_probability;
@@ -246,6 +249,44 @@ bool PairSampler::RenderQueryScene(int object_index, std::mt19937_64& rng, Query
   return true;
 }
 
+bool PairSampler::RenderTemplateCrop(int object_index, int template_index, cv::Mat* rgb, cv::Mat* mask,
+                                     CropTransform* crop) {
+  renderer_->set_lighting(Lighting::kFlat);
+  const RenderResult templ = renderer_->Render({{object_index, templates_[template_index]}}, TemplateCamera(),
+                                               RenderRequest());
+  const cv::Mat& t_mask = templ.visible_masks[0];
+  if (cv::countNonZero(t_mask) == 0) return false;
+  cv::Mat t_masked = cv::Mat::zeros(templ.rgb.size(), CV_8UC3);
+  templ.rgb.copyTo(t_masked, t_mask);
+  *crop = ComputeCropResizePad(TightBox(t_mask), options_.keypoints.image_size);
+  *rgb = ApplyCropResizePad(t_masked, *crop);
+  *mask = ApplyCropResizePad(t_mask, *crop);
+  return true;
+}
+
+bool PairSampler::AddOtherViews(TrainingPair* pair) {
+  if (options_.other_views == 0) return true;
+  std::vector<int> candidates;
+  const Eigen::Matrix3d& own = templates_[pair->template_index].rotation;
+  for (int i = 0; i < static_cast<int>(templates_.size()); ++i) {
+    if (ViewingAngleDeg(own, templates_[i].rotation) >= options_.other_view_min_deg) candidates.push_back(i);
+  }
+  GP_CHECK(static_cast<int>(candidates.size()) >= options_.other_views)
+      << "PairSamplerOptions: only " << candidates.size() << " templates lie " << options_.other_view_min_deg
+      << " deg or more from a template, fewer than other_views = " << options_.other_views;
+  // Their own generator, so that the rest of the pair is the pair drawn without other views.
+  std::mt19937_64 rng(pair->seed ^ 0x6a09e667f3bcc909ULL);
+  std::shuffle(candidates.begin(), candidates.end(), rng);
+  for (int i = 0; i < options_.other_views; ++i) {
+    TrainingPair::OtherView view;
+    view.template_index = candidates[i];
+    CropTransform crop;
+    if (!RenderTemplateCrop(pair->object_index, view.template_index, &view.rgb, &view.mask, &crop)) return false;
+    pair->other_views.push_back(std::move(view));
+  }
+  return true;
+}
+
 TrainingPair PairSampler::Sample(uint64_t seed) {
   std::mt19937_64 rng(seed);
   const int n = meshes_->size();
@@ -274,26 +315,20 @@ TrainingPair PairSampler::Sample(uint64_t seed) {
     // The nearest template, rendered as onboarding does.
     pair.template_index = NearestTemplateIndex(templates_, query_pose.rotation);
     const Rigid3d& template_pose = templates_[pair.template_index];
-    const CameraIntrinsics template_camera = TemplateCamera();
-    renderer_->set_lighting(Lighting::kFlat);
-    RenderRequest template_request;
-    const RenderResult templ = renderer_->Render({{pair.object_index, template_pose}}, template_camera, template_request);
-    const cv::Mat& t_mask = templ.visible_masks[0];
-    if (cv::countNonZero(t_mask) == 0) continue;
-    cv::Mat t_masked = cv::Mat::zeros(templ.rgb.size(), CV_8UC3);
-    templ.rgb.copyTo(t_masked, t_mask);
-    const CropTransform t_crop = ComputeCropResizePad(TightBox(t_mask), size);
-    pair.template_rgb = ApplyCropResizePad(t_masked, t_crop);
-    pair.template_mask = ApplyCropResizePad(t_mask, t_crop);
+    CropTransform t_crop;
+    if (!RenderTemplateCrop(pair.object_index, pair.template_index, &pair.template_rgb, &pair.template_mask, &t_crop)) {
+      continue;
+    }
     pair.templ.crop_mask = pair.template_mask;
     pair.templ.crop_from_image = t_crop.crop_from_image;
-    pair.templ.camera = template_camera;
+    pair.templ.camera = TemplateCamera();
     pair.templ.cam_from_obj = template_pose;
 
     pair.correspondences = SamplePatchCorrespondences(pair.query, scene.depth, pair.templ, options_.keypoints);
     if (pair.correspondences.num_valid() < options_.min_correspondences) continue;
     pair.relative_scale = RelativeScale(pair.query, pair.templ);
     pair.inplane_angle = RelativeInplane(pair.query, pair.templ);
+    if (!AddOtherViews(&pair)) continue;
     return pair;
   }
   GP_THROW() << "PairSampler: no usable pair after " << options_.max_attempts << " attempts (seed " << seed
@@ -307,7 +342,9 @@ void PairQueueOptions::Check() const {
 
 namespace {
 
-constexpr char kPairMagic[8] = {'G', 'P', 'P', 'A', 'I', 'R', '0', '1'};
+// Version 01: no other views; 02 adds them (a count, then each view's template index, RGB and mask).
+constexpr char kPairMagic[6] = {'G', 'P', 'P', 'A', 'I', 'R'};
+constexpr char kPairVersion1[2] = {'0', '1'}, kPairVersion2[2] = {'0', '2'};
 
 class ByteWriter {
  public:
@@ -358,6 +395,7 @@ class ByteReader {
 void WritePairFile(const std::string& path, const TrainingPair& pair) {
   ByteWriter w;
   for (char ch : kPairMagic) w.Put(ch);
+  for (char ch : kPairVersion2) w.Put(ch);
   w.Put<uint64_t>(pair.seed);
   w.Put<int32_t>(pair.object_index);
   w.Put<int32_t>(pair.template_index);
@@ -385,6 +423,13 @@ void WritePairFile(const std::string& path, const TrainingPair& pair) {
   cv::cvtColor(pair.template_rgb, bgr, cv::COLOR_RGB2BGR);
   w.PutPng(bgr);
   w.PutPng(pair.template_mask);
+  w.Put<int32_t>(static_cast<int32_t>(pair.other_views.size()));
+  for (const TrainingPair::OtherView& view : pair.other_views) {
+    w.Put<int32_t>(view.template_index);
+    cv::cvtColor(view.rgb, bgr, cv::COLOR_RGB2BGR);
+    w.PutPng(bgr);
+    w.PutPng(view.mask);
+  }
   WriteBinaryFile(path, w.bytes.data(), w.bytes.size());
 }
 
@@ -392,6 +437,10 @@ TrainingPair ReadPairFile(const std::string& path) {
   const std::vector<char> bytes = ReadBinaryFile(path);
   ByteReader r(bytes, path);
   for (char ch : kPairMagic) GP_CHECK(r.Get<char>() == ch) << "'" << path << "' is not a gigapose pair file";
+  const char version[2] = {r.Get<char>(), r.Get<char>()};
+  const bool v2 = std::equal(version, version + 2, kPairVersion2);
+  GP_CHECK(v2 || std::equal(version, version + 2, kPairVersion1))
+      << "'" << path << "' is a gigapose pair file of an unknown version '" << version[0] << version[1] << "'";
   TrainingPair pair;
   pair.seed = r.Get<uint64_t>();
   pair.object_index = r.Get<int32_t>();
@@ -423,6 +472,16 @@ TrainingPair ReadPairFile(const std::string& path) {
   pair.query_mask = r.GetPng(cv::IMREAD_GRAYSCALE);
   cv::cvtColor(r.GetPng(cv::IMREAD_COLOR), pair.template_rgb, cv::COLOR_BGR2RGB);
   pair.template_mask = r.GetPng(cv::IMREAD_GRAYSCALE);
+  const int32_t other_views = v2 ? r.Get<int32_t>() : 0;
+  GP_CHECK(other_views >= 0 && other_views <= 1000) << "pair file '" << path << "' has " << other_views
+                                                   << " other views";
+  for (int32_t i = 0; i < other_views; ++i) {
+    TrainingPair::OtherView view;
+    view.template_index = r.Get<int32_t>();
+    cv::cvtColor(r.GetPng(cv::IMREAD_COLOR), view.rgb, cv::COLOR_BGR2RGB);
+    view.mask = r.GetPng(cv::IMREAD_GRAYSCALE);
+    pair.other_views.push_back(std::move(view));
+  }
   GP_CHECK(r.done()) << "pair file '" << path << "' has trailing bytes";
   return pair;
 }

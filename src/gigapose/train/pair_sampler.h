@@ -33,6 +33,7 @@
 #include <opencv2/core.hpp>
 
 #include "gigapose/geometry/camera.h"
+#include "gigapose/geometry/crop.h"
 #include "gigapose/geometry/rigid3.h"
 #include "gigapose/mesh/triangle_mesh.h"
 #include "gigapose/render/renderer.h"
@@ -107,6 +108,12 @@ struct PairSamplerOptions {
   float ambient = 0.35f, light_intensity = 0.75f;
   int template_level = 1;                // 162 templates (template_config.level_templates)
   double template_distance_mm = 400.0;   // render_bop_templates.py
+  // Not in the reference (0 = none): templates of the pair's object at other views, rendered as its template is,
+  // whose viewing direction lies at least other_view_min_deg from the pair's template's (uniformly among those
+  // of the level). The angle-ranking loss turns them and ranks them below the pair's own template
+  // (LossOptions::angle_rank_weight, training_batch.h): the angle search's misses are mostly another view.
+  int other_views = 0;
+  double other_view_min_deg = 30.0;
   KeypointSamplerOptions keypoints;
   int max_uploaded_meshes = 64;          // per renderer: meshes kept in GPU memory
   void Check() const;
@@ -123,6 +130,12 @@ struct TrainingPair {
   PatchCorrespondences correspondences;  // GT patch pairs (query slot order)
   double relative_scale = 1;             // GT s (template crop -> query crop)
   double inplane_angle = 0;              // GT theta in [0, 2 pi)
+  // PairSamplerOptions::other_views templates of the same object at other views (crops as template_rgb / _mask).
+  struct OtherView {
+    int template_index = -1;
+    cv::Mat rgb, mask;
+  };
+  std::vector<OtherView> other_views;
   double visible_fraction = 1;
   int num_occluders = 0;
   int attempts = 1;
@@ -156,6 +169,12 @@ class PairSampler {
 
  private:
   void Upload(int index);
+  // Renders `template_index` of mesh `object_index` as onboarding does and crops it on its tight alpha box.
+  // Returns false when the object is not visible.
+  bool RenderTemplateCrop(int object_index, int template_index, cv::Mat* rgb, cv::Mat* mask,
+                          CropTransform* crop);
+  // Renders PairSamplerOptions::other_views into pair->other_views. Returns false when one is not visible.
+  bool AddOtherViews(TrainingPair* pair);
   std::shared_ptr<const MeshSource> meshes_;
   PairSamplerOptions options_;
   std::unique_ptr<Renderer> renderer_;
@@ -178,7 +197,7 @@ struct PairQueueOptions {
 };
 
 // One pair as the cache stores it: what training consumes (both crops and masks as PNG, the GT
-// correspondences, scale, in-plane angle) and the sample's identity; CropView and template_points are not
+// correspondences, scale, in-plane angle, the other views' crops) and the sample's identity; CropView and template_points are not
 // stored (a pair read back has them empty). Throws naming the file on a short or corrupt file.
 void WritePairFile(const std::string& path, const TrainingPair& pair);
 TrainingPair ReadPairFile(const std::string& path);

@@ -6,6 +6,8 @@
 
 #include "gigapose/geometry/template_poses.h"
 #include "gigapose/util/check.h"
+#include "gigapose/util/file.h"
+#include "gigapose/util/testing.h"
 #include "gigapose/util/timer.h"
 
 namespace gigapose {
@@ -116,6 +118,74 @@ TEST(PairSampler, QueueIsDeterministicWhateverTheThreadsAndReportsRate) {
       EXPECT_EQ(from_queue[i].correspondences.matches[k].query, expected.correspondences.matches[k].query);
     }
   }
+}
+
+// PairSamplerOptions::other_views: templates of the pair's object from at least other_view_min_deg away,
+// rendered as its template is; the rest of the pair is the pair drawn without them.
+TEST(PairSampler, OtherViewsAreTheSameObjectFromOtherDirections) {
+  PairSamplerOptions with_views;
+  with_views.other_views = 3;
+  with_views.other_view_min_deg = 40;
+  const auto meshes = TestMeshes();
+  PairSampler plain(meshes, PairSamplerOptions()), sampler(meshes, with_views);
+  const std::vector<Rigid3d> templates = TemplatePoses(1, 400);
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    const TrainingPair a = plain.Sample(seed), b = sampler.Sample(seed);
+    EXPECT_TRUE(a.other_views.empty());
+    EXPECT_TRUE(SameImage(a.query_rgb, b.query_rgb)) << "seed " << seed;
+    EXPECT_TRUE(SameImage(a.template_rgb, b.template_rgb));
+    ASSERT_EQ(b.other_views.size(), 3u);
+    for (const TrainingPair::OtherView& view : b.other_views) {
+      EXPECT_GE(ViewingAngleDeg(templates[view.template_index].rotation, templates[b.template_index].rotation), 40);
+      ASSERT_EQ(view.rgb.size(), cv::Size(224, 224));
+      EXPECT_GT(cv::countNonZero(view.mask), 1000) << "the object, cropped on its tight box";
+      EXPECT_NE(view.template_index, b.template_index);
+    }
+    EXPECT_NE(b.other_views[0].template_index, b.other_views[1].template_index);
+  }
+  with_views.other_view_min_deg = 180;
+  EXPECT_THROW(with_views.Check(), gigapose::Error);
+}
+
+// The pair cache's file: everything training reads comes back, other views included; a file of version 01 (before
+// other views: no count at its end) still reads.
+TEST(PairSampler, PairFilesKeepWhatTrainingReadsAndVersion01StillReads) {
+  PairSamplerOptions options;
+  options.other_views = 2;
+  PairSampler sampler(TestMeshes(), options);
+  const TrainingPair pair = sampler.Sample(7);
+  const std::string dir = testing::CreateTestDir();
+  const std::string path = JoinPaths(dir, "7.pair");
+  WritePairFile(path, pair);
+  const TrainingPair back = ReadPairFile(path);
+  EXPECT_EQ(back.seed, pair.seed);
+  EXPECT_EQ(back.template_index, pair.template_index);
+  EXPECT_EQ(back.inplane_angle, pair.inplane_angle);
+  EXPECT_EQ(back.relative_scale, pair.relative_scale);
+  EXPECT_TRUE(SameImage(back.query_rgb, pair.query_rgb));
+  EXPECT_TRUE(SameImage(back.template_mask, pair.template_mask));
+  ASSERT_EQ(back.correspondences.num_valid(), pair.correspondences.num_valid());
+  ASSERT_EQ(back.other_views.size(), 2u);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(back.other_views[i].template_index, pair.other_views[i].template_index);
+    EXPECT_TRUE(SameImage(back.other_views[i].rgb, pair.other_views[i].rgb));
+    EXPECT_TRUE(SameImage(back.other_views[i].mask, pair.other_views[i].mask));
+  }
+  // Version 01: the same bytes without other views, "01" in the magic, no trailing count.
+  TrainingPair without = pair;
+  without.other_views.clear();
+  WritePairFile(path, without);
+  std::vector<char> bytes = ReadBinaryFile(path);
+  ASSERT_EQ(bytes[7], '2');
+  bytes[7] = '1';
+  bytes.resize(bytes.size() - 4);
+  WriteBinaryFile(path, bytes.data(), bytes.size());
+  const TrainingPair old = ReadPairFile(path);
+  EXPECT_TRUE(old.other_views.empty());
+  EXPECT_TRUE(SameImage(old.template_rgb, pair.template_rgb));
+  bytes[7] = '9';
+  WriteBinaryFile(path, bytes.data(), bytes.size());
+  EXPECT_THROW(ReadPairFile(path), gigapose::Error) << "an unknown version";
 }
 
 TEST(PairSampler, RejectsImpossibleOptions) {

@@ -51,6 +51,8 @@ void RegisterSamplerOptions(PairSamplerOptions* s, OptionRegistry* r) {
   r->Add("sampler.upright_scale_deg", &s->upright_scale_deg, "");
   r->Add("sampler.inplane_deg", &s->inplane_deg, "");
   r->Add("sampler.flat_light_probability", &s->flat_light_probability, "");
+  r->Add("sampler.other_views", &s->other_views, "");
+  r->Add("sampler.other_view_min_deg", &s->other_view_min_deg, "");
 }
 
 void RegisterOptions(TrainOptions* o, OptionRegistry* r) {
@@ -93,6 +95,7 @@ void RegisterOptions(TrainOptions* o, OptionRegistry* r) {
   r->Add("loss.angle_rank_copies", &o->loss.angle_rank_copies, "");
   r->Add("loss.angle_rank_step_deg", &o->loss.angle_rank_step_deg, "");
   r->Add("loss.angle_rank_grid", &o->loss.angle_rank_grid, "");
+  r->Add("loss.angle_rank_other_view_angles", &o->loss.angle_rank_other_view_angles, "");
   r->Add("validation.source", &o->validation.source, "");
   r->Add("validation.models_dir", &o->validation.models_dir, "");
   r->Add("validation.max_objects", &o->validation.max_objects, "");
@@ -134,6 +137,9 @@ void TrainOptions::Check() const {
   GP_CHECK(!train_ae || arch.has_ae) << "train_ae is set but the architecture has no F_ae";
   GP_CHECK(!train_ist || arch.has_ist) << "train_ist is set but the architecture has no F_ist";
   GP_CHECK(sampler.keypoints.image_size == 224) << "train option sampler image size must be 224";
+  GP_CHECK(sampler.other_views == 0 || (train_ae && loss.angle_rank_weight > 0))
+      << "train option sampler.other_views = " << sampler.other_views << " serves the angle-ranking loss only: it "
+      << "needs train_ae and loss.angle_rank_weight > 0";
   corpus.Check();
   sampler.Check();
   queue.Check();

@@ -78,11 +78,11 @@ TEST(TrainOptions, ToJsonWritesEveryFieldAndOmitsANullArchitecture) {
   EXPECT_EQ(j.at("corpus").at("excluded_categories"), json({"Lights"}));
   EXPECT_EQ(j.at("validation").at("seed"), 99);
   EXPECT_EQ(j.at("queue").size(), 3u);
-  EXPECT_EQ(j.at("loss").size(), 11u);
+  EXPECT_EQ(j.at("loss").size(), 12u);
   EXPECT_EQ(j.at("loss").at("angle_rank_weight"), 0.5);
   EXPECT_EQ(j.at("loss").at("rotation_weight"), 0.75);
   EXPECT_EQ(j.at("corpus").size(), 9u);
-  EXPECT_EQ(j.at("sampler").size(), 22u);
+  EXPECT_EQ(j.at("sampler").size(), 24u);
   EXPECT_EQ(j.at("validation").size(), 7u);
   EXPECT_EQ(j.size(), 27u);
   const TrainOptions back = TrainOptionsFromJson(j);

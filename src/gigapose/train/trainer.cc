@@ -226,6 +226,27 @@ void Trainer::SetLearningRates() {
   set(optim_ist_.get(), options_.lr_ist);
 }
 
+Trainer::HardestOtherViews Trainer::PickHardestOtherViews(const torch::Tensor& query_features,
+                                                          const TrainingBatch& batch) {
+  const int64_t b = batch.other_view_cells.size(0), m = batch.other_view_cells.size(1);
+  const int64_t a = batch.other_view_cells.size(2), cells = batch.other_view_cells.size(3);
+  const int grid = options_.loss.angle_rank_grid;
+  torch::Tensor best;  // B x M: the angle index of each view's highest score
+  {
+    torch::NoGradGuard no_grad;
+    const torch::Tensor f = ae_->AeFeaturesOnGrid(batch.other_view_images, grid);
+    const torch::Tensor scores = AngleSearchScores(query_features, batch.query_cells,
+                                                   f.reshape({b, m * a, f.size(1), grid, grid}),
+                                                   batch.other_view_cells.reshape({b, m * a, cells}));
+    best = scores.reshape({b, m, a}).argmax(2);
+  }
+  const torch::Tensor rows = torch::arange(b * m, torch::kInt64) * a + best.reshape({-1});  // into B*M*A
+  HardestOtherViews out;
+  out.images = batch.other_view_images.index_select(0, rows);
+  out.cells = batch.other_view_cells.reshape({b * m * a, cells}).index_select(0, rows).reshape({b, m, cells});
+  return out;
+}
+
 StepStats Trainer::Forward(const TrainingBatch& batch, bool backward) {
   StepStats stats;
   stats.step = step_;
@@ -268,9 +289,16 @@ StepStats Trainer::Forward(const TrainingBatch& batch, bool backward) {
         const int64_t k = batch.angle_copy_cells.size(1);
         const torch::Tensor f_q = ae_->AeFeaturesOnGrid(batch.query_images, grid);
         const torch::Tensor f_c = ae_->AeFeaturesOnGrid(batch.angle_copy_images, grid);
+        torch::Tensor copies = f_c.reshape({b, k, f_c.size(1), grid, grid});
+        torch::Tensor copy_cells = batch.angle_copy_cells;
+        if (batch.other_view_images.defined()) {
+          const HardestOtherViews hardest = PickHardestOtherViews(f_q.detach(), batch);
+          const torch::Tensor f_o = ae_->AeFeaturesOnGrid(hardest.images, grid);
+          copies = torch::cat({copies, f_o.reshape({b, -1, f_o.size(1), grid, grid})}, 1);
+          copy_cells = torch::cat({copy_cells, hardest.cells}, 1);
+        }
         const AngleRankResult rank =
-            AngleRankLoss(f_q, batch.query_cells, f_c.reshape({b, k, f_c.size(1), grid, grid}),
-                          batch.angle_copy_cells, options_.loss.angle_rank_tau);
+            AngleRankLoss(f_q, batch.query_cells, copies, copy_cells, options_.loss.angle_rank_tau);
         stats.angle_rank = rank.loss.item<double>();
         stats.angle_rank_accuracy = rank.accuracy;
         total = total + options_.loss.angle_rank_weight * rank.loss;
@@ -347,6 +375,10 @@ std::string DataStreamKey(const TrainOptions& options) {
     stream["corpus"].erase("kicad_dir");
     stream["corpus"].erase("kicad_per_family");
   }
+  if (options.sampler.other_views == 0) {  // the key of the streams made before other views existed
+    stream["sampler"].erase("other_views");
+    stream["sampler"].erase("other_view_min_deg");
+  }
   return "stream_" + HashBytes(stream.dump().data(), stream.dump().size());
 }
 
@@ -380,6 +412,8 @@ TrainingBatch Trainer::NextBatch() {
     copies.count = options_.loss.angle_rank_copies;
     copies.step_deg = options_.loss.angle_rank_step_deg;
     copies.grid = options_.loss.angle_rank_grid;
+    copies.other_views = options_.sampler.other_views > 0;
+    copies.other_view_angles = options_.loss.angle_rank_other_view_angles;
   }
   return CollateBatch(pairs, options_.train_ae && options_.loss.rotation_weight > 0, copies);
 }

@@ -135,6 +135,14 @@ class Trainer {
 
  private:
   StepStats Forward(const TrainingBatch& batch, bool backward);
+  // The angle-ranking loss's other-view negatives (AngleCopies::other_views): of each view's candidates
+  // (TrainingBatch::other_view_*), the one that F_ae, without gradients, scores highest against the query, as the
+  // angle search would meet it. query_features: B x D x g x g.
+  struct HardestOtherViews {
+    torch::Tensor images;  // B*M x 3 x 224 x 224, pair-major
+    torch::Tensor cells;   // B x M x g*g bool
+  };
+  HardestOtherViews PickHardestOtherViews(const torch::Tensor& query_features, const TrainingBatch& batch);
   void SetLearningRates();
   void LoadCheckpoint(const std::string& dir);
   TrainingBatch NextBatch();

@@ -62,6 +62,23 @@ TEST(Trainer, SplitCorpusIsDisjointDeterministicAndIndependentOfTheTrainingSeed)
   EXPECT_THROW(SplitCorpus(entries, 50), gigapose::Error);
 }
 
+// The pair cache's folder per data stream: the other-view options enter its key only when other views are
+// rendered, so that the streams cached before they existed keep their folders.
+TEST(Trainer, DataStreamKeyNamesOtherViewsOnlyWhenRendered) {
+  TrainOptions o = TinyOptions();
+  const std::string plain = DataStreamKey(o);
+  o.sampler.other_view_min_deg = 45;
+  EXPECT_EQ(DataStreamKey(o), plain);
+  o.sampler.other_views = 2;
+  const std::string with_views = DataStreamKey(o);
+  EXPECT_NE(with_views, plain);
+  o.sampler.other_view_min_deg = 30;
+  EXPECT_NE(DataStreamKey(o), with_views);
+  o.lr_ae = 0.5;
+  EXPECT_EQ(DataStreamKey(o), DataStreamKey([&] { TrainOptions p = o; p.lr_ae = 1e-4; return p; }()))
+      << "what does not change the pairs does not change the key";
+}
+
 TEST(Trainer, OptionsRejectUnknownKeysAndImpossibleValues) {
   const TrainOptions o = TinyOptions();
   const nlohmann::json j = ToJson(o);
@@ -201,6 +218,20 @@ TEST(Trainer, AngleRankWeightAddsTheAngleRankLoss) {
   EXPECT_DOUBLE_EQ(a.infonce, b.infonce);
   EXPECT_NEAR(b.loss - a.loss, 2.0 * b.angle_rank, 1e-4 * b.loss);
   EXPECT_THROW(ranking.Evaluate(CollateBatch(pairs)), gigapose::Error) << "a batch without the copies is refused";
+
+  // With other views (sampler.other_views): each view's hardest candidate joins the copies as a negative.
+  o.sampler.other_views = 2;
+  PairSampler viewing(MakeMeshSource(o), o.sampler);
+  const std::vector<TrainingPair> with_views = {viewing.Sample(33), viewing.Sample(34)};
+  copies.other_views = true;
+  const TrainingBatch view_batch = CollateBatch(with_views, false, copies);
+  Trainer other_views(o, JoinPaths(dir, "other_views"));
+  const StepStats c = other_views.Evaluate(view_batch);
+  EXPECT_GT(c.angle_rank, 0.0);
+  EXPECT_TRUE(std::isfinite(c.loss));
+  EXPECT_DOUBLE_EQ(c.infonce, b.infonce) << "the same pairs, but for their other views";
+  o.loss.angle_rank_weight = 0;
+  EXPECT_THROW(o.Check(), gigapose::Error) << "other views without the angle-ranking loss";
 }
 
 TEST(Trainer, OneStepChangesTheWeightsAndLowersTheLossOnAFixedBatch) {
