@@ -317,6 +317,8 @@ nlohmann::json ModelEvaluationReport::ToJson() const {
   j["angle_search"] = angle_search;
   j["angle_search_grid"] = angle_search_grid;
   j["angle_search_views"] = angle_search_views;
+  j["angle_search_keep_crop0"] = angle_search_keep_crop0;
+  j["angle_search_scoring"] = angle_search_scoring;
   j["canonical_reuse_deg"] = canonical_reuse_deg;
   j["similarity_bf16"] = similarity_bf16;
   j["refine_translation"] = refine_translation;
@@ -332,7 +334,8 @@ std::string ModelEvaluationReport::Markdown() const {
   if (angle_search > 0) {
     s << "an angle search among " << (angle_search_views > 0 ? std::to_string(angle_search_views) : "all")
       << " templates rotated by " << angle_search << " angles (" << angle_search_grid << " x " << angle_search_grid
-      << " cells), then crop 0 and the best angle's crop, ";
+      << " cells" << (angle_search_scoring == "cell" ? ", cell-aligned scores" : "") << "), then "
+      << (angle_search_keep_crop0 ? "crop 0 and the best angle's crop, " : "the best angle's crop, ");
   } else {
     s << query_rotations << " query crop(s), ";
   }

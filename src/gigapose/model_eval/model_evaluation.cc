@@ -380,6 +380,8 @@ void RecordEstimatorSettings(const PoseEstimator& estimator, const ModelEvaluati
   report->angle_search = estimator.angle_search();
   report->angle_search_grid = options.estimator.angle_search_grid;
   report->angle_search_views = options.estimator.angle_search_views;
+  report->angle_search_keep_crop0 = options.estimator.angle_search_keep_crop0;
+  report->angle_search_scoring = options.estimator.angle_search_scoring;
   report->canonical_reuse_deg = options.estimator.canonical_reuse_deg;
   report->similarity_bf16 = estimator.similarity_options().bf16;
   report->refine_translation = estimator.coarse_options().ransac.refine_translation;

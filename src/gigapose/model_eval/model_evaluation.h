@@ -180,6 +180,8 @@ struct ModelEvaluationReport {
   int canonical_crops = 0;                                    // the same (0 = no canonical second pass)
   int angle_search = 0, angle_search_grid = 0;                // the same (0 = no angle search)
   int angle_search_views = 0;                                 // the same (0 = every template)
+  bool angle_search_keep_crop0 = true;                        // the same
+  std::string angle_search_scoring = "patch";                 // the same
   double canonical_reuse_deg = 0;                             // the same
   bool similarity_bf16 = false;                               // the searches' similarities in bf16
   bool refine_translation = false, correct_off_axis = false;  // the coarse improvements used

@@ -40,6 +40,8 @@ void PoseEstimatorOptions::Check() const {
       << "angle_search_crops must be in [1, 8], got " << angle_search_crops;
   GP_CHECK(angle_search_grid >= 4 && angle_search_grid <= 16)
       << "angle_search_grid must be in [4, 16], got " << angle_search_grid;
+  GP_CHECK(angle_search_scoring == "patch" || angle_search_scoring == "cell")
+      << "angle_search_scoring must be 'patch' or 'cell', got '" << angle_search_scoring << "'";
   GP_CHECK(similarity_bf16 >= -1 && similarity_bf16 <= 1)
       << "similarity_bf16 must be -1 (as the networks), 0 (fp32) or 1 (bf16), got " << similarity_bf16;
   GP_CHECK(angle_search_views >= 0)
@@ -94,6 +96,9 @@ void RegisterOptions(PoseEstimatorOptions* o, OptionRegistry* r) {
   r->Add("angle_search_keep_crop0", &o->angle_search_keep_crop0,
          "with angle_search: crop 0 (the detection's crop as it is) is searched beside the search's crop (false: only "
          "when the search chose angle 0; faster, a flat in-plane curve, worse on upright queries)");
+  r->Add("angle_search_scoring", &o->angle_search_scoring,
+         "with angle_search: 'patch' (the retrieval's similarity: each query patch's best match anywhere on the "
+         "template) or 'cell' (each cell against the same cell of the rotated template; faster)");
   r->Add("similarity_bf16", &o->similarity_bf16,
          "patch similarities of the retrieval and the angle search in bfloat16 (not in the reference; faster, "
          "slightly less accurate): 0 = fp32, 1 = bf16, -1 = as the networks run");

@@ -62,11 +62,13 @@ const Shipped& ShippedExample() {
   return *shipped;
 }
 
-// query_rotations / canonical_inplane / angle_search as in PoseEstimatorOptions (0 / -1 / -1 = the weight file's
-// recommendation; angle_search 0 = off).
-Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane, int angle_search) {
+// query_rotations / canonical_inplane / angle_search / angle_search_scoring as in PoseEstimatorOptions (0 / -1 /
+// -1 = the weight file's recommendation; angle_search 0 = off; an empty scoring = the option's default).
+Hits RetrieveRotatedTemplates(int query_rotations, int canonical_inplane, int angle_search,
+                              const std::string& angle_search_scoring = "") {
   const Shipped& shipped = ShippedExample();
   PoseEstimatorOptions options;
+  if (!angle_search_scoring.empty()) options.angle_search_scoring = angle_search_scoring;
   options.weights = shipped.weights;
   options.query_rotations = query_rotations;
   options.canonical_inplane = canonical_inplane;
@@ -132,6 +134,14 @@ TEST(InplaneInvariance, ShippedRecommendationRetrievesItsOwnTemplatesAtAnyAngle)
   const Hits shipped = RetrieveRotatedTemplates(0, -1, -1);
   ASSERT_GT(shipped.total, 300);
   ExpectRetrievedAtEveryAngle(shipped, 0.9, 0.8);
+}
+
+// The same with the angle search's position-aware score (angle_search_scoring "cell", docs/MODEL.md "Session 20"):
+// the same bar (measured 2026-12-25, bf16: 333 / 336, 20-21 of 21 at every angle).
+TEST(InplaneInvariance, CellScoredAngleSearchRetrievesItsOwnTemplatesAtAnyAngle) {
+  const Hits cell = RetrieveRotatedTemplates(0, -1, -1, "cell");
+  ASSERT_GT(cell.total, 300);
+  ExpectRetrievedAtEveryAngle(cell, 0.9, 0.8);
 }
 
 // The ring of 4 rotated query crops + 1 canonical crop (the file's recommendation before the angle search, what

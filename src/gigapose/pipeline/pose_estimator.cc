@@ -16,6 +16,7 @@
 #include "gigapose/pipeline/angle_search.h"
 #include "gigapose/pipeline/network_backend.h"
 #include "gigapose/pipeline/rotated_crop.h"
+#include "gigapose/retrieval/cell_aligned_similarity.h"
 #include "gigapose/util/check.h"
 #include "gigapose/util/progress_bar.h"
 #include "gigapose/util/timer.h"
@@ -332,8 +333,9 @@ const TemplateIndex& PoseEstimator::AngleSearchIndexFor(const TemplateBank& bank
       bar.Tick(count);
     }
     bar.Finish();
-    return std::make_unique<TemplateIndex>(MapsView(features.data(), entries, bank.ae_dim, grid), masks,
-                                           CoarseGridSimilarity(similarity_options(), grid));
+    LocalSimilarityOptions similarity = CoarseGridSimilarity(similarity_options(), grid);
+    if (options_.angle_search_scoring == "cell") similarity.bf16 = false;  // CellAlignedScores reads float32
+    return std::make_unique<TemplateIndex>(MapsView(features.data(), entries, bank.ae_dim, grid), masks, similarity);
   });
 }
 
@@ -345,7 +347,9 @@ std::vector<double> PoseEstimator::SearchInplaneAngles(Query* query, const Templ
     const std::vector<float> features = backend_->AeFeaturesOnGrid({query->crops[0]}, grid);
     const std::vector<uint8_t> mask =
         PatchMaskFromImageMask(query->crops[0].mask.ptr<uint8_t>(), kCropSize, kCropSize, grid);
-    scores = index.Search(MapsView(features.data(), 1, bank.ae_dim, grid), mask).template_scores;
+    const FeatureMapsView view = MapsView(features.data(), 1, bank.ae_dim, grid);
+    scores = options_.angle_search_scoring == "cell" ? CellAlignedScores(index, view, mask)
+                                                     : index.Search(view, mask).template_scores;
   };
   // Crop 0's F_ae beside the search, when the backend runs two tasks at once and crop 0 is searched whatever the
   // angle.

@@ -101,6 +101,12 @@ struct PoseEstimatorOptions {
   // the in-plane curve peak at 0 degrees: false flattens it and a detection takes 0.79-0.87 x the time, but upright
   // queries lose 2-5 points of top-1 and real LM-O images lose AR (docs/MODEL.md "Session 17"), so true by default.
   bool angle_search_keep_crop0 = true;
+  // With angle_search: how the search scores the query against each rotated template. "patch": the retrieval's
+  // local similarity (each query patch's best match anywhere on the template, reference §6). "cell": the
+  // position-aware CellAlignedScores (retrieval/cell_aligned_similarity.h: each cell against the same cell),
+  // which sees where on the crop a feature lies and costs a small fraction of the patch search (docs/MODEL.md
+  // "Session 20"). Not in the reference either way.
+  std::string angle_search_scoring = "patch";
   // The patch similarities of the retrieval and the angle search in bfloat16 (LocalSimilarityOptions::bf16; not
   // in the reference): 0 = fp32 (the reference), 1 = bf16, -1 = as the networks run (bf16 when
   // NetworkOptions::bf16 or the weight file's "inference_dtype" makes them bf16). similarity.bf16 is ignored. Off by

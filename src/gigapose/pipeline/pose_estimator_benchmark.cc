@@ -1,8 +1,9 @@
 // Per-detection time of PoseEstimator::Estimate with the shipped model and the file's recommendations, with the
-// networks' inter-op workers (NetworkOptions::inter_op, the default) and without (every forward over all
-// threads). Queries: the real LM-O example image and 5 synthetic scenes of the example object (GT masks), onboarded
-// once per setting (162 templates, outside the timing). Each iteration estimates all 6 (items = detections);
-// the stage counters are per detection.
+// networks' inter-op workers (NetworkOptions::inter_op, the default), without them (every forward over all
+// threads), and with the angle search's other scoring (PoseEstimatorOptions::angle_search_scoring). Queries: the
+// real LM-O example image and 5 synthetic scenes of the example object (GT masks), onboarded once per setting (162
+// templates, outside the timing). Each iteration estimates all 6 (items = detections); the stage counters are per
+// detection.
 //   build/src/gigapose/pipeline/pose_estimator_benchmark [--weights FILE] [google-benchmark flags]
 // Alternate the settings within one run (the VM's speed drifts by minutes):
 //   --benchmark_repetitions=6 --benchmark_enable_random_interleaving=true
@@ -31,15 +32,23 @@ struct Setup {
 
 void Register(const std::string& weights, const std::shared_ptr<const ExampleImage>& example) {
   const auto queries = std::make_shared<const std::vector<testing::ExampleQuery>>(testing::ExampleQueries(*example, 5));
-  for (const bool inter_op : {true, false}) {
-    const std::string name = std::string("Estimate/") + (inter_op ? "inter_op" : "one_forward_at_a_time");
+  struct Setting {
+    std::string name;
+    bool inter_op;
+    std::string angle_search_scoring;
+  };
+  const std::string other_scoring = PoseEstimatorOptions().angle_search_scoring == "cell" ? "patch" : "cell";
+  for (const Setting& setting : {Setting{"inter_op", true, ""}, Setting{"one_forward_at_a_time", false, ""},
+                                 Setting{"angle_search_" + other_scoring, true, other_scoring}}) {
+    const std::string name = "Estimate/" + setting.name;
     benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& state) {
-      static std::map<bool, Setup> setups;  // onboarded once per setting, kept across repetitions
-      Setup& setup = setups[inter_op];
+      static std::map<std::string, Setup> setups;  // onboarded once per setting, kept across repetitions
+      Setup& setup = setups[setting.name];
       if (!setup.estimator) {
         PoseEstimatorOptions options;
         options.weights = weights;
-        options.network.inter_op = inter_op;
+        options.network.inter_op = setting.inter_op;
+        if (!setting.angle_search_scoring.empty()) options.angle_search_scoring = setting.angle_search_scoring;
         options.onboarding.show_progress = false;
         setup.estimator = PoseEstimator::Create(options);
         setup.bank = setup.estimator->Onboard(example->mesh, example->mesh_path);

@@ -113,6 +113,12 @@ class TemplateIndex {
   const std::vector<uint8_t>& masks() const { return masks_; }
   // Whether the searches run in bf16 (options.bf16 and a CPU whose oneDNN has a bf16 matmul).
   bool uses_bf16() const { return !features_bf16_.empty(); }
+  // The valid template patches (for scores of other forms, cell_aligned_similarity.h): row r of
+  // unit_features() [total_valid, D] (null when only the bf16 copy is kept) is patch patch_index()[r] of the
+  // template n with offsets()[n] <= r < offsets()[n + 1].
+  const float* unit_features() const { return features_.empty() ? nullptr : features_.data(); }
+  const std::vector<int>& patch_index() const { return patch_index_; }
+  const std::vector<int64_t>& offsets() const { return offsets_; }
 
   // One detection: query [1, D, G, G], query_mask [G^2].
   LocalSimilarityReport Search(const FeatureMapsView& query, const std::vector<uint8_t>& query_mask) const;
