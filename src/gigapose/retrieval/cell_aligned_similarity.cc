@@ -18,7 +18,7 @@ std::vector<float> CellAlignedScores(const TemplateIndex& index, const FeatureMa
       << " x " << query.channels << " x " << query.grid << " x " << query.grid;
   GP_CHECK(static_cast<int>(query_mask.size()) == P)
       << "CellAlignedScores: the query mask has " << query_mask.size() << " cells, expected " << P;
-  // The valid query cells' unit vectors, cell-major [P, D] (zero elsewhere).
+  // The valid query cells' unit vectors, one column per cell: [D, P] (zero for the other cells).
   Eigen::MatrixXf q = Eigen::MatrixXf::Zero(D, P);
   int valid_query = 0;
   for (int p = 0; p < P; ++p) {

@@ -67,7 +67,7 @@ TEST(CellAlignedScores, CellsOutsideEitherMaskCountAsCosineZero) {
   const TemplateIndex index(FeatureMapsView{maps.data(), 1, kDim, kGrid}, mask, GridOptions());
   const std::vector<uint8_t> query_mask(kCells, 1);
   EXPECT_NEAR(CellAlignedScores(index, FeatureMapsView{maps.data(), 1, kDim, kGrid}, query_mask)[0], 2.0 / 3.0, 1e-5);
-  // An empty query mask scores every template 8 cells / (0 + 8) with nothing shared: 0.
+  // With an empty query mask no cell is shared: 0.
   EXPECT_EQ(CellAlignedScores(index, FeatureMapsView{maps.data(), 1, kDim, kGrid}, std::vector<uint8_t>(kCells, 0))[0],
             0.f);
 }
