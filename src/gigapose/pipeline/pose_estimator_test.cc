@@ -126,6 +126,16 @@ TEST(PoseEstimator, AngleSearchRefusesABackendWithoutGridFeaturesAndBadOptions) 
       EXPECT_NE(std::string(e.what()).find("got " + std::to_string(value)), std::string::npos) << e.what();
     }
   }
+  PoseEstimatorOptions bad_scoring;
+  bad_scoring.angle_search_scoring = "cells";
+  try {
+    bad_scoring.Check();
+    ADD_FAILURE() << "angle_search_scoring 'cells' was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("angle_search_scoring must be 'patch' or 'cell', got 'cells'"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 // The oracle, counting the crops each network is asked to encode.
