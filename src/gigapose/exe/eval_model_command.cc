@@ -60,7 +60,8 @@ int RunEvalModel(int argc, char** argv) {
       "and degraded masks (eroded / dilated / cut) at the given IoUs, plus an in-plane sweep (the same views rotated "
       "about the ray) -> top-1 / top-5 retrieval accuracy (< 20 deg, along the ray, symmetry-aware), median in-plane "
       "and scale errors, MSSD / MSPD recall and AR, accuracy by factor; the real LM-O example image; onboarding and "
-      "per-detection times. Writes <out>/report.md, report.json, queries.csv, inplane.png and mask_iou.png."};
+      "per-detection times. Writes <out>/report.md, report.json, queries.csv, hypotheses.csv, inplane.png and "
+      "mask_iou.png."};
   ModelEvaluationOptions options;
   std::string sets = "ycbv,tless,lmo", ious = "0.9,0.7,0.5", distributions = "uniform,upright";
   app.add_option("--weights", options.estimator.weights,
@@ -92,7 +93,8 @@ int RunEvalModel(int argc, char** argv) {
   AddPrecisionFlags(&app, &options.estimator.network);
   app.add_option("--threads", options.estimator.network.num_threads, "torch threads (0 = all cores)")
       ->capture_default_str();
-  app.add_option("--out", options.out_dir, "output folder (report.md, report.json, queries.csv, inplane.png, mask_iou.png)")
+  app.add_option("--out", options.out_dir,
+                 "output folder (report.md, report.json, queries.csv, hypotheses.csv, inplane.png, mask_iou.png)")
       ->required();
   bool no_progress = false;
   app.add_flag("--no-progress", no_progress, "no progress bar");
@@ -137,7 +139,8 @@ int RunEvalModel(int argc, char** argv) {
   }
   const ModelEvaluationReport report = EvaluateModel(options);
   std::printf("%s\n", report.Markdown().c_str());
-  std::printf("wrote %s/{report.md, report.json, queries.csv, inplane.png, mask_iou.png}\n", options.out_dir.c_str());
+  std::printf("wrote %s/{report.md, report.json, queries.csv, hypotheses.csv, inplane.png, mask_iou.png}\n",
+              options.out_dir.c_str());
   return 0;
 }
 

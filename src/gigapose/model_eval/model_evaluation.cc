@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/bop/example_image.h"
+#include "gigapose/estimators/silhouette_score.h"
 #include "gigapose/eval/pose_error.h"
 #include "gigapose/geometry/rotation.h"
 #include "gigapose/geometry/template_poses.h"
@@ -73,6 +74,27 @@ void SetSceneFactors(const QueryScene& scene, const EvalObject& object, const st
   row->flat_light = scene.flat_light;
 }
 
+// What ranks hypothesis `h` of `report` and its errors (`view_err`: its template's, already computed).
+EvaluatedHypothesis ScoreHypothesis(const PoseHypothesis& h, double view_err, const EstimateReport& report,
+                                    const TemplateBank& bank, const EvalObject& object, const QueryScene& scene) {
+  EvaluatedHypothesis e;
+  e.template_id = h.template_id;
+  e.retrieval_rank = h.retrieval_rank;
+  e.score = h.score;
+  e.retrieval_score = h.retrieval_score;
+  e.num_inliers = h.num_inliers;
+  e.num_correspondences = h.num_correspondences;
+  e.query_rotation_deg = h.query_rotation_deg;
+  e.silhouette_iou = AlignedSilhouetteIoU(bank.Mask(h.template_id), h.query_crop_from_template_crop,
+                                          report.query_crop_mask, kCropSize);
+  e.view_err = view_err;
+  const PoseErrors errors = ComputePoseErrors(h.cam_from_obj, scene.cam_from_obj, object.points, object.diameter_mm,
+                                              scene.camera, object.symmetries);
+  e.mssd_rel = errors.mssd_rel;
+  e.mspd_px = errors.mspd_px * (640.0 / scene.camera.width);
+  return e;
+}
+
 // The row of `base` (set, object, distribution, query and scene factors) with the errors of `report`.
 EvaluatedQuery Score(const EstimateReport& report, const TemplateBank& bank, const EvalObject& object,
                      const QueryScene& scene, const EvaluatedQuery& base) {
@@ -89,6 +111,7 @@ EvaluatedQuery Score(const EstimateReport& report, const TemplateBank& bank, con
     const double err = SymmetricViewError(bank.poses[h.template_id], gt_poses);
     r.best5_view_err = std::min(r.best5_view_err, err);
     if (h.retrieval_rank == 0) r.top1_view_err = err;
+    r.hypotheses.push_back(ScoreHypothesis(h, err, report, bank, object, scene));
   }
   if (!r.success) return r;
   const PoseHypothesis& top = report.hypotheses[0];

@@ -97,6 +97,19 @@ struct ConditionMetrics {
   double median_mspd_px = 0;
 };
 
+// One hypothesis of an evaluated query, in the estimate's order (a row of hypotheses.csv): what could rank it and how
+// far off it is, so that a ranking of the hypotheses can be studied without rerunning the estimator (docs/MODEL.md
+// "Session 21").
+struct EvaluatedHypothesis {
+  int template_id = -1, retrieval_rank = -1;
+  float score = 0, retrieval_score = 0;  // PoseHypothesis::score (inliers / 256) and the retrieval's
+  int num_inliers = 0, num_correspondences = 0;
+  double query_rotation_deg = 0;         // the query crop it was found in
+  double silhouette_iou = 0;             // AlignedSilhouetteIoU: its template under its M against the query's mask
+  double view_err = 0;                   // deg, symmetry-aware, of its template
+  double mssd_rel = 0, mspd_px = 0;      // of its pose
+};
+
 // One evaluated query (a row of queries.csv).
 struct EvaluatedQuery {
   std::string set, object, distribution, condition;  // distribution "uniform" / "upright" / "sweep"
@@ -118,6 +131,7 @@ struct EvaluatedQuery {
   double query_rotation_deg = 0;     // rotated query crop of the final hypothesis
   double angle_search_deg = NAN;     // the angle search's best angle (EstimateReport::angle_search_deg; NaN = none)
   EstimateTimings timings;
+  std::vector<EvaluatedHypothesis> hypotheses;  // hypotheses.csv
 };
 
 // The metrics of a group of queries (recalls, AR, medians).
@@ -171,7 +185,7 @@ struct SpeedResult {
 struct ModelEvaluationReport {
   // object set -> (distribution, condition) rows: per distribution, gt first, then the degraded masks.
   std::map<std::string, std::vector<ConditionMetrics>> sets;
-  std::vector<EvaluatedQuery> queries;                        // every row (queries.csv)
+  std::vector<EvaluatedQuery> queries;                        // every row (queries.csv, hypotheses.csv)
   // object set -> the in-plane sweep (one bin per sweep angle) and the factor bins.
   std::map<std::string, std::vector<FactorBin>> inplane_sweep, factors;
   // object set -> the sweep's range over the angles with its noise (flat = invariant).
@@ -193,13 +207,14 @@ struct ModelEvaluationReport {
   nlohmann::json ToJson() const;
   std::string Markdown() const;                               // the tables of docs/MODEL.md
   std::string QueriesCsv() const;
+  std::string HypothesesCsv() const;                          // one row per hypothesis of every query
 };
 
 // The factor bins of a set's GT-mask rows (uniform and upright), and the sweep's bins (one per angle).
 std::vector<FactorBin> FactorBins(const std::vector<EvaluatedQuery>& rows);
 std::vector<FactorBin> SweepBins(const std::vector<EvaluatedQuery>& rows, const std::vector<double>& angles_deg);
 
-// Writes report.md, report.json, queries.csv, mask_iou.png and inplane.png into `dir`.
+// Writes report.md, report.json, queries.csv, hypotheses.csv, mask_iou.png and inplane.png into `dir`.
 void WriteEvaluationFiles(const ModelEvaluationReport& report, const std::string& dir);
 
 // Runs everything; writes the files of options.out_dir if set. Throws naming the file on missing models.

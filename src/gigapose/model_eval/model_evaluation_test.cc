@@ -1,11 +1,13 @@
 #include "gigapose/model_eval/model_evaluation.h"
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 
 #include <Eigen/Geometry>
 
 #include <gtest/gtest.h>
+
 #include <opencv2/imgproc.hpp>
 
 #include "gigapose/nn/gigapose_networks.h"
@@ -113,14 +115,33 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
     }
     EXPECT_GE(q.off_axis_deg, 0);
     EXPECT_GT(q.size_px, 0);
+    // hypotheses.csv's rows: the estimate's hypotheses in order; the best of their view errors is best5's, and the
+    // first is the scored pose's.
+    ASSERT_FALSE(q.hypotheses.empty());
+    double best = 1e9;
+    for (const EvaluatedHypothesis& h : q.hypotheses) {
+      best = std::min(best, h.view_err);
+      EXPECT_GE(h.silhouette_iou, 0);
+      EXPECT_LE(h.silhouette_iou, 1);
+    }
+    EXPECT_DOUBLE_EQ(best, q.best5_view_err);
+    if (q.success) {
+      EXPECT_DOUBLE_EQ(q.hypotheses[0].view_err, q.final_view_err);
+      EXPECT_DOUBLE_EQ(q.hypotheses[0].mspd_px, q.mspd_px);
+    }
   }
   ASSERT_EQ(report.real_images.size(), 1u);
   EXPECT_EQ(report.speed.num_objects, 2);  // one per set (the example is not timed)
   EXPECT_EQ(report.speed.num_detections, 2);
   EXPECT_GT(report.speed.estimate_ms, 0);
-  for (const char* file : {"queries.csv", "report.json", "report.md", "mask_iou.png", "inplane.png"}) {
+  for (const char* file :
+       {"queries.csv", "hypotheses.csv", "report.json", "report.md", "mask_iou.png", "inplane.png"}) {
     EXPECT_TRUE(FileExists(JoinPaths(options.out_dir, file))) << file;
   }
+  size_t hypotheses = 0;
+  for (const EvaluatedQuery& q : report.queries) hypotheses += q.hypotheses.size();
+  const std::string csv = ReadTextFile(JoinPaths(options.out_dir, "hypotheses.csv"));
+  EXPECT_EQ(static_cast<size_t>(std::count(csv.begin(), csv.end(), '\n')), 1 + hypotheses) << "a header and a row each";
   const nlohmann::json json = ReadJsonFile(JoinPaths(options.out_dir, "report.json"));
   EXPECT_EQ(json["sets"]["ycbv"].size(), 4u);
   EXPECT_EQ(json["canonical_crops"], 1);
