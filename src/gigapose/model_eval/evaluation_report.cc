@@ -439,15 +439,14 @@ std::string ModelEvaluationReport::QueriesCsv() const {
 std::string ModelEvaluationReport::HypothesesCsv() const {
   std::ostringstream csv;
   csv << "set,object,distribution,query,sweep_angle_deg,condition,rank,template_id,retrieval_rank,score,"
-         "retrieval_score,num_inliers,num_correspondences,query_rotation_deg,silhouette_iou,view_err_deg,mssd_rel,"
-         "mspd_px\n";
+         "retrieval_score,num_inliers,num_correspondences,query_rotation_deg,silhouette_iou,view_err_deg\n";
   for (const EvaluatedQuery& r : queries) {
     for (size_t k = 0; k < r.hypotheses.size(); ++k) {
       const EvaluatedHypothesis& h = r.hypotheses[k];
       csv << r.set << "," << r.object << "," << r.distribution << "," << r.query << "," << r.sweep_angle_deg << ","
           << r.condition << "," << k << "," << h.template_id << "," << h.retrieval_rank << "," << h.score << ","
           << h.retrieval_score << "," << h.num_inliers << "," << h.num_correspondences << "," << h.query_rotation_deg
-          << "," << h.silhouette_iou << "," << h.view_err << "," << h.mssd_rel << "," << h.mspd_px << "\n";
+          << "," << h.silhouette_iou << "," << h.view_err << "\n";
     }
   }
   return csv.str();

@@ -74,9 +74,10 @@ void SetSceneFactors(const QueryScene& scene, const EvalObject& object, const st
   row->flat_light = scene.flat_light;
 }
 
-// What ranks hypothesis `h` of `report` and its errors (`view_err`: its template's, already computed).
+// What ranks hypothesis `h` of `report`, and its template's view error `view_err`. Its pose's MSSD / MSPD are left
+// to queries.csv (the first hypothesis's): with T-LESS's symmetries they would cost more than the estimate.
 EvaluatedHypothesis ScoreHypothesis(const PoseHypothesis& h, double view_err, const EstimateReport& report,
-                                    const TemplateBank& bank, const EvalObject& object, const QueryScene& scene) {
+                                    const TemplateBank& bank) {
   EvaluatedHypothesis e;
   e.template_id = h.template_id;
   e.retrieval_rank = h.retrieval_rank;
@@ -88,10 +89,6 @@ EvaluatedHypothesis ScoreHypothesis(const PoseHypothesis& h, double view_err, co
   e.silhouette_iou = AlignedSilhouetteIoU(bank.Mask(h.template_id), h.query_crop_from_template_crop,
                                           report.query_crop_mask, kCropSize);
   e.view_err = view_err;
-  const PoseErrors errors = ComputePoseErrors(h.cam_from_obj, scene.cam_from_obj, object.points, object.diameter_mm,
-                                              scene.camera, object.symmetries);
-  e.mssd_rel = errors.mssd_rel;
-  e.mspd_px = errors.mspd_px * (640.0 / scene.camera.width);
   return e;
 }
 
@@ -111,7 +108,7 @@ EvaluatedQuery Score(const EstimateReport& report, const TemplateBank& bank, con
     const double err = SymmetricViewError(bank.poses[h.template_id], gt_poses);
     r.best5_view_err = std::min(r.best5_view_err, err);
     if (h.retrieval_rank == 0) r.top1_view_err = err;
-    r.hypotheses.push_back(ScoreHypothesis(h, err, report, bank, object, scene));
+    r.hypotheses.push_back(ScoreHypothesis(h, err, report, bank));
   }
   if (!r.success) return r;
   const PoseHypothesis& top = report.hypotheses[0];

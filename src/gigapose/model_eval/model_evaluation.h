@@ -98,7 +98,7 @@ struct ConditionMetrics {
 };
 
 // One hypothesis of an evaluated query, in the estimate's order (a row of hypotheses.csv): what could rank it and how
-// far off it is, so that a ranking of the hypotheses can be studied without rerunning the estimator (docs/MODEL.md
+// far off its view is, so that a ranking of the hypotheses can be studied without rerunning the estimator (docs/MODEL.md
 // "Session 21").
 struct EvaluatedHypothesis {
   int template_id = -1, retrieval_rank = -1;
@@ -107,7 +107,6 @@ struct EvaluatedHypothesis {
   double query_rotation_deg = 0;         // the query crop it was found in
   double silhouette_iou = 0;             // AlignedSilhouetteIoU: its template under its M against the query's mask
   double view_err = 0;                   // deg, symmetry-aware, of its template
-  double mssd_rel = 0, mspd_px = 0;      // of its pose
 };
 
 // One evaluated query (a row of queries.csv).

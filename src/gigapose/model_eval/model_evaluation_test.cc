@@ -116,7 +116,7 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
     EXPECT_GE(q.off_axis_deg, 0);
     EXPECT_GT(q.size_px, 0);
     // hypotheses.csv's rows: the estimate's hypotheses in order; the best of their view errors is best5's, and the
-    // first is the scored pose's.
+    // first's is the scored pose's.
     ASSERT_FALSE(q.hypotheses.empty());
     double best = 1e9;
     for (const EvaluatedHypothesis& h : q.hypotheses) {
@@ -125,10 +125,7 @@ TEST(EvaluateModel, ReportsEveryConditionSweepAndFactorAndWritesItsFiles) {
       EXPECT_LE(h.silhouette_iou, 1);
     }
     EXPECT_DOUBLE_EQ(best, q.best5_view_err);
-    if (q.success) {
-      EXPECT_DOUBLE_EQ(q.hypotheses[0].view_err, q.final_view_err);
-      EXPECT_DOUBLE_EQ(q.hypotheses[0].mspd_px, q.mspd_px);
-    }
+    if (q.success) EXPECT_DOUBLE_EQ(q.hypotheses[0].view_err, q.final_view_err);
   }
   ASSERT_EQ(report.real_images.size(), 1u);
   EXPECT_EQ(report.speed.num_objects, 2);  // one per set (the example is not timed)
