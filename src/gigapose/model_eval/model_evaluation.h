@@ -98,8 +98,8 @@ struct ConditionMetrics {
 };
 
 // One hypothesis of an evaluated query, in the estimate's order (a row of hypotheses.csv): what could rank it and how
-// far off its view is, so that a ranking of the hypotheses can be studied without rerunning the estimator (docs/MODEL.md
-// "Session 21").
+// far off its view is, so that a ranking of the hypotheses can be studied without rerunning the estimator
+// (docs/MODEL.md "Session 21").
 struct EvaluatedHypothesis {
   int template_id = -1, retrieval_rank = -1;
   float score = 0, retrieval_score = 0;  // PoseHypothesis::score (inliers / 256) and the retrieval's
