@@ -17,16 +17,8 @@ double AlignedSilhouetteIoU(const uint8_t* template_mask, const Eigen::Matrix3d&
   const cv::Mat affine = (cv::Mat_<double>(2, 3) << M(0, 0), M(0, 1), M(0, 2), M(1, 0), M(1, 1), M(1, 2));
   cv::Mat warped;
   cv::warpAffine(source, warped, affine, cv::Size(crop_size, crop_size), cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
-  int intersection = 0, union_count = 0;
-  for (int r = 0; r < crop_size; ++r) {
-    const uint8_t* a = warped.ptr<uint8_t>(r);
-    const uint8_t* b = query_mask.ptr<uint8_t>(r);
-    for (int c = 0; c < crop_size; ++c) {
-      const bool in_a = a[c] != 0, in_b = b[c] != 0;
-      intersection += in_a && in_b;
-      union_count += in_a || in_b;
-    }
-  }
+  const cv::Mat a = warped > 0, b = query_mask > 0;
+  const int intersection = cv::countNonZero(a & b), union_count = cv::countNonZero(a | b);
   return union_count == 0 ? 0.0 : static_cast<double>(intersection) / union_count;
 }
 

@@ -420,33 +420,45 @@ std::string ModelEvaluationReport::Markdown() const {
   return s.str();
 }
 
+namespace {
+
+// The columns that name a query, first in queries.csv and hypotheses.csv (so that the two join on them).
+constexpr const char* kQueryKeyColumns = "set,object,distribution,query,sweep_angle_deg,condition,";
+std::ostream& WriteQueryKey(std::ostream& csv, const EvaluatedQuery& r) {
+  return csv << r.set << "," << r.object << "," << r.distribution << "," << r.query << "," << r.sweep_angle_deg << ","
+             << r.condition << ",";
+}
+
+}  // namespace
+
 std::string ModelEvaluationReport::QueriesCsv() const {
   std::ostringstream csv;
-  csv << "set,object,distribution,query,sweep_angle_deg,condition,degradation,mask_iou,visible_fraction,success,"
+  csv << kQueryKeyColumns
+      << "degradation,mask_iou,visible_fraction,success,"
          "top1_view_err_deg,best5_view_err_deg,final_view_err_deg,inplane_err_deg,scale_err,mssd_rel,mspd_px,"
          "inplane_deg,off_axis_deg,size_px,num_occluders,flat_light,query_rotation_deg,angle_search_deg,total_ms\n";
   for (const EvaluatedQuery& r : queries) {
-    csv << r.set << "," << r.object << "," << r.distribution << "," << r.query << "," << r.sweep_angle_deg << ","
-        << r.condition << "," << r.degradation << "," << r.iou << "," << r.visible_fraction << "," << r.success << ","
-        << r.top1_view_err << "," << r.best5_view_err << "," << r.final_view_err << "," << r.inplane_err << ","
-        << r.scale_err << "," << r.mssd_rel << "," << r.mspd_px << "," << r.inplane_deg << "," << r.off_axis_deg
-        << "," << r.size_px << "," << r.num_occluders << "," << r.flat_light << "," << r.query_rotation_deg << ","
-        << r.angle_search_deg << "," << r.timings.total_ms << "\n";
+    WriteQueryKey(csv, r) << r.degradation << "," << r.iou << "," << r.visible_fraction << "," << r.success << ","
+                          << r.top1_view_err << "," << r.best5_view_err << "," << r.final_view_err << ","
+                          << r.inplane_err << "," << r.scale_err << "," << r.mssd_rel << "," << r.mspd_px << ","
+                          << r.inplane_deg << "," << r.off_axis_deg << "," << r.size_px << "," << r.num_occluders << ","
+                          << r.flat_light << "," << r.query_rotation_deg << "," << r.angle_search_deg << ","
+                          << r.timings.total_ms << "\n";
   }
   return csv.str();
 }
 
 std::string ModelEvaluationReport::HypothesesCsv() const {
   std::ostringstream csv;
-  csv << "set,object,distribution,query,sweep_angle_deg,condition,rank,template_id,retrieval_rank,score,"
+  csv << kQueryKeyColumns
+      << "rank,template_id,retrieval_rank,score,"
          "retrieval_score,num_inliers,num_correspondences,query_rotation_deg,silhouette_iou,view_err_deg\n";
   for (const EvaluatedQuery& r : queries) {
     for (size_t k = 0; k < r.hypotheses.size(); ++k) {
       const EvaluatedHypothesis& h = r.hypotheses[k];
-      csv << r.set << "," << r.object << "," << r.distribution << "," << r.query << "," << r.sweep_angle_deg << ","
-          << r.condition << "," << k << "," << h.template_id << "," << h.retrieval_rank << "," << h.score << ","
-          << h.retrieval_score << "," << h.num_inliers << "," << h.num_correspondences << "," << h.query_rotation_deg
-          << "," << h.silhouette_iou << "," << h.view_err << "\n";
+      WriteQueryKey(csv, r) << k << "," << h.template_id << "," << h.retrieval_rank << "," << h.score << ","
+                            << h.retrieval_score << "," << h.num_inliers << "," << h.num_correspondences << ","
+                            << h.query_rotation_deg << "," << h.silhouette_iou << "," << h.view_err << "\n";
     }
   }
   return csv.str();
